@@ -1,0 +1,3 @@
+# Benchmarks: each prints one JSON line of measured figures (never a timed test).
+add_executable(l2f-bench-sim bench_sim.cpp)
+target_link_libraries(l2f-bench-sim PRIVATE l2f::common)

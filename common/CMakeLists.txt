@@ -1,0 +1,18 @@
+# l2f::common: simulator, episodes, configuration, networks and helpers shared by every process.
+# Pure libraries: no DDS in the simulator, networks or configuration (the DDS helpers sit in
+# their own files under src/dds_*.cpp and are the only ones that include dds.h).
+file(GLOB L2F_COMMON_PROTOS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/proto/*.proto)
+file(GLOB L2F_COMMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+
+add_library(l2f_common STATIC ${L2F_COMMON_SOURCES} ${L2F_COMMON_PROTOS})
+add_library(l2f::common ALIAS l2f_common)
+protobuf_generate(TARGET l2f_common LANGUAGE cpp
+  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/proto
+  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(l2f_common PUBLIC
+  ${CMAKE_CURRENT_SOURCE_DIR}/include
+  ${CMAKE_CURRENT_BINARY_DIR}
+  ${CMAKE_CURRENT_BINARY_DIR}/proto)
+target_link_libraries(l2f_common
+  PUBLIC l2f_options Eigen3::Eigen protobuf::libprotobuf spdlog::spdlog Threads::Threads
+         CycloneDDS::ddsc nlohmann_json::nlohmann_json)

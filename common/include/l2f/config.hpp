@@ -1,0 +1,52 @@
+// Reading, validating and converting the Protobuf run configuration (common/proto/config.proto).
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include "config.pb.h"
+#include "l2f/environment.hpp"
+
+namespace l2f {
+
+// A configuration that cannot be used: the message names the field and the value.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+namespace config {
+
+// Parses text format; unknown fields and wrong types are errors. Does not validate ranges.
+RunConfig parse_text(const std::string& text, const std::string& source_name = "<text>");
+// Reads, parses and validates a text-format file.
+RunConfig load_file(const std::string& path);
+// Throws ConfigError naming the first out-of-range field ("environment.dynamics.mass_kg = -1: ...").
+void validate(const RunConfig& config);
+void validate(const EnvironmentConfig& environment, const std::string& prefix = "environment");
+// Text format of the config (what runs record next to their outputs).
+std::string to_text(const RunConfig& config);
+// FNV-1a 64 of the deterministic serialization of the environment, with every default filled
+// in: two configs that define the same environment hash alike, so actors and learner can check
+// they simulate the same thing.
+std::uint64_t environment_hash(const EnvironmentConfig& environment);
+
+}  // namespace config
+
+// The simulator's parameters for this environment (presets resolved, defaults applied).
+template <typename T>
+EnvironmentParameters<T> environment_parameters(const config::EnvironmentConfig& environment);
+
+// The evaluation protocol's environment (FACTS section 9): the training dynamics, disturbance
+// and noise, but the paper's initial-state ranges without hover starts and only the box,
+// velocity and angular-velocity limits of FACTS section 3.
+template <typename T>
+EnvironmentParameters<T> evaluation_parameters(const config::EnvironmentConfig& environment);
+
+extern template EnvironmentParameters<float> environment_parameters<float>(const config::EnvironmentConfig&);
+extern template EnvironmentParameters<double> environment_parameters<double>(const config::EnvironmentConfig&);
+extern template EnvironmentParameters<float> evaluation_parameters<float>(const config::EnvironmentConfig&);
+extern template EnvironmentParameters<double> evaluation_parameters<double>(const config::EnvironmentConfig&);
+
+}  // namespace l2f

@@ -1,0 +1,290 @@
+// Constant-reward quadrotor episodes: initial-state sampling, observations, termination and
+// truncation (FACTS.md sections 2 and 3). Pure: no I/O, no clock, the RNG is an argument.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <numbers>
+#include <vector>
+
+#include "l2f/quadrotor.hpp"
+#include "l2f/rng.hpp"
+
+namespace l2f {
+
+// Observation layout (FACTS section 2). Actor: p(3) R(9) v(3) w(3) action history (H x 4,
+// oldest first). Critic: p_ei, q_ei, p(3) R(9) v(3) w(3) force(3) torque(3) motors in [-1, 1](4).
+namespace layout {
+inline constexpr int kPosition = 0;
+inline constexpr int kRotation = 3;
+inline constexpr int kLinearVelocity = 12;
+inline constexpr int kAngularVelocity = 15;
+inline constexpr int kActionHistory = 18;
+// Values of the actor observation before the action history: the part that carries noise.
+inline constexpr int kActorStateSize = 18;
+inline constexpr int kActionSize = 4;
+inline constexpr int kDefaultHistoryLength = 32;
+inline constexpr int actor_observation_size(int history_length) { return kActorStateSize + kActionSize * history_length; }
+inline constexpr int kActorObservationSize = actor_observation_size(kDefaultHistoryLength);  // 146
+
+inline constexpr int kCriticPositionErrorIntegral = 0;
+inline constexpr int kCriticOrientationErrorIntegral = 1;
+inline constexpr int kCriticPosition = 2;
+inline constexpr int kCriticRotation = 5;
+inline constexpr int kCriticLinearVelocity = 14;
+inline constexpr int kCriticAngularVelocity = 17;
+inline constexpr int kCriticForce = 20;
+inline constexpr int kCriticTorque = 23;
+inline constexpr int kCriticMotors = 26;
+inline constexpr int kCriticObservationSize = 30;
+// The name flight controllers check before running a policy (policy snapshot).
+inline constexpr const char* kActorObservationLayoutName = "l2f.actor.p_R_v_w_history32.v1";
+}  // namespace layout
+
+// Why an episode ended. kNone means it goes on (or was only truncated).
+enum class Termination : std::uint8_t {
+  kNone = 0,
+  kPosition,
+  kLinearVelocity,
+  kAngularVelocity,
+  kPositionErrorIntegral,
+  kOrientationErrorIntegral,
+};
+
+const char* termination_name(Termination t);
+
+template <typename T>
+struct InitialStateDistribution {
+  T hover_start_probability = T(0.1);
+  T position_range_m = T(0.2);
+  T max_orientation_angle_rad = T(std::numbers::pi / 4);
+  T linear_velocity_range_mps = T(1);
+  T angular_velocity_range_radps = T(1);
+  T motor_throttle = T(0.5);
+};
+
+template <typename T>
+struct TerminationLimits {
+  T position_limit_m = T(0.6);
+  T linear_velocity_limit_mps = T(50);
+  T angular_velocity_limit_radps = T(50);
+  bool error_integral_termination = true;
+  T position_error_integral_threshold = T(0.6);
+  T orientation_error_integral_threshold = T(50);
+  std::uint32_t episode_step_limit = 500;
+};
+
+// Everything that defines an episode; built from the config by environment_parameters().
+template <typename T>
+struct EnvironmentParameters {
+  QuadrotorParameters<T> dynamics;
+  T dt_s = T(0.01);
+  T force_std_n = T(0.0132435);
+  T torque_xy_std_nm = T(2.6487e-5);
+  T torque_z_std_nm = T(2.6487e-7);
+  T position_noise_std_m = T(0.001);
+  T orientation_noise_std = T(0.001);
+  T linear_velocity_noise_std_mps = T(0.002);
+  T angular_velocity_noise_std_radps = T(0.002);
+  InitialStateDistribution<T> initial_state;
+  TerminationLimits<T> termination;
+  T constant_reward = T(1);
+  bool zero_reward_on_termination = false;
+  int action_history_length = layout::kDefaultHistoryLength;
+
+  int actor_observation_size() const { return layout::actor_observation_size(action_history_length); }
+};
+
+// Which limit the state exceeds, if any (FACTS section 3), checked in a fixed order.
+template <typename T>
+inline Termination check_termination(const TerminationLimits<T>& L, const QuadrotorState<T>& s) {
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(s.position_m[i]) > L.position_limit_m) return Termination::kPosition;
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(s.linear_velocity_mps[i]) > L.linear_velocity_limit_mps) return Termination::kLinearVelocity;
+  for (int i = 0; i < 3; ++i)
+    if (std::abs(s.angular_velocity_radps[i]) > L.angular_velocity_limit_radps) return Termination::kAngularVelocity;
+  // NaN in any of the above compares false; treat a non-finite state as a position failure.
+  if (!std::isfinite(s.position_m[0] + s.position_m[1] + s.position_m[2] + s.linear_velocity_mps[0] +
+                     s.linear_velocity_mps[1] + s.linear_velocity_mps[2] + s.angular_velocity_radps[0] +
+                     s.angular_velocity_radps[1] + s.angular_velocity_radps[2]))
+    return Termination::kPosition;
+  if (L.error_integral_termination) {
+    if (s.position_error_integral > L.position_error_integral_threshold) return Termination::kPositionErrorIntegral;
+    if (s.orientation_error_integral > L.orientation_error_integral_threshold)
+      return Termination::kOrientationErrorIntegral;
+  }
+  return Termination::kNone;
+}
+
+// A uniformly random unit quaternion (Shoemake's method), w >= 0.
+template <typename T>
+inline std::array<T, 4> uniform_quaternion(Rng& rng) {
+  const double u1 = rng.uniform01(), u2 = rng.uniform01(), u3 = rng.uniform01();
+  const double a = std::sqrt(1.0 - u1), b = std::sqrt(u1);
+  const double t2 = 2.0 * std::numbers::pi * u2, t3 = 2.0 * std::numbers::pi * u3;
+  std::array<T, 4> q{T(b * std::cos(t3)), T(a * std::sin(t2)), T(a * std::cos(t2)), T(b * std::sin(t3))};
+  if (q[0] < T(0))
+    for (auto& v : q) v = -v;
+  return q;
+}
+
+// FACTS section 3: with probability hover_start_probability (0 in evaluation) an exact hover
+// start, otherwise uniform position, orientation on SO(3) within the angle limit, velocities.
+template <typename T>
+inline QuadrotorState<T> sample_initial_state(const InitialStateDistribution<T>& D, Rng& rng, bool evaluation) {
+  QuadrotorState<T> s;
+  s.motor_throttle.fill(D.motor_throttle);
+  const bool hover = !evaluation && rng.uniform01() < static_cast<double>(D.hover_start_probability);
+  if (hover) return s;
+  for (auto& p : s.position_m) p = T(rng.uniform(-D.position_range_m, D.position_range_m));
+  if (D.max_orientation_angle_rad > T(0)) {
+    do {
+      s.orientation = uniform_quaternion<T>(rng);
+    } while (rotation_angle(s.orientation) > D.max_orientation_angle_rad);
+  }
+  for (auto& v : s.linear_velocity_mps) v = T(rng.uniform(-D.linear_velocity_range_mps, D.linear_velocity_range_mps));
+  for (auto& w : s.angular_velocity_radps)
+    w = T(rng.uniform(-D.angular_velocity_range_radps, D.angular_velocity_range_radps));
+  return s;
+}
+
+// The last H actions, oldest first, stored twice in a 2H ring so the window is contiguous.
+template <typename T>
+class ActionHistory {
+ public:
+  explicit ActionHistory(int length = layout::kDefaultHistoryLength)
+      : length_(length), buffer_(static_cast<std::size_t>(2 * length * layout::kActionSize)) {}
+
+  int length() const { return length_; }
+  void fill(T value) {
+    std::fill(buffer_.begin(), buffer_.end(), value);
+    head_ = 0;
+  }
+  // Appends the newest action; the oldest falls out.
+  void push(const std::array<T, 4>& action) {
+    T* a = &buffer_[static_cast<std::size_t>(head_ * layout::kActionSize)];
+    T* b = &buffer_[static_cast<std::size_t>((head_ + length_) * layout::kActionSize)];
+    for (int i = 0; i < 4; ++i) a[i] = b[i] = action[i];
+    head_ = (head_ + 1) % length_;
+  }
+  // H x 4 values, oldest first.
+  const T* window() const { return &buffer_[static_cast<std::size_t>(head_ * layout::kActionSize)]; }
+  // Action k, k = 0 oldest, H - 1 newest.
+  const T* at(int k) const { return window() + k * layout::kActionSize; }
+
+ private:
+  int length_;
+  int head_ = 0;
+  std::vector<T> buffer_;
+};
+
+template <typename T>
+struct StepOutcome {
+  T reward = T(0);
+  Termination termination = Termination::kNone;
+  // Time limit reached without termination (bootstrapped, not terminal).
+  bool truncated = false;
+  bool terminated() const { return termination != Termination::kNone; }
+  bool done() const { return terminated() || truncated; }
+};
+
+// One quadrotor episode at a time: state, disturbance, action history and step count.
+template <typename T>
+class QuadrotorEnvironment {
+ public:
+  explicit QuadrotorEnvironment(const EnvironmentParameters<T>& params)
+      : P_(params), history_(params.action_history_length) {}
+
+  const EnvironmentParameters<T>& parameters() const { return P_; }
+
+  // Starts an episode from the sampler, with a freshly sampled constant disturbance.
+  void reset(Rng& rng, bool evaluation = false) {
+    Disturbance<T> d;
+    for (auto& f : d.force_n) f = T(rng.normal(0.0, P_.force_std_n));
+    d.torque_nm[0] = T(rng.normal(0.0, P_.torque_xy_std_nm));
+    d.torque_nm[1] = T(rng.normal(0.0, P_.torque_xy_std_nm));
+    d.torque_nm[2] = T(rng.normal(0.0, P_.torque_z_std_nm));
+    reset_to(sample_initial_state(P_.initial_state, rng, evaluation), d);
+  }
+
+  // Starts an episode from a given state; the history holds 2u - 1 of the mean throttle.
+  void reset_to(const QuadrotorState<T>& state, const Disturbance<T>& disturbance) {
+    T mean_throttle = T(0);
+    for (T u : state.motor_throttle) mean_throttle += u / T(4);
+    reset_to(state, disturbance, T(2) * mean_throttle - T(1));
+  }
+  void reset_to(const QuadrotorState<T>& state, const Disturbance<T>& disturbance, T history_action) {
+    state_ = state;
+    disturbance_ = disturbance;
+    history_.fill(history_action);
+    step_ = 0;
+  }
+
+  // Applies the normalized action for one dt and reports termination, truncation and reward.
+  StepOutcome<T> step(const std::array<T, 4>& action) {
+    state_ = l2f::step(P_.dynamics, disturbance_, state_, action, P_.dt_s);
+    history_.push(action);
+    ++step_;
+    StepOutcome<T> out;
+    out.termination = check_termination(P_.termination, state_);
+    out.truncated = !out.terminated() && step_ >= P_.termination.episode_step_limit;
+    out.reward = out.terminated() && P_.zero_reward_on_termination ? T(0) : P_.constant_reward;
+    return out;
+  }
+
+  // The actor's observation with noise on p, R, v, w (FACTS section 2).
+  void observe_actor(T* out, Rng& rng) const {
+    observe_actor_clean(out);
+    const T stds[4] = {P_.position_noise_std_m, P_.orientation_noise_std, P_.linear_velocity_noise_std_mps,
+                       P_.angular_velocity_noise_std_radps};
+    const int begin[5] = {layout::kPosition, layout::kRotation, layout::kLinearVelocity, layout::kAngularVelocity,
+                          layout::kActorStateSize};
+    for (int g = 0; g < 4; ++g) {
+      if (stds[g] == T(0)) continue;
+      for (int i = begin[g]; i < begin[g + 1]; ++i) out[i] += T(rng.normal()) * stds[g];
+    }
+  }
+
+  // The actor's observation without noise.
+  void observe_actor_clean(T* out) const {
+    const auto R = rotation_matrix(state_.orientation);
+    for (int i = 0; i < 3; ++i) out[layout::kPosition + i] = state_.position_m[i];
+    for (int i = 0; i < 9; ++i) out[layout::kRotation + i] = R[i];
+    for (int i = 0; i < 3; ++i) out[layout::kLinearVelocity + i] = state_.linear_velocity_mps[i];
+    for (int i = 0; i < 3; ++i) out[layout::kAngularVelocity + i] = state_.angular_velocity_radps[i];
+    std::memcpy(out + layout::kActionHistory, history_.window(),
+                sizeof(T) * static_cast<std::size_t>(layout::kActionSize * history_.length()));
+  }
+
+  // The critic's privileged observation (30 values, no noise).
+  void observe_critic(T* out) const {
+    const auto R = rotation_matrix(state_.orientation);
+    out[layout::kCriticPositionErrorIntegral] = state_.position_error_integral;
+    out[layout::kCriticOrientationErrorIntegral] = state_.orientation_error_integral;
+    for (int i = 0; i < 3; ++i) out[layout::kCriticPosition + i] = state_.position_m[i];
+    for (int i = 0; i < 9; ++i) out[layout::kCriticRotation + i] = R[i];
+    for (int i = 0; i < 3; ++i) out[layout::kCriticLinearVelocity + i] = state_.linear_velocity_mps[i];
+    for (int i = 0; i < 3; ++i) out[layout::kCriticAngularVelocity + i] = state_.angular_velocity_radps[i];
+    for (int i = 0; i < 3; ++i) out[layout::kCriticForce + i] = disturbance_.force_n[i];
+    for (int i = 0; i < 3; ++i) out[layout::kCriticTorque + i] = disturbance_.torque_nm[i];
+    for (int i = 0; i < 4; ++i) out[layout::kCriticMotors + i] = T(2) * state_.motor_throttle[i] - T(1);
+  }
+
+  const QuadrotorState<T>& state() const { return state_; }
+  const Disturbance<T>& disturbance() const { return disturbance_; }
+  const ActionHistory<T>& action_history() const { return history_; }
+  std::uint32_t step_count() const { return step_; }
+
+ private:
+  EnvironmentParameters<T> P_;
+  QuadrotorState<T> state_;
+  Disturbance<T> disturbance_;
+  ActionHistory<T> history_;
+  std::uint32_t step_ = 0;
+};
+
+}  // namespace l2f

@@ -1,0 +1,296 @@
+#include "l2f/config.hpp"
+
+#include <google/protobuf/io/tokenizer.h>
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/io/zero_copy_stream_impl_lite.h>
+#include <google/protobuf/text_format.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace l2f {
+
+const char* termination_name(Termination t) {
+  switch (t) {
+    case Termination::kNone: return "none";
+    case Termination::kPosition: return "position";
+    case Termination::kLinearVelocity: return "linear_velocity";
+    case Termination::kAngularVelocity: return "angular_velocity";
+    case Termination::kPositionErrorIntegral: return "position_error_integral";
+    case Termination::kOrientationErrorIntegral: return "orientation_error_integral";
+  }
+  return "unknown";
+}
+
+namespace config {
+namespace {
+
+// Collects the parser's messages so the error names line, column and field.
+class ErrorCollector : public google::protobuf::io::ErrorCollector {
+ public:
+  void AddError(int line, int column, const std::string& message) override {
+    text_ << "line " << (line + 1) << ":" << (column + 1) << ": " << message << "; ";
+  }
+  void AddWarning(int line, int column, const std::string& message) override { AddError(line, column, message); }
+  std::string text() const { return text_.str(); }
+
+ private:
+  std::ostringstream text_;
+};
+
+struct Checker {
+  std::string prefix;
+  void fail(const std::string& field, double value, const char* rule) const {
+    std::ostringstream os;
+    os << "invalid configuration: " << prefix << "." << field << " = " << value << " (must be " << rule << ")";
+    throw ConfigError(os.str());
+  }
+  void positive(const std::string& field, double v) const {
+    if (!(v > 0) || !std::isfinite(v)) fail(field, v, "> 0 and finite");
+  }
+  void non_negative(const std::string& field, double v) const {
+    if (!(v >= 0) || !std::isfinite(v)) fail(field, v, ">= 0 and finite");
+  }
+  void in_closed(const std::string& field, double v, double lo, double hi, const char* rule) const {
+    if (!(v >= lo && v <= hi)) fail(field, v, rule);
+  }
+};
+
+}  // namespace
+
+RunConfig parse_text(const std::string& text, const std::string& source_name) {
+  RunConfig config;
+  google::protobuf::TextFormat::Parser parser;
+  ErrorCollector errors;
+  parser.RecordErrorsTo(&errors);
+  if (!parser.ParseFromString(text, &config))
+    throw ConfigError("cannot parse configuration " + source_name + ": " + errors.text());
+  return config;
+}
+
+RunConfig load_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError("cannot open configuration file '" + path + "'");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  RunConfig config = parse_text(buffer.str(), "'" + path + "'");
+  validate(config);
+  return config;
+}
+
+void validate(const EnvironmentConfig& e, const std::string& prefix) {
+  const auto& d = e.dynamics();
+  Checker c{prefix + ".dynamics"};
+  c.positive("mass_kg", d.mass_kg());
+  c.positive("gravity_mps2", d.gravity_mps2());
+  c.positive("rotor_offset_m", d.rotor_offset_m());
+  c.non_negative("thrust_c0_n", d.thrust_c0_n());
+  c.non_negative("thrust_c1_n", d.thrust_c1_n());
+  c.positive("thrust_c2_n", d.thrust_c2_n());
+  c.positive("rotor_torque_constant_m", d.rotor_torque_constant_m());
+  c.positive("inertia_xx_kgm2", d.inertia_xx_kgm2());
+  c.positive("inertia_yy_kgm2", d.inertia_yy_kgm2());
+  c.positive("inertia_zz_kgm2", d.inertia_zz_kgm2());
+  c.positive("motor_time_constant_s", d.motor_time_constant_s());
+  c.positive("dt_s", d.dt_s());
+  // Four rotors must be able to lift the vehicle, or no hover throttle exists.
+  if (d.thrust_c0_n() + d.thrust_c1_n() + d.thrust_c2_n() < d.mass_kg() * d.gravity_mps2() / 4)
+    c.fail("thrust_c2_n", d.thrust_c2_n(), "large enough for full throttle to lift mass_kg");
+  Checker dist{prefix + ".disturbance"};
+  dist.non_negative("force_std_n", e.disturbance().force_std_n());
+  dist.non_negative("torque_xy_std_nm", e.disturbance().torque_xy_std_nm());
+  dist.non_negative("torque_z_std_nm", e.disturbance().torque_z_std_nm());
+  Checker n{prefix + ".observation_noise"};
+  n.non_negative("position_std_m", e.observation_noise().position_std_m());
+  n.non_negative("orientation_std", e.observation_noise().orientation_std());
+  n.non_negative("linear_velocity_std_mps", e.observation_noise().linear_velocity_std_mps());
+  n.non_negative("angular_velocity_std_radps", e.observation_noise().angular_velocity_std_radps());
+  const auto& i = e.initial_state();
+  Checker is{prefix + ".initial_state"};
+  is.in_closed("hover_start_probability", i.hover_start_probability(), 0, 1, "in [0, 1]");
+  is.non_negative("position_range_m", i.position_range_m());
+  is.in_closed("max_orientation_angle_rad", i.max_orientation_angle_rad(), 0, M_PI, "in [0, pi]");
+  is.non_negative("linear_velocity_range_mps", i.linear_velocity_range_mps());
+  is.non_negative("angular_velocity_range_radps", i.angular_velocity_range_radps());
+  is.in_closed("motor_throttle", i.motor_throttle(), 0, 1, "in [0, 1]");
+  const auto& t = e.termination();
+  Checker tc{prefix + ".termination"};
+  tc.positive("position_limit_m", t.position_limit_m());
+  tc.positive("linear_velocity_limit_mps", t.linear_velocity_limit_mps());
+  tc.positive("angular_velocity_limit_radps", t.angular_velocity_limit_radps());
+  tc.positive("position_error_integral_threshold", t.position_error_integral_threshold());
+  tc.positive("orientation_error_integral_threshold", t.orientation_error_integral_threshold());
+  if (t.episode_step_limit() == 0) tc.fail("episode_step_limit", 0, "> 0");
+  if (i.position_range_m() >= t.position_limit_m())
+    is.fail("position_range_m", i.position_range_m(), "below termination.position_limit_m");
+  Checker r{prefix + ".reward"};
+  if (!std::isfinite(e.reward().constant_reward())) r.fail("constant_reward", e.reward().constant_reward(), "finite");
+  Checker top{prefix};
+  if (e.action_history_length() == 0 || e.action_history_length() > 1024)
+    top.fail("action_history_length", e.action_history_length(), "in [1, 1024]");
+}
+
+void validate(const RunConfig& config) {
+  validate(config.environment(), "environment");
+  const auto& t = config.td3();
+  Checker c{"td3"};
+  for (const auto& [name, net] : {std::pair{"actor", &t.actor()}, std::pair{"critic", &t.critic()}}) {
+    Checker nc{std::string("td3.") + name};
+    if (net->hidden_layers() < 1 || net->hidden_layers() > 16) nc.fail("hidden_layers", net->hidden_layers(), "in [1, 16]");
+    if (net->hidden_width() < 1 || net->hidden_width() > 4096) nc.fail("hidden_width", net->hidden_width(), "in [1, 4096]");
+  }
+  c.positive("learning_rate", t.learning_rate());
+  if (!(t.adam_beta1() >= 0 && t.adam_beta1() < 1)) c.fail("adam_beta1", t.adam_beta1(), "in [0, 1)");
+  if (!(t.adam_beta2() >= 0 && t.adam_beta2() < 1)) c.fail("adam_beta2", t.adam_beta2(), "in [0, 1)");
+  c.positive("adam_epsilon", t.adam_epsilon());
+  if (t.batch_size() < 1) c.fail("batch_size", t.batch_size(), ">= 1");
+  if (!(t.discount() > 0 && t.discount() <= 1)) c.fail("discount", t.discount(), "in (0, 1]");
+  c.in_closed("polyak", t.polyak(), 0, 1, "in [0, 1]");
+  if (t.critic_update_interval_steps() < 1) c.fail("critic_update_interval_steps", 0, ">= 1");
+  if (t.actor_update_interval_steps() < 1) c.fail("actor_update_interval_steps", 0, ">= 1");
+  c.non_negative("target_policy_noise_std", t.target_policy_noise_std());
+  c.non_negative("target_policy_noise_clip", t.target_policy_noise_clip());
+  c.non_negative("exploration_noise_std", t.exploration_noise_std());
+  if (t.replay_capacity() < t.batch_size())
+    c.fail("replay_capacity", static_cast<double>(t.replay_capacity()), ">= td3.batch_size");
+  const auto& s = config.service();
+  Checker sc{"service"};
+  if (s.domain_id() > 232) sc.fail("domain_id", s.domain_id(), "in [0, 232]");
+  if (s.policy_publish_interval_actor_updates() < 1) sc.fail("policy_publish_interval_actor_updates", 0, ">= 1");
+  sc.positive("metrics_interval_s", s.metrics_interval_s());
+  if (s.checkpoints_kept() < 1) sc.fail("checkpoints_kept", 0, ">= 1");
+  if (s.transitions_per_batch() < 1 || s.transitions_per_batch() > 4096)
+    sc.fail("transitions_per_batch", s.transitions_per_batch(), "in [1, 4096]");
+  if (s.max_ratio_error_steps() < 1) sc.fail("max_ratio_error_steps", 0, ">= 1");
+  sc.positive("heartbeat_interval_s", s.heartbeat_interval_s());
+  if (s.heartbeats_missed_for_lost() < 1) sc.fail("heartbeats_missed_for_lost", 0, ">= 1");
+  if (config.total_steps() < 1) Checker{"run"}.fail("total_steps", 0, ">= 1");
+}
+
+std::string to_text(const RunConfig& config) {
+  std::string text;
+  google::protobuf::TextFormat::PrintToString(config, &text);
+  return text;
+}
+
+namespace {
+// Sets every unset optional field to its default, recursively, so the serialization of two
+// configs that mean the same thing is the same.
+void fill_defaults(google::protobuf::Message* message) {
+  const auto* descriptor = message->GetDescriptor();
+  const auto* reflection = message->GetReflection();
+  for (int i = 0; i < descriptor->field_count(); ++i) {
+    const auto* field = descriptor->field(i);
+    if (field->is_repeated()) continue;
+    if (field->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) {
+      fill_defaults(reflection->MutableMessage(message, field));
+      continue;
+    }
+    if (reflection->HasField(*message, field)) continue;
+    using F = google::protobuf::FieldDescriptor;
+    switch (field->cpp_type()) {
+      case F::CPPTYPE_DOUBLE: reflection->SetDouble(message, field, field->default_value_double()); break;
+      case F::CPPTYPE_FLOAT: reflection->SetFloat(message, field, field->default_value_float()); break;
+      case F::CPPTYPE_INT32: reflection->SetInt32(message, field, field->default_value_int32()); break;
+      case F::CPPTYPE_INT64: reflection->SetInt64(message, field, field->default_value_int64()); break;
+      case F::CPPTYPE_UINT32: reflection->SetUInt32(message, field, field->default_value_uint32()); break;
+      case F::CPPTYPE_UINT64: reflection->SetUInt64(message, field, field->default_value_uint64()); break;
+      case F::CPPTYPE_BOOL: reflection->SetBool(message, field, field->default_value_bool()); break;
+      case F::CPPTYPE_ENUM: reflection->SetEnum(message, field, field->default_value_enum()); break;
+      case F::CPPTYPE_STRING: reflection->SetString(message, field, field->default_value_string()); break;
+      default: break;
+    }
+  }
+}
+}  // namespace
+
+std::uint64_t environment_hash(const EnvironmentConfig& environment) {
+  EnvironmentConfig filled = environment;
+  fill_defaults(&filled);
+  std::string bytes;
+  {
+    google::protobuf::io::StringOutputStream stream(&bytes);
+    google::protobuf::io::CodedOutputStream coded(&stream);
+    coded.SetSerializationDeterministic(true);
+    filled.SerializeToCodedStream(&coded);
+  }
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char ch : bytes) {
+    h ^= ch;
+    h *= 0x100000001b3ULL;
+  }
+  return h;
+}
+
+}  // namespace config
+
+template <typename T>
+EnvironmentParameters<T> environment_parameters(const config::EnvironmentConfig& e) {
+  EnvironmentParameters<T> P;
+  const auto& d = e.dynamics();
+  P.dynamics = d.preset() == config::CRAZYFLIE_LEGACY ? crazyflie_legacy_parameters<T>() : crazyflie_2024_parameters<T>();
+  auto& q = P.dynamics;
+  // A field the file sets overrides the preset; an unset one keeps the preset's value.
+  if (d.has_mass_kg()) q.mass_kg = T(d.mass_kg());
+  if (d.has_gravity_mps2()) q.gravity_mps2 = T(d.gravity_mps2());
+  if (d.has_rotor_offset_m()) {
+    const T r = T(d.rotor_offset_m());
+    q.rotor_position_m = {{{r, -r, T(0)}, {-r, -r, T(0)}, {-r, r, T(0)}, {r, r, T(0)}}};
+  }
+  if (d.has_thrust_c0_n()) q.thrust_coefficients_n[0] = T(d.thrust_c0_n());
+  if (d.has_thrust_c1_n()) q.thrust_coefficients_n[1] = T(d.thrust_c1_n());
+  if (d.has_thrust_c2_n()) q.thrust_coefficients_n[2] = T(d.thrust_c2_n());
+  if (d.has_rotor_torque_constant_m()) q.rotor_torque_constant_m = T(d.rotor_torque_constant_m());
+  if (d.has_inertia_xx_kgm2()) q.inertia_kgm2[0] = T(d.inertia_xx_kgm2());
+  if (d.has_inertia_yy_kgm2()) q.inertia_kgm2[1] = T(d.inertia_yy_kgm2());
+  if (d.has_inertia_zz_kgm2()) q.inertia_kgm2[2] = T(d.inertia_zz_kgm2());
+  for (int i = 0; i < 3; ++i) q.inverse_inertia[i] = T(1) / q.inertia_kgm2[i];
+  if (d.has_motor_time_constant_s()) q.motor_time_constant_s = T(d.motor_time_constant_s());
+  q.position_integrand = e.termination().position_integrand() == config::SQUARED_NORM ? ErrorIntegrand::kSquaredNorm
+                                                                                     : ErrorIntegrand::kNorm;
+  P.dt_s = T(d.dt_s());
+  P.force_std_n = T(e.disturbance().force_std_n());
+  P.torque_xy_std_nm = T(e.disturbance().torque_xy_std_nm());
+  P.torque_z_std_nm = T(e.disturbance().torque_z_std_nm());
+  P.position_noise_std_m = T(e.observation_noise().position_std_m());
+  P.orientation_noise_std = T(e.observation_noise().orientation_std());
+  P.linear_velocity_noise_std_mps = T(e.observation_noise().linear_velocity_std_mps());
+  P.angular_velocity_noise_std_radps = T(e.observation_noise().angular_velocity_std_radps());
+  const auto& i = e.initial_state();
+  P.initial_state.hover_start_probability = T(i.hover_start_probability());
+  P.initial_state.position_range_m = T(i.position_range_m());
+  P.initial_state.max_orientation_angle_rad = T(i.max_orientation_angle_rad());
+  P.initial_state.linear_velocity_range_mps = T(i.linear_velocity_range_mps());
+  P.initial_state.angular_velocity_range_radps = T(i.angular_velocity_range_radps());
+  P.initial_state.motor_throttle = T(i.motor_throttle());
+  const auto& t = e.termination();
+  P.termination.position_limit_m = T(t.position_limit_m());
+  P.termination.linear_velocity_limit_mps = T(t.linear_velocity_limit_mps());
+  P.termination.angular_velocity_limit_radps = T(t.angular_velocity_limit_radps());
+  P.termination.error_integral_termination = t.error_integral_termination();
+  P.termination.position_error_integral_threshold = T(t.position_error_integral_threshold());
+  P.termination.orientation_error_integral_threshold = T(t.orientation_error_integral_threshold());
+  P.termination.episode_step_limit = t.episode_step_limit();
+  P.constant_reward = T(e.reward().constant_reward());
+  P.zero_reward_on_termination = e.reward().zero_on_termination();
+  P.action_history_length = static_cast<int>(e.action_history_length());
+  return P;
+}
+
+template <typename T>
+EnvironmentParameters<T> evaluation_parameters(const config::EnvironmentConfig& e) {
+  EnvironmentParameters<T> P = environment_parameters<T>(e);
+  P.initial_state = InitialStateDistribution<T>{};
+  P.initial_state.hover_start_probability = T(0);
+  P.termination = TerminationLimits<T>{};
+  P.termination.error_integral_termination = false;
+  return P;
+}
+
+template EnvironmentParameters<float> environment_parameters<float>(const config::EnvironmentConfig&);
+template EnvironmentParameters<double> environment_parameters<double>(const config::EnvironmentConfig&);
+template EnvironmentParameters<float> evaluation_parameters<float>(const config::EnvironmentConfig&);
+template EnvironmentParameters<double> evaluation_parameters<double>(const config::EnvironmentConfig&);
+
+}  // namespace l2f
