@@ -41,6 +41,7 @@ if(L2F_SANITIZE)
   target_link_options(l2f_options INTERFACE -fsanitize=${L2F_SANITIZE})
 endif()
 
+include(${CMAKE_SOURCE_DIR}/cmake/L2fFolder.cmake)
 add_subdirectory(common)
 add_subdirectory(idl)
 add_subdirectory(learner)

@@ -1,4 +1,2 @@
-# l2f::learner (filled in by its issue).
-add_library(l2f_learner INTERFACE)
-add_library(l2f::learner ALIAS l2f_learner)
-target_link_libraries(l2f_learner INTERFACE l2f::common)
+# l2f::learner: TD3, replay buffer, checkpoints, trainers; executables in apps/.
+l2f_folder_library(learner)
