@@ -274,6 +274,15 @@ class QuadrotorEnvironment {
     for (int i = 0; i < 4; ++i) out[layout::kCriticMotors + i] = T(2) * state_.motor_throttle[i] - T(1);
   }
 
+  // Replaces the action history with H x 4 values, oldest first (for restored episodes and for
+  // controllers that switch to the policy mid-flight).
+  void set_action_history(const T* oldest_first) {
+    for (int k = 0; k < history_.length(); ++k) {
+      const T* a = oldest_first + layout::kActionSize * k;
+      history_.push({a[0], a[1], a[2], a[3]});
+    }
+  }
+
   const QuadrotorState<T>& state() const { return state_; }
   const Disturbance<T>& disturbance() const { return disturbance_; }
   const ActionHistory<T>& action_history() const { return history_; }
