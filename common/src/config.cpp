@@ -5,6 +5,8 @@
 #include <google/protobuf/io/zero_copy_stream_impl_lite.h>
 #include <google/protobuf/text_format.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -30,14 +32,38 @@ namespace {
 class ErrorCollector : public google::protobuf::io::ErrorCollector {
  public:
   void AddError(int line, int column, const std::string& message) override {
+    if (first_line_ < 0) {
+      first_line_ = line;
+      first_column_ = column;
+    }
     text_ << "line " << (line + 1) << ":" << (column + 1) << ": " << message << "; ";
   }
+  int first_line() const { return first_line_; }
+  int first_column() const { return first_column_; }
   void AddWarning(int line, int column, const std::string& message) override { AddError(line, column, message); }
   std::string text() const { return text_.str(); }
 
  private:
   std::ostringstream text_;
+  int first_line_ = -1;
+  int first_column_ = -1;
 };
+
+// The name of the field whose value stands at (line, column): the last "name:" before it.
+std::string field_before(const std::string& text, int line, int column) {
+  std::istringstream lines(text);
+  std::string current;
+  for (int i = 0; i <= line && std::getline(lines, current); ++i) {
+  }
+  const std::string head = current.substr(0, std::min<std::size_t>(current.size(), static_cast<std::size_t>(std::max(column, 0))));
+  const auto colon = head.find_last_of(':');
+  if (colon == std::string::npos) return "";
+  std::size_t end = colon;
+  while (end > 0 && head[end - 1] == ' ') --end;
+  std::size_t begin = end;
+  while (begin > 0 && (std::isalnum(static_cast<unsigned char>(head[begin - 1])) || head[begin - 1] == '_')) --begin;
+  return head.substr(begin, end - begin);
+}
 
 struct Checker {
   std::string prefix;
@@ -64,8 +90,11 @@ RunConfig parse_text(const std::string& text, const std::string& source_name) {
   google::protobuf::TextFormat::Parser parser;
   ErrorCollector errors;
   parser.RecordErrorsTo(&errors);
-  if (!parser.ParseFromString(text, &config))
-    throw ConfigError("cannot parse configuration " + source_name + ": " + errors.text());
+  if (!parser.ParseFromString(text, &config)) {
+    const std::string field = field_before(text, errors.first_line(), errors.first_column());
+    throw ConfigError("cannot parse configuration " + source_name + ": " + errors.text() +
+                      (field.empty() ? "" : "(field '" + field + "')"));
+  }
   return config;
 }
 
