@@ -1,0 +1,244 @@
+// The evaluation protocol (FACTS.md section 9) on synthetic policies whose outcome is known.
+#include "l2f/evaluation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "l2f/config.hpp"
+
+namespace l2f {
+namespace {
+
+BatchPolicy constant_policy(float action) {
+  return [action](const Eigen::MatrixXf& observations, Eigen::MatrixXf& actions) {
+    actions.setConstant(4, observations.cols(), action);
+  };
+}
+
+// Starts exactly at rest at the origin, no disturbance, no noise: the dynamics are analytic.
+EnvironmentParameters<float> rest_start_parameters(float motor_throttle) {
+  EnvironmentParameters<float> P = evaluation_parameters<float>(config::EnvironmentConfig{});
+  P.initial_state.position_range_m = 0;
+  P.initial_state.max_orientation_angle_rad = 0;
+  P.initial_state.linear_velocity_range_mps = 0;
+  P.initial_state.angular_velocity_range_radps = 0;
+  P.initial_state.motor_throttle = motor_throttle;
+  P.force_std_n = P.torque_xy_std_nm = P.torque_z_std_nm = 0;
+  P.position_noise_std_m = P.orientation_noise_std = 0;
+  P.linear_velocity_noise_std_mps = P.angular_velocity_noise_std_radps = 0;
+  return P;
+}
+
+TEST(Evaluation, FreeFallFromRestTerminatesAtTheAnalyticStep) {
+  // Motors off from throttle 0: z(t) = -g t^2 / 2 (RK4 is exact on it), so the box |z| <= 0.6 m
+  // is left first at t = 0.35 s, step 35 (z = -0.6009 m; step 34 is at -0.567 m).
+  const auto P = rest_start_parameters(0.0f);
+  EvaluationOptions options;
+  options.episodes = 7;
+  const EvaluationResult r = evaluate_policy(P, constant_policy(-1.0f), options);
+  EXPECT_EQ(r.episodes, 7);
+  EXPECT_EQ(r.survival_rate, 0.0) << "nothing survives a free fall";
+  EXPECT_FALSE(r.final_position_error_m.has_value()) << "final error is undefined without survivors";
+  EXPECT_DOUBLE_EQ(r.mean_episode_steps, 35.0);
+  ASSERT_EQ(r.episode_steps.size(), 7u);
+  for (auto steps : r.episode_steps) EXPECT_EQ(steps, 35u);
+  EXPECT_EQ(r.termination_counts.at("position"), 7);
+  double sum_squared = 0, sum_speed = 0;
+  for (int k = 1; k <= 35; ++k) {
+    const double t = 0.01 * k;
+    const double z = 0.5 * 9.81 * t * t;
+    sum_squared += z * z;
+    sum_speed += 9.81 * t;
+  }
+  EXPECT_NEAR(r.position_rmse_m, std::sqrt(sum_squared / 35), 1e-4) << "rmse of the free-fall path";
+  EXPECT_NEAR(r.mean_speed_mps, sum_speed / 35, 1e-4) << "mean speed of the free-fall path";
+  EXPECT_NEAR(r.xy_std[0], 0.0, 1e-9);
+  EXPECT_NEAR(r.xy_mean[1], 0.0, 1e-9);
+}
+
+TEST(Evaluation, ExactHoverSurvivesEveryEpisodeAtTheOrigin) {
+  const float hover = QuadrotorParameters<float>{}.hover_throttle();
+  const auto P = rest_start_parameters(hover);
+  EvaluationOptions options;
+  options.episodes = 3;
+  options.record_trajectories = true;
+  const EvaluationResult r = evaluate_policy(P, constant_policy(2.0f * hover - 1.0f), options);
+  EXPECT_EQ(r.survival_rate, 1.0);
+  EXPECT_DOUBLE_EQ(r.mean_episode_steps, 500.0);
+  EXPECT_EQ(r.termination_counts.at("none"), 3);
+  ASSERT_TRUE(r.final_position_error_m.has_value());
+  EXPECT_LT(*r.final_position_error_m, 1e-3) << "hover drifts only by float rounding";
+  EXPECT_LT(r.position_rmse_m, 1e-3);
+  EXPECT_LT(r.mean_speed_mps, 1e-3);
+  ASSERT_EQ(r.trajectories_m.size(), 3u);
+  EXPECT_EQ(r.trajectories_m[0].size(), 500u);
+}
+
+TEST(Evaluation, TerminationOnTheLastStepIsNotSurvival) {
+  // A 35-step limit meets the free fall's termination on its last step (FACTS section 9).
+  auto P = rest_start_parameters(0.0f);
+  P.termination.episode_step_limit = 35;
+  EvaluationOptions options;
+  options.episodes = 2;
+  const EvaluationResult r = evaluate_policy(P, constant_policy(-1.0f), options);
+  EXPECT_EQ(r.survival_rate, 0.0);
+  P.termination.episode_step_limit = 34;
+  const EvaluationResult s = evaluate_policy(P, constant_policy(-1.0f), options);
+  EXPECT_EQ(s.survival_rate, 1.0) << "the fall is still inside the box at step 34";
+}
+
+// The lockstep batch must give each episode exactly what a lone rollout with its own stream
+// gives: same starts for every policy, nothing leaking between episodes.
+TEST(Evaluation, BatchEqualsIndependentEpisodesOnThePaperStarts) {
+  const config::EnvironmentConfig environment;
+  const auto P = evaluation_parameters<float>(environment);
+  // A damping policy that reacts to the observation, so noise and state both matter.
+  const BatchPolicy policy = [](const Eigen::MatrixXf& obs, Eigen::MatrixXf& actions) {
+    for (Eigen::Index c = 0; c < obs.cols(); ++c)
+      for (int m = 0; m < 4; ++m)
+        actions(m, c) = std::tanh(0.33f - 0.5f * obs(layout::kLinearVelocity + 2, c) - 0.3f * obs(2, c) +
+                                  0.01f * static_cast<float>(m) * obs(layout::kAngularVelocity, c));
+  };
+  EvaluationOptions options;
+  options.episodes = 12;
+  options.seed = 77;
+  const EvaluationResult batch = evaluate_policy(environment, policy, options);
+  ASSERT_EQ(batch.episode_steps.size(), 12u);
+  for (int i = 0; i < options.episodes; ++i) {
+    Rng rng = Rng::derived(options.seed, static_cast<std::uint64_t>(i));
+    QuadrotorEnvironment<float> env(P);
+    env.reset(rng, true);
+    std::uint32_t steps = 0;
+    Eigen::MatrixXf obs(P.actor_observation_size(), 1), action(4, 1);
+    for (;;) {
+      env.observe_actor(obs.col(0).data(), rng);
+      policy(obs, action);
+      const auto out = env.step({action(0, 0), action(1, 0), action(2, 0), action(3, 0)});
+      ++steps;
+      if (out.done()) break;
+    }
+    EXPECT_EQ(batch.episode_steps[static_cast<std::size_t>(i)], steps) << "episode " << i;
+  }
+}
+
+TEST(Evaluation, SameSeedSameResultOtherSeedOtherStarts) {
+  const config::EnvironmentConfig environment;
+  EvaluationOptions options;
+  options.episodes = 20;
+  options.seed = 5;
+  const auto a = evaluate_policy(environment, constant_policy(-1.0f), options);
+  const auto b = evaluate_policy(environment, constant_policy(-1.0f), options);
+  EXPECT_EQ(a.episode_steps, b.episode_steps);
+  EXPECT_EQ(a.position_rmse_m, b.position_rmse_m);
+  options.seed = 6;
+  const auto c = evaluate_policy(environment, constant_policy(-1.0f), options);
+  EXPECT_NE(a.position_rmse_m, c.position_rmse_m) << "another seed gives other starts";
+  EXPECT_EQ(a.survival_rate, 0.0);
+  // Motors off from the paper's starts: out of the box below within about 0.6 s.
+  for (auto steps : a.episode_steps) {
+    EXPECT_GE(steps, 1u);
+    EXPECT_LE(steps, 80u);
+  }
+}
+
+TEST(Evaluation, TrainingConfigStartsAndLimitsDoNotChangeTheProtocol) {
+  config::EnvironmentConfig changed;
+  changed.mutable_initial_state()->set_position_range_m(0.01);
+  changed.mutable_initial_state()->set_hover_start_probability(1.0);
+  changed.mutable_termination()->set_position_limit_m(0.3);
+  EvaluationOptions options;
+  options.episodes = 10;
+  const auto paper = evaluate_policy(config::EnvironmentConfig{}, constant_policy(-1.0f), options);
+  const auto other = evaluate_policy(changed, constant_policy(-1.0f), options);
+  EXPECT_EQ(paper.episode_steps, other.episode_steps);
+}
+
+TEST(Evaluation, BadInputIsAClearError) {
+  const config::EnvironmentConfig environment;
+  EvaluationOptions options;
+  options.episodes = 0;
+  EXPECT_THROW(evaluate_policy(environment, constant_policy(0.0f), options), std::invalid_argument);
+  options.episodes = 3;
+  const BatchPolicy wrong = [](const Eigen::MatrixXf& obs, Eigen::MatrixXf& actions) {
+    actions.setZero(3, obs.cols());
+  };
+  EXPECT_THROW(evaluate_policy(environment, wrong, options), std::invalid_argument);
+  EXPECT_THROW(evaluate_policy(environment, BatchPolicy{}, options), std::invalid_argument);
+}
+
+TEST(Evaluation, NanActionsTerminateWithoutPoisoningTheStatistics) {
+  const config::EnvironmentConfig environment;
+  EvaluationOptions options;
+  options.episodes = 4;
+  const auto r = evaluate_policy(environment, constant_policy(std::nanf("")), options);
+  EXPECT_EQ(r.survival_rate, 0.0);
+  EXPECT_TRUE(std::isfinite(r.position_rmse_m)) << r.position_rmse_m;
+  EXPECT_TRUE(std::isfinite(r.xy_std[0])) << r.xy_std[0];
+}
+
+TEST(SummarizeEpisodes, SyntheticRolloutsGiveTheirMoments) {
+  // Episode 0 survives 4 steps at (0.1, 0.2, 0) then (0.3, -0.2, 0) alternating; episode 1 is
+  // terminated after 2 steps at (0, 0, 0.5).
+  EpisodeRecord survivor;
+  for (int k = 0; k < 4; ++k) {
+    survivor.position_m.push_back(k % 2 == 0 ? std::array<float, 3>{0.1f, 0.2f, 0.0f}
+                                             : std::array<float, 3>{0.3f, -0.2f, 0.0f});
+    survivor.speed_mps.push_back(1.0f);
+  }
+  EpisodeRecord fallen;
+  fallen.position_m = {{0.0f, 0.0f, 0.5f}, {0.0f, 0.0f, 0.5f}};
+  fallen.speed_mps = {4.0f, 4.0f};
+  fallen.termination = Termination::kPosition;
+  const auto r = summarize_episodes({survivor, fallen}, 4, true);
+  EXPECT_DOUBLE_EQ(r.survival_rate, 0.5);
+  EXPECT_DOUBLE_EQ(r.mean_episode_steps, 3.0);
+  // x: 0.1, 0.3, 0.1, 0.3, 0, 0 -> mean 0.8 / 6; y: 0.2, -0.2, 0.2, -0.2, 0, 0 -> mean 0.
+  const double mx = 0.8 / 6, var_x = (2 * 0.01 + 2 * 0.09) / 6 - mx * mx, var_y = 4 * 0.04 / 6;
+  EXPECT_NEAR(r.xy_mean[0], mx, 1e-7);
+  EXPECT_NEAR(r.xy_mean[1], 0.0, 1e-7);
+  EXPECT_NEAR(r.xy_cov[0], var_x, 1e-7);
+  EXPECT_NEAR(r.xy_cov[1], (2 * 0.02 - 2 * 0.06) / 6 - 0.0, 1e-7) << "cov xy";
+  EXPECT_NEAR(r.xy_cov[2], var_y, 1e-7);
+  EXPECT_NEAR(r.xy_std[0], std::sqrt(var_x), 1e-7);
+  EXPECT_NEAR(r.mean_speed_mps, 12.0 / 6, 1e-7);
+  const double mean_squared = (2 * 0.05 + 2 * 0.13 + 2 * 0.25) / 6;
+  EXPECT_NEAR(r.position_rmse_m, std::sqrt(mean_squared), 1e-7);
+  ASSERT_TRUE(r.final_position_error_m.has_value());
+  EXPECT_NEAR(*r.final_position_error_m, (std::sqrt(0.05) + std::sqrt(0.13)) / 2, 1e-7)
+      << "only the survivor's last (here: all 4) steps count";
+  EXPECT_EQ(r.termination_counts.at("none"), 1);
+  EXPECT_EQ(r.termination_counts.at("position"), 1);
+}
+
+TEST(SummarizeEpisodes, FinalErrorUsesTheLast100Steps) {
+  EpisodeRecord e;
+  for (int k = 0; k < 500; ++k) {
+    e.position_m.push_back({k < 400 ? 0.5f : 0.1f, 0.0f, 0.0f});
+    e.speed_mps.push_back(0.0f);
+  }
+  const auto r = summarize_episodes({e}, 500, false);
+  ASSERT_TRUE(r.final_position_error_m.has_value());
+  EXPECT_NEAR(*r.final_position_error_m, 0.1, 1e-6);
+  EXPECT_TRUE(r.trajectories_m.empty());
+}
+
+TEST(EvaluationJson, HoldsEveryFieldAndNullForAMissingFinalError) {
+  EpisodeRecord fallen;
+  fallen.position_m = {{0.0f, 0.0f, 0.7f}};
+  fallen.speed_mps = {1.0f};
+  fallen.termination = Termination::kPosition;
+  const auto j = to_json(summarize_episodes({fallen}, 500, true));
+  for (const char* key : {"episodes", "survival_rate", "mean_episode_steps", "position_rmse_m",
+                          "final_position_error_m", "xy_mean", "xy_std", "xy_cov", "mean_speed_mps", "episode_steps",
+                          "termination_counts", "trajectories_m"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  EXPECT_TRUE(j["final_position_error_m"].is_null());
+  EXPECT_EQ(j["xy_cov"].size(), 3u);
+  EXPECT_DOUBLE_EQ(j["trajectories_m"][0]["z"][0].get<double>(), 0.7);
+  const auto parsed = nlohmann::json::parse(j.dump());
+  EXPECT_EQ(parsed, j);
+}
+
+}  // namespace
+}  // namespace l2f
