@@ -239,14 +239,14 @@ class QuadrotorEnvironment {
   // The actor's observation with noise on p, R, v, w (FACTS section 2).
   void observe_actor(T* out, Rng& rng) const {
     observe_actor_clean(out);
-    const T stds[4] = {P_.position_noise_std_m, P_.orientation_noise_std, P_.linear_velocity_noise_std_mps,
-                       P_.angular_velocity_noise_std_radps};
-    const int begin[5] = {layout::kPosition, layout::kRotation, layout::kLinearVelocity, layout::kAngularVelocity,
-                          layout::kActorStateSize};
-    for (int g = 0; g < 4; ++g) {
-      if (stds[g] == T(0)) continue;
-      for (int i = begin[g]; i < begin[g + 1]; ++i) out[i] += T(rng.normal()) * stds[g];
-    }
+    float noise[layout::kActorStateSize];
+    rng.fill_normal(noise, layout::kActorStateSize);
+    for (int i = 0; i < 3; ++i) out[layout::kPosition + i] += T(noise[layout::kPosition + i]) * P_.position_noise_std_m;
+    for (int i = 0; i < 9; ++i) out[layout::kRotation + i] += T(noise[layout::kRotation + i]) * P_.orientation_noise_std;
+    for (int i = 0; i < 3; ++i)
+      out[layout::kLinearVelocity + i] += T(noise[layout::kLinearVelocity + i]) * P_.linear_velocity_noise_std_mps;
+    for (int i = 0; i < 3; ++i)
+      out[layout::kAngularVelocity + i] += T(noise[layout::kAngularVelocity + i]) * P_.angular_velocity_noise_std_radps;
   }
 
   // The actor's observation without noise.

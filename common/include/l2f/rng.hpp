@@ -76,6 +76,22 @@ class Rng {
   }
   double normal(double mean, double std) { return mean + std * normal(); }
 
+  // n standard normals in float precision, two per 64-bit draw (Box-Muller on 24-bit
+  // uniforms, tails cut at 5.8 sigma), for observation noise on the hot path. It keeps no
+  // cached value, so State stays the four words plus the double cache above.
+  void fill_normal(float* out, int n) {
+    constexpr float kTwoPi = 6.283185307179586f;
+    for (int i = 0; i < n; i += 2) {
+      const std::uint64_t r = next_u64();
+      const float u1 = static_cast<float>((r >> 40) + 1) * 0x1.0p-24f;  // (0, 1]
+      const float u2 = static_cast<float>((r >> 16) & 0xFFFFFFu) * 0x1.0p-24f;
+      const float radius = std::sqrt(-2.0f * std::log(u1));
+      const float angle = kTwoPi * u2;
+      out[i] = radius * std::cos(angle);
+      if (i + 1 < n) out[i + 1] = radius * std::sin(angle);
+    }
+  }
+
   const State& state() const { return state_; }
   void set_state(const State& state) { state_ = state; }
 
