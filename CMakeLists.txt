@@ -30,6 +30,11 @@ find_package(nlohmann_json REQUIRED)
 add_library(l2f_options INTERFACE)
 target_compile_features(l2f_options INTERFACE cxx_std_20)
 target_compile_options(l2f_options INTERFACE -Wall -Wextra)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 14)
+  # Known GCC 12 false positives in inlined library code: -Wmaybe-uninitialized inside
+  # avx512fintrin.h when Eigen vectorizes, and -Wrestrict in std::string (GCC bug 105329).
+  target_compile_options(l2f_options INTERFACE -Wno-maybe-uninitialized -Wno-restrict)
+endif()
 if(L2F_WERROR)
   target_compile_options(l2f_options INTERFACE -Werror)
 endif()
@@ -43,8 +48,9 @@ endif()
 
 include(${CMAKE_SOURCE_DIR}/cmake/L2fFolder.cmake)
 add_subdirectory(common)
-add_subdirectory(idl)
 add_subdirectory(learner)
+# After learner: the transitions converter speaks the replay buffer's StepRecord.
+add_subdirectory(idl)
 add_subdirectory(actor)
 add_subdirectory(evaluator)
 if(L2F_BUILD_BENCH)
