@@ -283,6 +283,16 @@ class QuadrotorEnvironment {
     }
   }
 
+  // Restores an episode in progress exactly (checkpoints).
+  void restore(const QuadrotorState<T>& state, const Disturbance<T>& disturbance, const T* history_oldest_first,
+               std::uint32_t step_count) {
+    state_ = state;
+    disturbance_ = disturbance;
+    history_.fill(T(0));
+    set_action_history(history_oldest_first);
+    step_ = step_count;
+  }
+
   const QuadrotorState<T>& state() const { return state_; }
   const Disturbance<T>& disturbance() const { return disturbance_; }
   const ActionHistory<T>& action_history() const { return history_; }

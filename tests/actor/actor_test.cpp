@@ -1,0 +1,141 @@
+// Actor tests: what the actor hands its adder is exactly what its environments did.
+#include "l2f/actor/actor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <map>
+#include <tuple>
+
+#include "l2f/config.hpp"
+
+namespace l2f::actor {
+namespace {
+
+EnvironmentParameters<float> parameters() { return environment_parameters<float>(config::EnvironmentConfig{}); }
+
+// A policy that records what it saw and answers a fixed action pattern.
+struct RecordingPolicy {
+  std::vector<Eigen::MatrixXf> seen;
+  float level = 0.3f;
+  std::shared_ptr<VersionedPolicy> make(std::uint64_t version) {
+    auto p = std::make_shared<VersionedPolicy>();
+    p->version = version;
+    p->act = [this](const Eigen::MatrixXf& obs, Eigen::MatrixXf& actions) {
+      seen.push_back(obs);
+      actions.setConstant(level);
+    };
+    return p;
+  }
+};
+
+TEST(QuadrotorActor, RequiresAPolicy) {
+  VectorAdder adder;
+  QuadrotorActor actor(parameters(), ActorOptions{}, adder);
+  EXPECT_FALSE(actor.has_policy());
+  EXPECT_THROW(actor.step(), std::logic_error);
+}
+
+TEST(QuadrotorActor, RecordsMatchWhatThePolicySaw) {
+  VectorAdder adder;
+  ActorOptions options;
+  options.actor_id = 3;
+  options.environments = 4;
+  options.seed = 9;
+  QuadrotorActor actor(parameters(), options, adder);
+  RecordingPolicy policy;
+  actor.set_policy(policy.make(7));
+  EXPECT_EQ(actor.policy_version(), 7u);
+  const int steps = 300;
+  for (int t = 0; t < steps; ++t) actor.step();
+  ASSERT_EQ(adder.steps.size(), static_cast<std::size_t>(steps * 4));
+  ASSERT_EQ(policy.seen.size(), static_cast<std::size_t>(steps));
+
+  // Rebuilds each observation's action history from the episode's own earlier actions.
+  std::map<std::pair<std::uint32_t, std::uint64_t>, std::vector<std::array<float, 4>>> episode_actions;
+  std::map<std::uint32_t, std::uint64_t> last_episode;
+  int finals = 0;
+  for (std::size_t k = 0; k < adder.steps.size(); ++k) {
+    const auto& r = adder.steps[k];
+    const int t = static_cast<int>(k / 4);
+    const auto env = static_cast<Eigen::Index>(k % 4);
+    ASSERT_EQ(r.actor_id, 3u);
+    ASSERT_EQ(r.env_id, static_cast<std::uint32_t>(env));
+    const Eigen::VectorXf seen = policy.seen[static_cast<std::size_t>(t)].col(env);
+    for (int i = 0; i < 18; ++i) ASSERT_EQ(r.actor_state[i], seen(i)) << "actor state value " << i << " record " << k;
+    auto& actions = episode_actions[{r.env_id, r.episode_id}];
+    ASSERT_EQ(r.step_in_episode, actions.size()) << "step index in episode, record " << k;
+    if (actions.empty() && last_episode.count(r.env_id)) {
+      ASSERT_EQ(r.episode_id, last_episode[r.env_id] + 1) << "episode ids rise by one";
+    }
+    last_episode[r.env_id] = r.episode_id;
+    for (int slot = 0; slot < 32; ++slot) {
+      const int back = 32 - slot;  // slot 31 is the previous action
+      const int index = static_cast<int>(actions.size()) - back;
+      for (int c = 0; c < 4; ++c) {
+        const float expected = index >= 0 ? actions[static_cast<std::size_t>(index)][c] : r.initial_history_action;
+        ASSERT_EQ(seen(18 + 4 * slot + c), expected) << "history slot " << slot << " motor " << c << " record " << k;
+      }
+    }
+    for (float a : r.action) ASSERT_TRUE(a >= -1 && a <= 1) << "action outside [-1, 1]: " << a;
+    actions.push_back(r.action);
+    EXPECT_FALSE(r.terminated && r.truncated);
+    finals += r.terminated || r.truncated;
+    EXPECT_FLOAT_EQ(r.reward, 1.0f);
+  }
+  // A constant 0.3 action plus noise falls out of the box within a few hundred steps.
+  EXPECT_GT(finals, 0) << "no episode ended in " << steps << " steps";
+  const auto stats = actor.take_statistics();
+  EXPECT_EQ(stats.steps, static_cast<std::uint64_t>(steps * 4));
+  EXPECT_EQ(stats.episodes, static_cast<std::uint64_t>(finals));
+}
+
+TEST(QuadrotorActor, NextStateOfNonFinalStepIsTheNextRecord) {
+  VectorAdder adder;
+  ActorOptions options;
+  options.environments = 1;
+  QuadrotorActor actor(parameters(), options, adder);
+  RecordingPolicy policy;
+  actor.set_policy(policy.make(1));
+  for (int t = 0; t < 200; ++t) actor.step();
+  for (std::size_t k = 0; k + 1 < adder.steps.size(); ++k) {
+    const auto& r = adder.steps[k];
+    const auto& next = adder.steps[k + 1];
+    if (r.terminated || r.truncated) {
+      EXPECT_EQ(next.step_in_episode, 0u);
+      EXPECT_NE(r.next_critic_observation, (std::array<float, 30>{})) << "final step without its next state";
+    } else {
+      EXPECT_EQ(next.episode_id, r.episode_id);
+      EXPECT_EQ(next.step_in_episode, r.step_in_episode + 1);
+    }
+  }
+}
+
+TEST(QuadrotorActor, SameSeedSameRecordsAndRestoreContinuesExactly) {
+  VectorAdder a, b;
+  ActorOptions options;
+  options.environments = 2;
+  options.seed = 4;
+  RecordingPolicy pa, pb;
+  QuadrotorActor actor_a(parameters(), options, a);
+  actor_a.set_policy(pa.make(1));
+  for (int t = 0; t < 150; ++t) actor_a.step();
+  const auto saved = actor_a.save_state();
+  const auto saved_rng = actor_a.exploration_rng().state();
+  for (int t = 0; t < 150; ++t) actor_a.step();
+
+  QuadrotorActor actor_b(parameters(), options, b);
+  actor_b.set_policy(pb.make(1));
+  actor_b.restore_state(saved, saved_rng);
+  for (int t = 0; t < 150; ++t) actor_b.step();
+  ASSERT_EQ(b.steps.size(), 300u);
+  for (std::size_t k = 0; k < b.steps.size(); ++k) {
+    const auto& x = a.steps[300 + k];
+    const auto& y = b.steps[k];
+    ASSERT_EQ(x.actor_state, y.actor_state) << "record " << k << " after restore";
+    ASSERT_EQ(x.action, y.action) << "record " << k << " after restore";
+    ASSERT_EQ(x.episode_id, y.episode_id);
+  }
+}
+
+}  // namespace
+}  // namespace l2f::actor
