@@ -16,3 +16,6 @@ target_include_directories(l2f_common PUBLIC
 target_link_libraries(l2f_common
   PUBLIC l2f_options Eigen3::Eigen protobuf::libprotobuf spdlog::spdlog Threads::Threads
          CycloneDDS::ddsc nlohmann_json::nlohmann_json)
+# The DDS participant factory finds deploy/cyclonedds/loopback.xml in the source tree when no
+# installed copy and no CYCLONEDDS_URI exist (l2f/dds/config.hpp).
+target_compile_definitions(l2f_common PRIVATE L2F_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -1,0 +1,149 @@
+#include "l2f/dds/entity.hpp"
+
+#include <limits>
+#include <utility>
+
+#include "l2f/dds/config.hpp"
+
+namespace l2f::dds {
+namespace {
+
+dds_entity_t create_participant(dds_domainid_t domain_id) {
+  // The configuration must be in the environment before Cyclone creates the domain.
+  ensure_cyclonedds_uri();
+  return check(dds_create_participant(domain_id, nullptr, nullptr), "dds_create_participant");
+}
+
+// Waits on a fresh waitset for `status` of `entity` until satisfied() or the deadline.
+template <typename Satisfied>
+bool wait_for_status(dds_entity_t entity, std::uint32_t status, std::chrono::nanoseconds timeout,
+                     Satisfied&& satisfied) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  check(dds_set_status_mask(entity, status), "dds_set_status_mask");
+  Entity waitset(check(dds_create_waitset(check(dds_get_participant(entity), "dds_get_participant")),
+                       "dds_create_waitset"));
+  check(dds_waitset_attach(waitset.get(), entity, entity), "dds_waitset_attach");
+  while (!satisfied()) {
+    const auto left = deadline - std::chrono::steady_clock::now();
+    if (left <= std::chrono::nanoseconds::zero()) return false;
+    check(dds_waitset_wait(waitset.get(), nullptr, 0, to_dds_duration(left)), "dds_waitset_wait");
+  }
+  return true;
+}
+
+}  // namespace
+
+dds_duration_t to_dds_duration(std::chrono::nanoseconds duration) noexcept {
+  if (duration.count() < 0 || duration == std::chrono::nanoseconds::max()) return DDS_INFINITY;
+  return static_cast<dds_duration_t>(duration.count());
+}
+
+Entity::~Entity() { reset(); }
+Entity::Entity(Entity&& other) noexcept : handle_(std::exchange(other.handle_, 0)) {}
+Entity& Entity::operator=(Entity&& other) noexcept {
+  if (this != &other) {
+    reset();
+    handle_ = std::exchange(other.handle_, 0);
+  }
+  return *this;
+}
+void Entity::reset() noexcept {
+  // A child already deleted with its parent answers "already deleted": nothing to do then.
+  if (handle_ > 0) dds_delete(handle_);
+  handle_ = 0;
+}
+
+Participant::Participant(dds_domainid_t domain_id) : Entity(create_participant(domain_id)) {}
+
+Topic::Topic(const Participant& participant, const dds_topic_descriptor_t& descriptor, const std::string& name,
+             const Qos& qos)
+    : Entity(check(dds_create_topic(participant.get(), &descriptor, name.c_str(), qos.get(), nullptr),
+                   "dds_create_topic")) {}
+
+Writer::Writer(const Participant& participant, const Topic& topic, const Qos& qos)
+    : Entity(check(dds_create_writer(participant.get(), topic.get(), qos.get(), nullptr), "dds_create_writer")) {}
+
+void Writer::write(const void* sample) const { check(dds_write(get(), sample), "dds_write"); }
+
+void Writer::write(const void* sample, dds_time_t source_timestamp) const {
+  check(dds_write_ts(get(), sample, source_timestamp), "dds_write_ts");
+}
+
+bool Writer::try_write(const void* sample) const {
+  const dds_return_t rc = dds_write(get(), sample);
+  if (rc == DDS_RETCODE_TIMEOUT) return false;
+  check(rc, "dds_write");
+  return true;
+}
+
+std::uint32_t Writer::matched_readers() const {
+  dds_publication_matched_status_t status;
+  check(dds_get_publication_matched_status(get(), &status), "dds_get_publication_matched_status");
+  return status.current_count;
+}
+
+bool Writer::wait_for_readers(std::uint32_t count, std::chrono::nanoseconds timeout) const {
+  return wait_for_status(get(), DDS_PUBLICATION_MATCHED_STATUS, timeout,
+                         [&] { return matched_readers() >= count; });
+}
+
+bool Writer::wait_for_acknowledgments(std::chrono::nanoseconds timeout) const {
+  const dds_return_t rc = dds_wait_for_acks(get(), to_dds_duration(timeout));
+  if (rc == DDS_RETCODE_TIMEOUT) return false;
+  check(rc, "dds_wait_for_acks");
+  return true;
+}
+
+Reader::Reader(const Participant& participant, const Topic& topic, const Qos& qos)
+    : Entity(check(dds_create_reader(participant.get(), topic.get(), qos.get(), nullptr), "dds_create_reader")) {}
+
+std::uint32_t Reader::matched_writers() const {
+  dds_subscription_matched_status_t status;
+  check(dds_get_subscription_matched_status(get(), &status), "dds_get_subscription_matched_status");
+  return status.current_count;
+}
+
+bool Reader::wait_for_writers(std::uint32_t count, std::chrono::nanoseconds timeout) const {
+  return wait_for_status(get(), DDS_SUBSCRIPTION_MATCHED_STATUS, timeout,
+                         [&] { return matched_writers() >= count; });
+}
+
+void Reader::return_loan(void** samples, std::int32_t count) const noexcept {
+  if (count > 0) dds_return_loan(get(), samples, count);
+}
+
+ReadCondition::ReadCondition(const Reader& reader, std::uint32_t mask)
+    : Entity(check(dds_create_readcondition(reader.get(), mask), "dds_create_readcondition")) {}
+
+GuardCondition::GuardCondition(const Participant& participant)
+    : Entity(check(dds_create_guardcondition(participant.get()), "dds_create_guardcondition")) {}
+
+void GuardCondition::trigger() const { check(dds_set_guardcondition(get(), true), "dds_set_guardcondition"); }
+void GuardCondition::clear() const { check(dds_set_guardcondition(get(), false), "dds_set_guardcondition"); }
+bool GuardCondition::triggered() const {
+  bool value = false;
+  check(dds_read_guardcondition(get(), &value), "dds_read_guardcondition");
+  return value;
+}
+
+WaitSet::WaitSet(const Participant& participant)
+    : Entity(check(dds_create_waitset(participant.get()), "dds_create_waitset")) {}
+
+void WaitSet::attach(const Entity& condition, dds_attach_t token) const {
+  check(dds_waitset_attach(get(), condition.get(), token), "dds_waitset_attach");
+}
+
+void WaitSet::detach(const Entity& condition) const {
+  check(dds_waitset_detach(get(), condition.get()), "dds_waitset_detach");
+}
+
+std::size_t WaitSet::wait(std::chrono::nanoseconds timeout, std::span<dds_attach_t> triggered) const {
+  return static_cast<std::size_t>(
+      check(dds_waitset_wait(get(), triggered.data(), triggered.size(), to_dds_duration(timeout)), "dds_waitset_wait"));
+}
+
+std::size_t WaitSet::wait(std::chrono::nanoseconds timeout) const {
+  return static_cast<std::size_t>(check(dds_waitset_wait(get(), nullptr, 0, to_dds_duration(timeout)), "dds_waitset_wait"));
+}
+
+}  // namespace l2f::dds

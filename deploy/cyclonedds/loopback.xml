@@ -1,0 +1,40 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Cyclone DDS 0.10 configuration for every l2f process, script and test on one host (the
+  default; l2f's participant factory sets CYCLONEDDS_URI to this file when it is unset, so no
+  process ever runs with Cyclone's built-in default of the external interface plus multicast).
+  Use: CYCLONEDDS_URI=file://$PWD/deploy/cyclonedds/loopback.xml
+  Facts behind each setting: /work/shared/reference/DDS-NOTES.md.
+-->
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain Id="any">
+    <General>
+      <!-- Loopback only, unicast only: nothing leaves the host. -->
+      <Interfaces>
+        <NetworkInterface name="lo"/>
+      </Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+      <!-- Larger datagrams than the 14720 B default: a 55 kB policy snapshot or a batch of
+           transitions goes in a few sends instead of dozens (loopback's MTU is 64 KiB). -->
+      <MaxMessageSize>65500B</MaxMessageSize>
+    </General>
+    <Discovery>
+      <!-- With multicast off, processes find each other only through unicast ports derived from
+           participant indices: "auto" picks a free one (0.10's default "none" never meets). -->
+      <ParticipantIndex>auto</ParticipantIndex>
+      <!-- 0.10 allows this many processes per host and domain (not one more); every discovery
+           packet goes to each index's port, so keep it modest. -->
+      <MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>
+      <Peers>
+        <Peer Address="127.0.0.1"/>
+      </Peers>
+    </Discovery>
+    <Internal>
+      <!-- A writer blocks when its unacknowledged data passes WhcHigh (default 500 kB): a few MB
+           keep a fast actor streaming transitions while the learner acknowledges. -->
+      <Watermarks>
+        <WhcHigh>4MB</WhcHigh>
+      </Watermarks>
+    </Internal>
+  </Domain>
+</CycloneDDS>

@@ -1,0 +1,31 @@
+#include "l2f/idl/topics.hpp"
+
+namespace l2f::idl {
+
+dds::Qos transitions_qos() { return dds::back_pressure_stream_qos(kTransitionBatchesInFlight, std::chrono::seconds(1)); }
+dds::Qos policy_qos() { return dds::latest_value_qos(); }
+dds::Qos metrics_qos() { return dds::events_qos(kEventsDepth, dds::Delivery::kReliable); }
+dds::Qos run_config_qos() { return dds::latest_value_qos(); }
+dds::Qos status_qos(std::chrono::nanoseconds liveliness_lease) {
+  auto qos = dds::events_qos(kEventsDepth, dds::Delivery::kReliable);
+  qos.liveliness_automatic(liveliness_lease);
+  return qos;
+}
+
+dds::Topic transitions_topic(const dds::Participant& participant) {
+  return dds::Topic(participant, l2f_wire_TransitionBatch_desc, kTransitionsTopic, transitions_qos());
+}
+dds::Topic policy_topic(const dds::Participant& participant) {
+  return dds::Topic(participant, l2f_msg_dds__PolicySnapshot__desc, kPolicyTopic, policy_qos());
+}
+dds::Topic metrics_topic(const dds::Participant& participant) {
+  return dds::Topic(participant, l2f_wire_Metrics_desc, kMetricsTopic, metrics_qos());
+}
+dds::Topic run_config_topic(const dds::Participant& participant) {
+  return dds::Topic(participant, l2f_wire_RunConfiguration_desc, kRunConfigTopic, run_config_qos());
+}
+dds::Topic status_topic(const dds::Participant& participant) {
+  return dds::Topic(participant, l2f_wire_Status_desc, kStatusTopic, status_qos());
+}
+
+}  // namespace l2f::idl
