@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Starts actor processes in the background; they take the environment from the learner.
+#   deploy/start-actors.sh --run-dir D [--count A] [--envs N] [--seed S] [--first-id K] [--domain-id X] [--nice N]
+# On another host: point CYCLONEDDS_URI at deploy/cyclonedds/multihost.xml with the learner's
+# host as a peer, and give each host its own --first-id.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+run_dir="" count=1 envs=1 seed=0 first_id=0 niceness=0 args=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --run-dir) run_dir="$2"; shift 2 ;;
+    --count) count="$2"; shift 2 ;;
+    --envs) envs="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    --first-id) first_id="$2"; shift 2 ;;
+    --nice) niceness="$2"; shift 2 ;;
+    --domain-id) args+=("$1" "$2"); shift 2 ;;
+    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
+    *) l2f_die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
+[[ "$count" =~ ^[0-9]+$ && "$count" -ge 1 ]] || l2f_die "--count must be a positive integer, got '$count'"
+for ((k = 0; k < count; ++k)); do
+  id=$((first_id + k))
+  l2f_start "actor-$id" "$run_dir" nice -n "$niceness" "$L2F_BIN/l2f-actor" --actor-id "$id" --envs "$envs" \
+    --seed "$((seed * 1000 + id))" "${args[@]}"
+done

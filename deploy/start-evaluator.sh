@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Starts the evaluator in follow mode in the background, at lower CPU priority by default so it
+# does not slow training.
+#   deploy/start-evaluator.sh --run-dir D [--every-steps K] [--nice N] [--domain-id X]
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+run_dir="" every=200000 niceness=10 args=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --run-dir) run_dir="$2"; shift 2 ;;
+    --every-steps) every="$2"; shift 2 ;;
+    --nice) niceness="$2"; shift 2 ;;
+    --domain-id) args+=("$1" "$2"); shift 2 ;;
+    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    *) l2f_die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
+l2f_start evaluator "$run_dir" nice -n "$niceness" "$L2F_BIN/l2f-evaluator" --follow --run-dir "$run_dir" \
+  --every-steps "$every" "${args[@]}"

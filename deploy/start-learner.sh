@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Starts the learner in the background.
+#   deploy/start-learner.sh --run-dir D [--config F] [--steps N] [--seed S] [--domain-id X] [--resume]
+# The DDS configuration comes from CYCLONEDDS_URI (default deploy/cyclonedds/loopback.xml).
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+run_dir="" config="$L2F_ROOT/deploy/configs/paper.textproto" args=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --run-dir) run_dir="$2"; shift 2 ;;
+    --config) config="$2"; shift 2 ;;
+    --steps|--seed|--domain-id) args+=("$1" "$2"); shift 2 ;;
+    --resume) args+=(--resume); shift ;;
+    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    *) l2f_die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
+l2f_start learner "$run_dir" "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" "${args[@]}"

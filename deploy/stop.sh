@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Stops what the start scripts started for a run (by their recorded process ids): actors and
+# evaluator first, the learner last so it checkpoints after the final data.
+#   deploy/stop.sh --run-dir D [--timeout S]
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+run_dir="" timeout=60
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --run-dir) run_dir="$2"; shift 2 ;;
+    --timeout) timeout="$2"; shift 2 ;;
+    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    *) l2f_die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
+[[ -d "$run_dir/pids" ]] || { echo "nothing running for $run_dir"; exit 0; }
+shopt -s nullglob
+for f in "$run_dir"/pids/actor-*.pid "$run_dir"/pids/evaluator.pid "$run_dir"/pids/monitor*.pid; do
+  l2f_stop_pid_file "$f" "$timeout"
+done
+l2f_stop_pid_file "$run_dir/pids/learner.pid" "$timeout"
+echo "stopped $run_dir"
