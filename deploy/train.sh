@@ -1,0 +1,99 @@
+#!/usr/bin/env bash
+# The main job: installs and builds (deploy/setup.sh), then trains with the learner, actors and
+# evaluator as separate processes over DDS on loopback, shows progress, and leaves
+# runs/<run-id>/ with config.textproto, logs/, metrics.jsonl, policy.pb, checkpoint.pb and
+# eval.json. Ctrl-C stops every process cleanly and leaves a resumable checkpoint.
+#   deploy/train.sh [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
+#                   [--every-steps K] [--no-evaluator] [--run-dir D]
+#   deploy/train.sh --resume runs/<run-id> [--steps S]
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
+actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/paper.textproto" resume="" every=250000
+evaluator=1 run_dir=""
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --actors) actors="$2"; shift 2 ;;
+    --envs) envs="$2"; shift 2 ;;
+    --steps) steps="$2"; shift 2 ;;
+    --config) config="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    --resume) resume="$2"; shift 2 ;;
+    --every-steps) every="$2"; shift 2 ;;
+    --no-evaluator) evaluator=0; shift ;;
+    --run-dir) run_dir="$2"; shift 2 ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    *) l2f_die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+for v in actors envs seed every; do
+  [[ "${!v}" =~ ^[0-9]+$ ]] || l2f_die "--${v/every/every-steps} must be a non-negative integer, got '${!v}'"
+done
+[[ -z "$steps" || "$steps" =~ ^[0-9]+$ ]] || l2f_die "--steps must be a positive integer, got '$steps'"
+(( actors >= 1 && envs >= 1 )) || l2f_die "--actors and --envs must be at least 1"
+
+"$L2F_ROOT/deploy/setup.sh" >/dev/null
+
+learner_args=()
+if [[ -n "$resume" ]]; then
+  run_dir="$(cd "$resume" && pwd)" || l2f_die "no run directory '$resume'"
+  [[ -f "$run_dir/config.textproto" ]] || l2f_die "$run_dir has no config.textproto: not a run directory"
+  config="$run_dir/config.textproto"
+  learner_args+=(--resume)
+else
+  [[ -f "$config" ]] || l2f_die "no config file '$config'"
+  if [[ -z "$run_dir" ]]; then
+    run_dir="$L2F_ROOT/runs/$(date +%Y%m%d-%H%M%S)-seed$seed"
+  fi
+  mkdir -p "$run_dir"
+  cp "$config" "$run_dir/config.textproto"
+  config="$run_dir/config.textproto"
+fi
+[[ -n "$steps" ]] && learner_args+=(--steps "$steps")
+# A domain of its own per run, so two runs on one host never meet (ports 7400 + 250 d, d <= 232).
+domain="${L2F_DOMAIN_ID:-$(( ($$ % 180) + 40 ))}"
+echo "run directory: $run_dir (DDS domain $domain, $CYCLONEDDS_URI)"
+
+stopping=0
+stop_all() {
+  stopping=1
+  echo "stopping (the learner writes a checkpoint) ..."
+  "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
+  echo "resume with: deploy/train.sh --resume $run_dir"
+  exit 130
+}
+trap stop_all INT TERM
+
+"$L2F_ROOT/deploy/start-learner.sh" --run-dir "$run_dir" --config "$config" --seed "$seed" --domain-id "$domain" \
+  "${learner_args[@]}"
+l2f_start monitor-json "$run_dir" sh -c "exec '$L2F_BIN/l2f-monitor' --json --domain-id $domain >> '$run_dir/metrics.jsonl'"
+"$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain"
+if (( evaluator )); then
+  "$L2F_ROOT/deploy/start-evaluator.sh" --run-dir "$run_dir" --every-steps "$every" --domain-id "$domain"
+fi
+l2f_start monitor "$run_dir" "$L2F_BIN/l2f-monitor" --domain-id "$domain" --plain
+tail -n +1 -F "$run_dir/logs/monitor.log" 2>/dev/null &
+tail_pid=$!
+
+learner_pid="$(cat "$run_dir/pids/learner.pid")"
+status=0
+wait "$learner_pid" || status=$?
+kill "$tail_pid" 2>/dev/null || true
+rm -f "$run_dir/pids/learner.pid"
+(( stopping )) && exit 130
+"$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
+if (( status != 0 )); then
+  echo "the learner failed (exit $status); see $run_dir/logs/learner.log" >&2
+  tail -n 20 "$run_dir/logs/learner.log" >&2 || true
+  exit "$status"
+fi
+
+echo "final evaluation (FACTS section 9, 100 episodes) ..."
+"$L2F_BIN/l2f-evaluator" --policy "$run_dir/policy.pb" --benchmark hover --episodes 100 --out "$run_dir/eval.json" \
+  >>"$run_dir/logs/final-evaluation.log" 2>&1 || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }
+python3 - "$run_dir/eval.json" <<'PY' 2>/dev/null || cat "$run_dir/eval.json"
+import json, sys
+r = json.load(open(sys.argv[1]))
+keys = ["survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"]
+print(json.dumps({k: r.get(k) for k in keys}))
+PY
+echo "done: $run_dir"
