@@ -63,8 +63,9 @@ stop_all() {
 }
 trap stop_all INT TERM
 
-"$L2F_ROOT/deploy/start-learner.sh" --run-dir "$run_dir" --config "$config" --seed "$seed" --domain-id "$domain" \
-  "${learner_args[@]}"
+# Started here (not through start-learner.sh) so that this shell can wait for its exit status.
+l2f_start learner "$run_dir" "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
+  --domain-id "$domain" "${learner_args[@]}"
 l2f_start monitor-json "$run_dir" sh -c "exec '$L2F_BIN/l2f-monitor' --json --domain-id $domain >> '$run_dir/metrics.jsonl'"
 "$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain"
 if (( evaluator )); then
