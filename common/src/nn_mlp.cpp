@@ -1,0 +1,191 @@
+// Dense-layer forward and backward passes (common/include/l2f/nn/mlp.hpp).
+#include "l2f/nn/mlp.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+namespace l2f::nn {
+
+template <typename T>
+void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
+  const auto layers = static_cast<std::size_t>(network.layer_count());
+  if (pre_activation.size() != layers) {
+    pre_activation.resize(layers);
+    output.resize(layers);
+    delta.resize(layers);
+  }
+  int widest_input = 0;
+  for (std::size_t l = 0; l < layers; ++l) {
+    const auto& layer = network.layer(static_cast<int>(l));
+    pre_activation[l].resize(layer.output_size, batch_size);
+    output[l].resize(layer.output_size, batch_size);
+    delta[l].resize(layer.output_size, batch_size);
+    widest_input = std::max(widest_input, layer.input_size);
+  }
+  // Sized for the widest layer input; backward() views it through Maps of each layer's shape.
+  propagated.resize(widest_input, batch_size);
+  batch = batch_size;
+}
+
+template <typename T>
+Mlp<T>::Mlp(int input_size, const std::vector<LayerSpec>& layers) : input_size_(input_size) {
+  if (input_size < 1) throw std::invalid_argument("Mlp: input size " + std::to_string(input_size) + " < 1");
+  if (layers.empty()) throw std::invalid_argument("Mlp: no layers");
+  Eigen::Index offset = 0;
+  int in = input_size;
+  for (const auto& spec : layers) {
+    if (spec.output_size < 1)
+      throw std::invalid_argument("Mlp: layer " + std::to_string(layers_.size()) + " output size " +
+                                  std::to_string(spec.output_size) + " < 1");
+    layers_.push_back(Layer{in, spec.output_size, spec.activation, offset});
+    offset += static_cast<Eigen::Index>(in) * spec.output_size + spec.output_size;
+    in = spec.output_size;
+  }
+  parameters_ = Vector::Zero(offset);
+}
+
+template <typename T>
+bool Mlp<T>::same_architecture(const Mlp& other) const {
+  if (input_size_ != other.input_size_ || layers_.size() != other.layers_.size()) return false;
+  for (std::size_t l = 0; l < layers_.size(); ++l) {
+    const auto &a = layers_[l], &b = other.layers_[l];
+    if (a.output_size != b.output_size || a.activation != b.activation) return false;
+  }
+  return true;
+}
+
+template <typename T>
+typename Mlp<T>::MatrixMap Mlp<T>::weights(int l) {
+  const auto& L = layer(l);
+  return MatrixMap(parameters_.data() + L.offset, L.output_size, L.input_size);
+}
+template <typename T>
+typename Mlp<T>::ConstMatrixMap Mlp<T>::weights(int l) const {
+  const auto& L = layer(l);
+  return ConstMatrixMap(parameters_.data() + L.offset, L.output_size, L.input_size);
+}
+template <typename T>
+typename Mlp<T>::VectorMap Mlp<T>::biases(int l) {
+  const auto& L = layer(l);
+  return VectorMap(parameters_.data() + L.offset + Eigen::Index(L.input_size) * L.output_size, L.output_size);
+}
+template <typename T>
+typename Mlp<T>::ConstVectorMap Mlp<T>::biases(int l) const {
+  const auto& L = layer(l);
+  return ConstVectorMap(parameters_.data() + L.offset + Eigen::Index(L.input_size) * L.output_size, L.output_size);
+}
+
+template <typename T>
+void Mlp<T>::initialize(Rng& rng) {
+  for (int l = 0; l < layer_count(); ++l) {
+    const double bound = 1.0 / std::sqrt(static_cast<double>(layer(l).input_size));
+    auto W = weights(l);
+    // Column-major order over W, then b: fixed, so a seed gives the same network everywhere.
+    for (Eigen::Index i = 0; i < W.size(); ++i) W.data()[i] = T(rng.uniform(-bound, bound));
+    auto b = biases(l);
+    for (Eigen::Index i = 0; i < b.size(); ++i) b[i] = T(rng.uniform(-bound, bound));
+  }
+}
+
+template <typename T>
+const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws) const {
+  if (input.rows() != input_size_)
+    throw std::invalid_argument("Mlp::forward: input has " + std::to_string(input.rows()) + " rows, expected " +
+                                std::to_string(input_size_));
+  const Eigen::Index batch = input.cols();
+  // Resizing to the shape a buffer already has is free, so this allocates only on a new shape.
+  ws.prepare(*this, batch);
+  for (int l = 0; l < layer_count(); ++l) {
+    const auto li = static_cast<std::size_t>(l);
+    Matrix& z = ws.pre_activation[li];
+    if (l == 0)
+      z.noalias() = weights(l) * input;
+    else
+      z.noalias() = weights(l) * ws.output[li - 1];
+    z.colwise() += biases(l);
+    auto y = ws.output[li].array();
+    apply_activation<T>(layers_[li].activation, z.array(), y);
+  }
+  return ws.output.back();
+}
+
+template <typename T>
+void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws,
+                      const Eigen::Ref<const Matrix>& output_gradient, Vector* parameter_gradient, bool accumulate,
+                      Matrix* input_gradient, int input_gradient_first_row) const {
+  const Eigen::Index batch = input.cols();
+  if (ws.batch != batch || ws.output.size() != layers_.size())
+    throw std::logic_error("Mlp::backward: workspace does not hold a forward pass of this batch");
+  if (output_gradient.rows() != output_size() || output_gradient.cols() != batch)
+    throw std::invalid_argument("Mlp::backward: output gradient is " + std::to_string(output_gradient.rows()) + " x " +
+                                std::to_string(output_gradient.cols()) + ", expected " +
+                                std::to_string(output_size()) + " x " + std::to_string(batch));
+  if (input_gradient_first_row < 0 || input_gradient_first_row >= input_size_)
+    throw std::invalid_argument("Mlp::backward: input gradient first row out of range");
+  if (parameter_gradient != nullptr) {
+    if (!accumulate)
+      parameter_gradient->resize(parameters_.size());
+    else if (parameter_gradient->size() == 0)
+      parameter_gradient->setZero(parameters_.size());
+    else if (parameter_gradient->size() != parameters_.size())
+      throw std::invalid_argument("Mlp::backward: accumulated gradient has the wrong size");
+  }
+  for (int l = layer_count() - 1; l >= 0; --l) {
+    const auto li = static_cast<std::size_t>(l);
+    const auto& L = layers_[li];
+    Matrix& delta = ws.delta[li];
+    // delta_l = dL/dy_l * f'(z_l); dL/dy_l is the output gradient for the last layer, else what
+    // the layer above propagated.
+    auto d = delta.array();
+    if (l == layer_count() - 1) {
+      activation_backward<T>(L.activation, ws.pre_activation[li].array(), ws.output[li].array(),
+                             output_gradient.array(), d);
+    } else {
+      Eigen::Map<const Matrix> dy(ws.propagated.data(), L.output_size, batch);
+      activation_backward<T>(L.activation, ws.pre_activation[li].array(), ws.output[li].array(), dy.array(), d);
+    }
+    if (parameter_gradient != nullptr) {
+      MatrixMap dW(parameter_gradient->data() + L.offset, L.output_size, L.input_size);
+      VectorMap db(parameter_gradient->data() + L.offset + Eigen::Index(L.input_size) * L.output_size,
+                   L.output_size);
+      if (l == 0) {
+        if (accumulate)
+          dW.noalias() += delta * input.transpose();
+        else
+          dW.noalias() = delta * input.transpose();
+      } else {
+        if (accumulate)
+          dW.noalias() += delta * ws.output[li - 1].transpose();
+        else
+          dW.noalias() = delta * ws.output[li - 1].transpose();
+      }
+      if (accumulate)
+        db.noalias() += delta.rowwise().sum();
+      else
+        db.noalias() = delta.rowwise().sum();
+    }
+    if (l > 0) {
+      Eigen::Map<Matrix> dy_below(ws.propagated.data(), L.input_size, batch);
+      dy_below.noalias() = weights(l).transpose() * delta;
+    } else if (input_gradient != nullptr) {
+      const int rows = input_size_ - input_gradient_first_row;
+      input_gradient->resize(rows, batch);
+      input_gradient->noalias() = weights(0).rightCols(rows).transpose() * delta;
+    }
+  }
+}
+
+template class Mlp<float>;
+template class Mlp<double>;
+template struct MlpWorkspace<float>;
+template struct MlpWorkspace<double>;
+
+MlpFunction::MlpFunction(Mlp<float> network) : network_(std::move(network)) {}
+
+void MlpFunction::operator()(const Eigen::MatrixXf& inputs, Eigen::MatrixXf& outputs) {
+  outputs = network_.forward(inputs, workspace_);
+}
+
+}  // namespace l2f::nn
