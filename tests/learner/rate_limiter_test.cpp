@@ -9,9 +9,9 @@
 namespace l2f::learner {
 namespace {
 
-TEST(UpdateSchedule, DueEqualsCountingTheSingleProcessLoop) {
-  for (const UpdateSchedule s : {UpdateSchedule{15000, 10}, UpdateSchedule{30000, 20}, UpdateSchedule{0, 1},
-                                 UpdateSchedule{7, 3}, UpdateSchedule{0, 10}}) {
+TEST(IntervalSchedule, DueEqualsCountingTheSingleProcessLoop) {
+  for (const IntervalSchedule s : {IntervalSchedule{15000, 10}, IntervalSchedule{30000, 20}, IntervalSchedule{0, 1},
+                                 IntervalSchedule{7, 3}, IntervalSchedule{0, 10}}) {
     std::uint64_t counted = 0;
     for (std::uint64_t step = 0; step < 40000; ++step) {
       ASSERT_EQ(s.due(step), counted) << "due(" << step << ") with warmup " << s.warmup_steps << " interval "
@@ -20,12 +20,12 @@ TEST(UpdateSchedule, DueEqualsCountingTheSingleProcessLoop) {
     }
   }
   // The paper's run: 100,000 critic and 50,000 actor updates minus the warm-up.
-  EXPECT_EQ((UpdateSchedule{15000, 10}.due(1000000)), 98500u);
-  EXPECT_EQ((UpdateSchedule{30000, 20}.due(1000000)), 48500u);
+  EXPECT_EQ((IntervalSchedule{15000, 10}.due(1000000)), 98500u);
+  EXPECT_EQ((IntervalSchedule{30000, 20}.due(1000000)), 48500u);
 }
 
-TEST(UpdateSchedule, StepsCoveringIsTheInverseOfDue) {
-  const UpdateSchedule s{15000, 10};
+TEST(IntervalSchedule, StepsCoveringIsTheInverseOfDue) {
+  const IntervalSchedule s{15000, 10};
   for (std::uint64_t updates = 1; updates < 5000; ++updates) {
     const std::uint64_t n = s.steps_covering(updates);
     ASSERT_EQ(s.due(n), updates) << "steps_covering(" << updates << ") = " << n;
@@ -36,7 +36,7 @@ TEST(UpdateSchedule, StepsCoveringIsTheInverseOfDue) {
 // A producer inserting `burst` steps whenever allowed against a learner doing at most `work`
 // updates per round; the ratio error stays bounded either way.
 void simulate(std::uint64_t burst, std::uint64_t work) {
-  const UpdateSchedule schedule{1000, 10};
+  const IntervalSchedule schedule{1000, 10};
   const std::uint64_t max_error = 500;
   SampleToInsertLimiter limiter(schedule, max_error);
   std::uint64_t inserted = 0, done = 0;
@@ -61,7 +61,7 @@ TEST(SampleToInsertLimiter, SlowProducerMakesTheLearnerWait) { simulate(3, 100);
 TEST(SampleToInsertLimiter, BalancedProducer) { simulate(10, 1); }
 
 TEST(SampleToInsertLimiter, InsertsFreelyDuringWarmup) {
-  SampleToInsertLimiter limiter(UpdateSchedule{15000, 10}, 100);
+  SampleToInsertLimiter limiter(IntervalSchedule{15000, 10}, 100);
   EXPECT_TRUE(limiter.can_insert(14999, 0));
   EXPECT_FALSE(limiter.can_update(15000, 0)) << "the first update falls due with step index 15000";
   EXPECT_TRUE(limiter.can_update(15001, 0));

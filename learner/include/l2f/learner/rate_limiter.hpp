@@ -15,7 +15,7 @@ namespace l2f::learner {
 
 // "One update every `interval_steps` environment steps, from step `warmup_steps` on": update k
 // falls due at the k-th step t >= warmup with t % interval == 0 (0-based step index).
-struct UpdateSchedule {
+struct IntervalSchedule {
   std::uint64_t warmup_steps = 0;
   std::uint64_t interval_steps = 1;
 
@@ -40,7 +40,7 @@ struct UpdateSchedule {
 
 class SampleToInsertLimiter {
  public:
-  SampleToInsertLimiter(UpdateSchedule schedule, std::uint64_t max_error_steps)
+  SampleToInsertLimiter(IntervalSchedule schedule, std::uint64_t max_error_steps)
       : schedule_(schedule), max_error_steps_(std::max<std::uint64_t>(1, max_error_steps)) {}
 
   // An update may run: it is due for the data inserted so far.
@@ -59,11 +59,11 @@ class SampleToInsertLimiter {
     const std::uint64_t due = schedule_.due(inserted);
     return due > updates_done ? due - updates_done : 0;
   }
-  const UpdateSchedule& schedule() const { return schedule_; }
+  const IntervalSchedule& schedule() const { return schedule_; }
   std::uint64_t max_error_steps() const { return max_error_steps_; }
 
  private:
-  UpdateSchedule schedule_;
+  IntervalSchedule schedule_;
   std::uint64_t max_error_steps_;
 };
 
