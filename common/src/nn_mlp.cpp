@@ -100,11 +100,12 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
   for (int l = 0; l < layer_count(); ++l) {
     const auto li = static_cast<std::size_t>(l);
     Matrix& z = ws.pre_activation[li];
+    // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z.
+    z.noalias() = biases(l).replicate(1, batch);
     if (l == 0)
-      z.noalias() = weights(l) * input;
+      z.noalias() += weights(l) * input;
     else
-      z.noalias() = weights(l) * ws.output[li - 1];
-    z.colwise() += biases(l);
+      z.noalias() += weights(l) * ws.output[li - 1];
     auto y = ws.output[li].array();
     apply_activation<T>(layers_[li].activation, z.array(), y);
   }
