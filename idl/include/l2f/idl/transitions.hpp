@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "l2f/idl/rejection.hpp"
-#include "l2f/learner/replay_buffer.hpp"
+#include "l2f/step_record.hpp"
 #include "transitions.h"
 
 namespace l2f::idl {

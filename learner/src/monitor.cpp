@@ -1,0 +1,154 @@
+#include "l2f/learner/monitor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace l2f::learner {
+namespace {
+
+int role_rank(const std::string& role) {
+  if (role == "learner") return 0;
+  if (role == "actor") return 1;
+  if (role == "evaluator") return 2;
+  return 3;
+}
+
+bool id_less(const std::string& a, const std::string& b) {
+  const bool na = !a.empty() && std::all_of(a.begin(), a.end(), ::isdigit);
+  const bool nb = !b.empty() && std::all_of(b.begin(), b.end(), ::isdigit);
+  if (na && nb && a.size() != b.size()) return a.size() < b.size();
+  return a < b;
+}
+
+// JSON cannot hold NaN: "not available" values become null.
+nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+std::string format_value(const std::map<std::string, double>& m, const std::string& name, const char* format) {
+  const auto it = m.find(name);
+  if (it == m.end() || !std::isfinite(it->second)) return "-";
+  char buffer[64];
+  std::snprintf(buffer, sizeof buffer, format, it->second);
+  return buffer;
+}
+
+}  // namespace
+
+void ProcessTable::on_status(const idl::Status& status, double now_s) {
+  auto& row = rows_[key(status.role, status.id)];
+  row.role = status.role;
+  row.id = status.id;
+  row.state = status.state;
+  row.host = status.host;
+  row.process_id = status.process_id;
+  row.policy_version = status.policy_version;
+  row.step = status.step;
+  row.heartbeat_period_s = status.heartbeat_period_s;
+  row.last_heartbeat_s = now_s;
+  row.lost = false;
+}
+
+void ProcessTable::on_metrics(const idl::Metrics& metrics, double now_s) {
+  auto& row = rows_[key(metrics.source_role, metrics.source_id)];
+  if (row.role.empty()) {
+    row.role = metrics.source_role;
+    row.id = metrics.source_id;
+    row.state = "unknown";
+  }
+  for (const auto& [name, value] : metrics.values) row.metrics[name] = value;
+  row.last_metrics_s = now_s;
+  if (metrics.source_role == "evaluator" && row.metrics.count("survival_rate")) {
+    last_evaluation_.clear();
+    for (const auto& [name, value] : metrics.values) last_evaluation_[name] = value;
+    last_evaluation_step_ = metrics.training_step;
+  }
+}
+
+std::vector<ProcessRow> ProcessTable::refresh(double now_s) {
+  std::vector<ProcessRow> newly_lost;
+  for (auto& [k, row] : rows_) {
+    if (row.lost || row.last_heartbeat_s == 0) continue;
+    if (now_s - row.last_heartbeat_s > missed_for_lost_ * row.heartbeat_period_s) {
+      row.lost = true;
+      newly_lost.push_back(row);
+    }
+  }
+  return newly_lost;
+}
+
+std::vector<ProcessRow> ProcessTable::rows() const {
+  std::vector<ProcessRow> out;
+  for (const auto& [k, row] : rows_) out.push_back(row);
+  std::sort(out.begin(), out.end(), [](const ProcessRow& a, const ProcessRow& b) {
+    if (role_rank(a.role) != role_rank(b.role)) return role_rank(a.role) < role_rank(b.role);
+    if (a.role != b.role) return a.role < b.role;
+    return id_less(a.id, b.id);
+  });
+  return out;
+}
+
+std::string ProcessTable::render(double now_s) const {
+  std::ostringstream os;
+  char line[256];
+  std::snprintf(line, sizeof line, "%-10s %-4s %-18s %10s %7s %12s %10s %9s %s\n", "role", "id", "state", "step",
+                "policy", "steps/s", "ep. len", "age [s]", "host:pid");
+  os << line;
+  for (const auto& row : rows()) {
+    const std::string rate = row.role == "learner" ? format_value(row.metrics, "transitions_per_s", "%.0f")
+                                                   : format_value(row.metrics, "steps_per_s", "%.0f");
+    const std::string state = row.lost ? "LOST" : row.state;
+    const double age = row.last_heartbeat_s > 0 ? now_s - row.last_heartbeat_s : NAN;
+    std::snprintf(line, sizeof line, "%-10s %-4s %-18s %10llu %7llu %12s %10s %9.1f %s:%u\n", row.role.c_str(),
+                  row.id.c_str(), state.c_str(), static_cast<unsigned long long>(row.step),
+                  static_cast<unsigned long long>(row.policy_version), rate.c_str(),
+                  format_value(row.metrics, "mean_episode_steps", "%.1f").c_str(), age, row.host.c_str(),
+                  row.process_id);
+    os << line;
+  }
+  if (!last_evaluation_.empty()) {
+    os << "last evaluation at step " << last_evaluation_step_ << ": survival "
+       << format_value(last_evaluation_, "survival_rate", "%.2f") << ", mean length "
+       << format_value(last_evaluation_, "mean_episode_steps", "%.1f") << ", position rmse "
+       << format_value(last_evaluation_, "position_rmse_m", "%.3f") << " m, final error "
+       << format_value(last_evaluation_, "final_position_error_m", "%.3f") << " m\n";
+  }
+  return os.str();
+}
+
+nlohmann::json ProcessTable::to_json(double now_s) const {
+  nlohmann::json processes = nlohmann::json::array();
+  for (const auto& row : rows()) {
+    nlohmann::json metrics = nlohmann::json::object();
+    for (const auto& [name, value] : row.metrics) metrics[name] = number_or_null(value);
+    processes.push_back({{"role", row.role},
+                         {"id", row.id},
+                         {"state", row.lost ? "lost" : row.state},
+                         {"step", row.step},
+                         {"policy_version", row.policy_version},
+                         {"host", row.host},
+                         {"process_id", row.process_id},
+                         {"heartbeat_age_s", row.last_heartbeat_s > 0 ? number_or_null(now_s - row.last_heartbeat_s)
+                                                                       : nlohmann::json(nullptr)},
+                         {"metrics", metrics}});
+  }
+  nlohmann::json evaluation = nlohmann::json::object();
+  for (const auto& [name, value] : last_evaluation_) evaluation[name] = number_or_null(value);
+  return {{"time_s", now_s}, {"processes", processes}, {"last_evaluation", evaluation}};
+}
+
+nlohmann::json to_json(const idl::Status& s) {
+  return {{"topic", "status"},       {"role", s.role},   {"id", s.id},
+          {"state", s.state},        {"step", s.step},   {"policy_version", s.policy_version},
+          {"time_s", s.time_s},      {"host", s.host},   {"process_id", s.process_id},
+          {"heartbeat_period_s", s.heartbeat_period_s}};
+}
+
+nlohmann::json to_json(const idl::Metrics& m) {
+  nlohmann::json values = nlohmann::json::object();
+  for (const auto& [name, value] : m.values) values[name] = number_or_null(value);
+  return {{"topic", "metrics"}, {"role", m.source_role}, {"id", m.source_id},
+          {"time_s", m.time_s},  {"step", m.training_step}, {"values", values}};
+}
+
+}  // namespace l2f::learner

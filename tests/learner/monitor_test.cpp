@@ -1,0 +1,78 @@
+// The monitor's table: rows from heartbeats and metrics, lost processes, last evaluation.
+#include "l2f/learner/monitor.hpp"
+
+#include <gtest/gtest.h>
+
+namespace l2f::learner {
+namespace {
+
+idl::Status status(const std::string& role, const std::string& id, std::uint64_t step) {
+  idl::Status s;
+  s.role = role;
+  s.id = id;
+  s.state = "running";
+  s.step = step;
+  s.policy_version = 4;
+  s.heartbeat_period_s = 0.5;
+  s.host = "localhost";
+  return s;
+}
+
+TEST(ProcessTable, OrdersRowsAndMarksSilentProcessesLost) {
+  ProcessTable table(3);
+  table.on_status(status("actor", "10", 5), 100.0);
+  table.on_status(status("actor", "2", 7), 100.0);
+  table.on_status(status("learner", "0", 9), 100.0);
+  table.on_status(status("evaluator", "0", 1), 100.0);
+  auto rows = table.rows();
+  ASSERT_EQ(rows.size(), 4u);
+  EXPECT_EQ(rows[0].role, "learner");
+  EXPECT_EQ(rows[1].id, "2") << "numeric ids in numeric order";
+  EXPECT_EQ(rows[2].id, "10");
+  EXPECT_EQ(rows[3].role, "evaluator");
+
+  EXPECT_TRUE(table.refresh(101.4).empty()) << "1.4 s < 3 periods of 0.5 s";
+  table.on_status(status("learner", "0", 10), 101.4);
+  const auto lost = table.refresh(101.6);
+  ASSERT_EQ(lost.size(), 3u) << "every process but the learner missed 3 heartbeats";
+  EXPECT_TRUE(table.refresh(101.7).empty()) << "a lost process is reported once";
+  for (const auto& row : table.rows()) EXPECT_EQ(row.lost, row.role != "learner") << row.role << " " << row.id;
+  EXPECT_NE(table.render(101.7).find("LOST"), std::string::npos);
+  // A heartbeat brings it back.
+  table.on_status(status("actor", "2", 8), 102.0);
+  for (const auto& row : table.rows()) {
+    if (row.role == "actor" && row.id == "2") {
+      EXPECT_FALSE(row.lost);
+    }
+  }
+}
+
+TEST(ProcessTable, KeepsNewestMetricsAndLastEvaluation) {
+  ProcessTable table;
+  idl::Metrics m;
+  m.source_role = "learner";
+  m.source_id = "0";
+  m.values = {{"transitions_per_s", 1234.0}, {"critic_loss", 0.5}};
+  table.on_metrics(m, 10);
+  m.values = {{"transitions_per_s", 2000.0}};
+  table.on_metrics(m, 11);
+  idl::Metrics e;
+  e.source_role = "evaluator";
+  e.source_id = "0";
+  e.training_step = 50000;
+  e.values = {{"survival_rate", 0.75}, {"final_position_error_m", std::nan("")}};
+  table.on_metrics(e, 12);
+  const auto rows = table.rows();
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_DOUBLE_EQ(rows[0].metrics.at("transitions_per_s"), 2000.0);
+  EXPECT_DOUBLE_EQ(rows[0].metrics.at("critic_loss"), 0.5) << "older values stay until replaced";
+  EXPECT_DOUBLE_EQ(table.last_evaluation().at("survival_rate"), 0.75);
+  EXPECT_EQ(table.last_evaluation_step(), 50000u);
+  const auto j = table.to_json(12);
+  EXPECT_TRUE(j["last_evaluation"]["final_position_error_m"].is_null()) << "NaN must become null in JSON";
+  EXPECT_EQ(j["processes"].size(), 2u);
+  EXPECT_NE(table.render(12).find("survival 0.75"), std::string::npos) << table.render(12);
+}
+
+}  // namespace
+}  // namespace l2f::learner
