@@ -1,0 +1,89 @@
+// TD3 update throughput at the paper's network sizes and batch 256 (FACTS.md section 4) on a
+// replay buffer filled with synthetic episodes. Prints one JSON line:
+// {"batch_size": 256, "workers": W, "critic_updates_per_s": ..., "actor_updates_per_s": ...,
+//  "critic_gflops": ..., "actor_gflops": ..., "sample_batch_us": ...} (sampling one minibatch alone).
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+
+#include "l2f/environment.hpp"
+#include "l2f/learner/replay_buffer.hpp"
+#include "l2f/learner/td3.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+// Episodes of 500 steps with random values: only the shapes matter for the arithmetic.
+void fill(l2f::learner::ReplayBuffer& replay, std::size_t steps, l2f::Rng& rng) {
+  l2f::learner::StepRecord record;
+  std::uint64_t episode = 0;
+  std::uint32_t t = 0;
+  for (std::size_t i = 0; i < steps; ++i) {
+    record.episode_id = episode;
+    record.step_in_episode = t;
+    for (auto& v : record.actor_state) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : record.critic_observation) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : record.action) v = static_cast<float>(rng.uniform(-1, 1));
+    record.truncated = ++t == 500;
+    record.next_actor_state = record.actor_state;
+    record.next_critic_observation = record.critic_observation;
+    replay.add(record);
+    if (record.truncated) {
+      ++episode;
+      t = 0;
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"TD3 update throughput at batch 256 with the paper's networks; prints one JSON line."};
+  int workers = 2, critic_updates = 2000, actor_updates = 2000;
+  std::size_t replay_steps = 1'000'000;
+  app.add_option("--workers", workers, "Worker threads of the data-parallel update")->check(CLI::Range(1, 64));
+  app.add_option("--critic-updates", critic_updates, "Timed critic updates")->check(CLI::PositiveNumber);
+  app.add_option("--actor-updates", actor_updates, "Timed actor updates")->check(CLI::PositiveNumber);
+  app.add_option("--replay-steps", replay_steps, "Synthetic steps in the replay buffer (the paper's run ends at 1M)")
+      ->check(CLI::Range(std::size_t{1000}, std::size_t{10'000'000}));
+  CLI11_PARSE(app, argc, argv);
+
+  const l2f::config::Td3Config td3;
+  l2f::learner::ReplayBuffer replay(replay_steps);
+  l2f::Rng rng(3);
+  fill(replay, replay_steps, rng);
+  l2f::learner::Td3 agent(td3, l2f::layout::kActorObservationSize, l2f::layout::kCriticObservationSize, 1, workers);
+  for (int i = 0; i < 50; ++i) agent.update_critic(replay);
+  for (int i = 0; i < 50; ++i) agent.update_actor(replay);
+
+  // Minibatch sampling alone (part of both updates).
+  l2f::learner::Batch batch;
+  auto start = Clock::now();
+  const int samples = 2000;
+  for (int i = 0; i < samples; ++i) replay.sample(td3.batch_size(), rng, batch);
+  const double sample_s = seconds_since(start);
+  double checksum = batch.reward.sum();
+  start = Clock::now();
+  for (int i = 0; i < critic_updates; ++i) checksum += agent.update_critic(replay).loss[0];
+  const double critic_s = seconds_since(start);
+  start = Clock::now();
+  for (int i = 0; i < actor_updates; ++i) checksum += agent.update_actor(replay).loss;
+  const double actor_s = seconds_since(start);
+
+  // Multiply-adds per sample: forward W x, backward dW and (except the first layer) W^T delta.
+  const double actor_macs = 146.0 * 64 + 64 * 64 + 64 * 4, critic_macs = 34.0 * 64 + 64 * 64 + 64;
+  const double critic_flop = 2 * 256 * (actor_macs + 2 * critic_macs + 2 * (3 * critic_macs - 34 * 64));
+  const double actor_flop = 2 * 256 * (3 * actor_macs - 146 * 64 + 3 * critic_macs - 30 * 64);
+  const double critic_rate = critic_updates / critic_s, actor_rate = actor_updates / actor_s;
+  std::printf(
+      "{\"batch_size\": %u, \"workers\": %d, \"critic_updates_per_s\": %.1f, \"actor_updates_per_s\": %.1f, "
+      "\"critic_gflops\": %.1f, \"actor_gflops\": %.1f, \"sample_batch_us\": %.1f}\n",
+      td3.batch_size(), workers, critic_rate, actor_rate, critic_rate * critic_flop * 1e-9,
+      actor_rate * actor_flop * 1e-9, sample_s / samples * 1e6);
+  if (checksum == 1234.5678) std::printf("%f\n", checksum);
+  return 0;
+}

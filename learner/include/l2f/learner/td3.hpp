@@ -1,0 +1,140 @@
+// TD3 with an asymmetric actor-critic (FACTS.md section 4): the actor sees the 146-value noisy
+// actor observation, the twin critics see the 30-value privileged critic observation plus the
+// action. Clipped double-Q targets with target-policy smoothing, a delayed actor, Polyak
+// target networks. Pure: no I/O, every random number from explicit, checkpointable RNGs.
+//
+// Updates are data parallel over a WorkerTeam: each worker samples its share of the minibatch
+// from the replay buffer with its own RNG and computes the gradients of its share; the shares'
+// gradients are summed in worker order, so the result depends on the worker count but never on
+// thread timing (a resumed run continues bit for bit with the same worker count).
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "config.pb.h"
+#include "l2f/learner/replay_buffer.hpp"
+#include "l2f/nn/mlp.hpp"
+#include "l2f/nn/optimizer.hpp"
+#include "l2f/nn/parallel.hpp"
+#include "l2f/rng.hpp"
+
+namespace l2f::learner {
+
+// When updates are due, stated per inserted environment step so that a learner fed by many
+// actors keeps the paper's ratio (FACTS section 4): one critic update at every step count k with
+// k >= critic_warmup and k % critic_interval == 0, likewise for the actor. After warm-up that is
+// 1 / critic_interval critic updates per inserted step.
+class UpdateSchedule {
+ public:
+  UpdateSchedule(std::uint64_t critic_interval_steps, std::uint64_t actor_interval_steps,
+                 std::uint64_t critic_warmup_steps, std::uint64_t actor_warmup_steps);
+  static UpdateSchedule from_config(const config::Td3Config& td3);
+
+  // Updates due in total once `inserted_steps` environment steps have been inserted.
+  std::uint64_t critic_updates_due(std::uint64_t inserted_steps) const;
+  std::uint64_t actor_updates_due(std::uint64_t inserted_steps) const;
+  double critic_updates_per_step() const { return 1.0 / static_cast<double>(critic_interval_); }
+  double actor_updates_per_step() const { return 1.0 / static_cast<double>(actor_interval_); }
+
+ private:
+  static std::uint64_t due(std::uint64_t inserted, std::uint64_t interval, std::uint64_t warmup);
+  std::uint64_t critic_interval_, actor_interval_, critic_warmup_, actor_warmup_;
+};
+
+struct CriticUpdateStats {
+  // Mean squared TD error of each critic on the minibatch, before the update.
+  std::array<double, 2> loss{};
+  // Mean target y over the minibatch.
+  double mean_target = 0;
+};
+
+struct ActorUpdateStats {
+  // -mean Q1(s, actor(s)) on the minibatch, before the update.
+  double loss = 0;
+};
+
+class Td3 {
+ public:
+  using Matrix = Eigen::MatrixXf;
+  using RowVector = Eigen::RowVectorXf;
+
+  // Actor actor_observation_size -> hidden -> 4 (tanh output), critics critic_observation_size
+  // + 4 -> hidden -> 1 (linear output), sizes and activations from `td3`; networks initialized
+  // from `seed` (targets are copies), worker RNGs derived from it. workers >= 1.
+  Td3(const config::Td3Config& td3, int actor_observation_size, int critic_observation_size, std::uint64_t seed,
+      int workers = 2);
+  ~Td3();
+  Td3(const Td3&) = delete;
+  Td3& operator=(const Td3&) = delete;
+
+  // One critic update: each worker samples its share of batch_size transitions, then both
+  // critics take an Adam step on the clipped double-Q loss and their targets a Polyak step.
+  CriticUpdateStats update_critic(const ReplayBuffer& replay);
+  // One actor update on a fresh minibatch: Adam step on -Q1(s, actor(s)), Polyak step of the
+  // actor target.
+  ActorUpdateStats update_actor(const ReplayBuffer& replay);
+
+  // The TD targets y = r + gamma (1 - terminated) min(Q1', Q2')(s', a') of a batch, with
+  // a' = clamp(actor_target(s') + clip(noise, +-noise_clip), -1, 1) and `noise` the raw
+  // (4 x batch) target-policy noise (FACTS section 4). A terminated row bootstraps nothing; a
+  // truncated row bootstraps like any other. Exposed for tests; uses worker 0's buffers.
+  void critic_targets(const Batch& batch, const Matrix& noise, RowVector& targets);
+
+  // Deterministic action of the actor for one observation (no exploration noise).
+  void act(const float* actor_observation, float* action);
+
+  const config::Td3Config& config() const { return config_; }
+  int actor_observation_size() const { return actor_.input_size(); }
+  int critic_observation_size() const { return critic_observation_size_; }
+  int workers() const { return team_.size(); }
+
+  nn::Mlp<float>& actor() { return actor_; }
+  nn::Mlp<float>& actor_target() { return actor_target_; }
+  nn::Mlp<float>& critic(int i) { return critics_[static_cast<std::size_t>(i)]; }
+  nn::Mlp<float>& critic_target(int i) { return critic_targets_[static_cast<std::size_t>(i)]; }
+  const nn::Mlp<float>& actor() const { return actor_; }
+  const nn::Mlp<float>& actor_target() const { return actor_target_; }
+  const nn::Mlp<float>& critic(int i) const { return critics_[static_cast<std::size_t>(i)]; }
+  const nn::Mlp<float>& critic_target(int i) const { return critic_targets_[static_cast<std::size_t>(i)]; }
+  nn::Adam<float>& actor_optimizer() { return actor_optimizer_; }
+  nn::Adam<float>& critic_optimizer(int i) { return critic_optimizers_[static_cast<std::size_t>(i)]; }
+  const nn::Adam<float>& actor_optimizer() const { return actor_optimizer_; }
+  const nn::Adam<float>& critic_optimizer(int i) const { return critic_optimizers_[static_cast<std::size_t>(i)]; }
+  // Worker w's RNG: minibatch sampling and target-policy noise of its share.
+  Rng& worker_rng(int w);
+  const Rng& worker_rng(int w) const;
+
+  std::uint64_t critic_updates() const { return critic_updates_; }
+  std::uint64_t actor_updates() const { return actor_updates_; }
+  // For checkpoint restore.
+  void set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_updates);
+
+ private:
+  struct Worker;
+  // Minibatch columns of worker w (batch_size split as evenly as possible).
+  Eigen::Index share(int w) const;
+  // Worker w: targets of its batch into worker.targets (noise already in worker.noise).
+  void compute_targets(Worker& worker, const Batch& batch);
+
+  config::Td3Config config_;
+  int critic_observation_size_;
+  nn::Mlp<float> actor_, actor_target_;
+  std::array<nn::Mlp<float>, 2> critics_, critic_targets_;
+  nn::Adam<float> actor_optimizer_;
+  std::array<nn::Adam<float>, 2> critic_optimizers_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+  nn::WorkerTeam team_;
+  nn::MlpWorkspace<float> act_workspace_;
+  std::uint64_t critic_updates_ = 0, actor_updates_ = 0;
+};
+
+// The actor architecture of a config: input -> hidden x hidden_layers -> 4, tanh output.
+nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size);
+// The critic architecture: critic observation + 4 -> hidden x hidden_layers -> 1, linear output.
+nn::Mlp<float> make_critic(const config::Td3Config& td3, int critic_observation_size);
+
+}  // namespace l2f::learner

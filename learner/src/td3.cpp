@@ -1,0 +1,232 @@
+// TD3 updates (learner/include/l2f/learner/td3.hpp, FACTS.md section 4).
+#include "l2f/learner/td3.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+#include "l2f/environment.hpp"
+
+namespace l2f::learner {
+
+UpdateSchedule::UpdateSchedule(std::uint64_t critic_interval_steps, std::uint64_t actor_interval_steps,
+                               std::uint64_t critic_warmup_steps, std::uint64_t actor_warmup_steps)
+    : critic_interval_(critic_interval_steps),
+      actor_interval_(actor_interval_steps),
+      critic_warmup_(critic_warmup_steps),
+      actor_warmup_(actor_warmup_steps) {
+  if (critic_interval_ == 0 || actor_interval_ == 0) throw std::invalid_argument("UpdateSchedule: interval 0");
+}
+
+UpdateSchedule UpdateSchedule::from_config(const config::Td3Config& td3) {
+  return UpdateSchedule(td3.critic_update_interval_steps(), td3.actor_update_interval_steps(),
+                        td3.critic_warmup_steps(), td3.actor_warmup_steps());
+}
+
+std::uint64_t UpdateSchedule::due(std::uint64_t inserted, std::uint64_t interval, std::uint64_t warmup) {
+  // Multiples of `interval` in [max(warmup, 1), inserted].
+  const std::uint64_t first = std::max<std::uint64_t>(warmup, 1);
+  if (inserted < first) return 0;
+  return inserted / interval - (first - 1) / interval;
+}
+
+std::uint64_t UpdateSchedule::critic_updates_due(std::uint64_t inserted_steps) const {
+  return due(inserted_steps, critic_interval_, critic_warmup_);
+}
+
+std::uint64_t UpdateSchedule::actor_updates_due(std::uint64_t inserted_steps) const {
+  return due(inserted_steps, actor_interval_, actor_warmup_);
+}
+
+namespace {
+
+std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
+  std::vector<nn::LayerSpec> layers;
+  for (std::uint32_t i = 0; i < net.hidden_layers(); ++i)
+    layers.push_back({static_cast<int>(net.hidden_width()), nn::activation_from_index(net.hidden_activation())});
+  return layers;
+}
+
+}  // namespace
+
+nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size) {
+  auto layers = hidden_layers(td3.actor());
+  layers.push_back({layout::kActionSize, nn::Activation::kTanh});
+  return nn::Mlp<float>(actor_observation_size, layers);
+}
+
+nn::Mlp<float> make_critic(const config::Td3Config& td3, int critic_observation_size) {
+  auto layers = hidden_layers(td3.critic());
+  layers.push_back({1, nn::Activation::kIdentity});
+  return nn::Mlp<float>(critic_observation_size + layout::kActionSize, layers);
+}
+
+// Everything one worker needs for its share of an update, sized on first use.
+struct Td3::Worker {
+  Rng rng;
+  Batch batch;
+  nn::MlpWorkspace<float> actor_workspace, target_actor_workspace;
+  std::array<nn::MlpWorkspace<float>, 2> critic_workspace, target_critic_workspace;
+  Matrix noise;              // (4 x share) target-policy noise
+  Matrix critic_input;       // ((30 + 4) x share): [critic observation; action]
+  Matrix next_critic_input;  // ((30 + 4) x share): [next critic observation; smoothed a']
+  RowVector targets;         // (1 x share) y
+  RowVector value_gradient;  // (1 x share) dL/dQ
+  Matrix action_gradient;    // (4 x share) dL/da through Q1
+  std::array<Eigen::VectorXf, 2> critic_gradient;
+  Eigen::VectorXf actor_gradient;
+  std::array<double, 2> critic_loss_sum{};
+  double target_sum = 0;
+  double actor_loss_sum = 0;
+};
+
+Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_observation_size, std::uint64_t seed,
+         int workers)
+    : config_(td3),
+      critic_observation_size_(critic_observation_size),
+      actor_(make_actor(td3, actor_observation_size)),
+      critics_{make_critic(td3, critic_observation_size), make_critic(td3, critic_observation_size)},
+      team_(workers) {
+  if (td3.batch_size() < static_cast<std::uint32_t>(workers))
+    throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the worker count " +
+                                std::to_string(workers));
+  Rng init = Rng::derived(seed, 0);
+  actor_.initialize(init);
+  critics_[0].initialize(init);
+  critics_[1].initialize(init);
+  actor_target_ = actor_;
+  critic_targets_ = critics_;
+  const nn::AdamParameters adam{td3.learning_rate(), td3.adam_beta1(), td3.adam_beta2(), td3.adam_epsilon()};
+  actor_optimizer_ = nn::Adam<float>(actor_.parameter_count(), adam);
+  for (int i = 0; i < 2; ++i) critic_optimizers_[static_cast<std::size_t>(i)] = nn::Adam<float>(critics_[0].parameter_count(), adam);
+  for (int w = 0; w < workers; ++w) {
+    workers_.push_back(std::make_unique<Worker>());
+    workers_.back()->rng = Rng::derived(seed, 1 + static_cast<std::uint64_t>(w));
+  }
+}
+
+Td3::~Td3() = default;
+
+Rng& Td3::worker_rng(int w) { return workers_.at(static_cast<std::size_t>(w))->rng; }
+const Rng& Td3::worker_rng(int w) const { return workers_.at(static_cast<std::size_t>(w))->rng; }
+
+void Td3::set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_updates) {
+  critic_updates_ = critic_updates;
+  actor_updates_ = actor_updates;
+}
+
+Eigen::Index Td3::share(int w) const {
+  const Eigen::Index batch = config_.batch_size(), n = team_.size();
+  return batch / n + (w < batch % n ? 1 : 0);
+}
+
+void Td3::compute_targets(Worker& k, const Batch& batch) {
+  const Eigen::Index b = batch.reward.cols();
+  const float clip = static_cast<float>(config_.target_policy_noise_clip());
+  const int obs = critic_observation_size_;
+  const Matrix& next_action = actor_target_.forward(batch.next_actor_observation, k.target_actor_workspace);
+  k.next_critic_input.resize(obs + layout::kActionSize, b);
+  k.next_critic_input.topRows(obs) = batch.next_critic_observation;
+  k.next_critic_input.bottomRows(layout::kActionSize) =
+      (next_action.array() + k.noise.array().max(-clip).min(clip)).max(-1.0f).min(1.0f).matrix();
+  const Matrix& q1 = critic_targets_[0].forward(k.next_critic_input, k.target_critic_workspace[0]);
+  const Matrix& q2 = critic_targets_[1].forward(k.next_critic_input, k.target_critic_workspace[1]);
+  const float gamma = static_cast<float>(config_.discount());
+  // Termination grounds the value at zero; truncation (time limit) bootstraps (FACTS section 3).
+  k.targets = batch.reward.array() +
+              gamma * (1.0f - batch.terminated.array()) * q1.row(0).array().min(q2.row(0).array());
+}
+
+void Td3::critic_targets(const Batch& batch, const Matrix& noise, RowVector& targets) {
+  if (noise.rows() != layout::kActionSize || noise.cols() != batch.reward.cols())
+    throw std::invalid_argument("Td3::critic_targets: noise is not 4 x batch");
+  Worker& k = *workers_[0];
+  k.noise = noise;
+  compute_targets(k, batch);
+  targets = k.targets;
+}
+
+CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
+  const float total = static_cast<float>(config_.batch_size());
+  const float noise_std = static_cast<float>(config_.target_policy_noise_std());
+  const int obs = critic_observation_size_;
+  team_.run([&](int w) {
+    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    const Eigen::Index b = share(w);
+    replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
+    k.noise.resize(layout::kActionSize, b);
+    k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
+    k.noise *= noise_std;
+    compute_targets(k, k.batch);
+    k.target_sum = k.targets.sum();
+    k.critic_input.resize(obs + layout::kActionSize, b);
+    k.critic_input.topRows(obs) = k.batch.critic_observation;
+    k.critic_input.bottomRows(layout::kActionSize) = k.batch.action;
+    for (std::size_t i = 0; i < 2; ++i) {
+      const Matrix& q = critics_[i].forward(k.critic_input, k.critic_workspace[i]);
+      // d/dQ of the mean over the whole minibatch of (Q - y)^2.
+      k.value_gradient = q.row(0) - k.targets;
+      k.critic_loss_sum[i] = k.value_gradient.squaredNorm();
+      k.value_gradient *= 2.0f / total;
+      critics_[i].backward(k.critic_input, k.critic_workspace[i], k.value_gradient, &k.critic_gradient[i], false,
+                           nullptr);
+    }
+  });
+  // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
+  const float polyak = static_cast<float>(config_.polyak());
+  team_.run([&](int w) {
+    for (std::size_t i = 0; i < 2; ++i) {
+      if (static_cast<int>(i) % team_.size() != w) continue;
+      Eigen::VectorXf& gradient = workers_[0]->critic_gradient[i];
+      for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->critic_gradient[i];
+      critic_optimizers_[i].step(critics_[i].parameters(), gradient);
+      nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
+    }
+  });
+  ++critic_updates_;
+  CriticUpdateStats stats;
+  for (const auto& k : workers_) {
+    stats.loss[0] += k->critic_loss_sum[0] / total;
+    stats.loss[1] += k->critic_loss_sum[1] / total;
+    stats.mean_target += k->target_sum / total;
+  }
+  return stats;
+}
+
+ActorUpdateStats Td3::update_actor(const ReplayBuffer& replay) {
+  const float total = static_cast<float>(config_.batch_size());
+  const int obs = critic_observation_size_;
+  team_.run([&](int w) {
+    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    const Eigen::Index b = share(w);
+    replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
+    const Matrix& action = actor_.forward(k.batch.actor_observation, k.actor_workspace);
+    k.critic_input.resize(obs + layout::kActionSize, b);
+    k.critic_input.topRows(obs) = k.batch.critic_observation;
+    k.critic_input.bottomRows(layout::kActionSize) = action;
+    const Matrix& q = critics_[0].forward(k.critic_input, k.critic_workspace[0]);
+    k.actor_loss_sum = -static_cast<double>(q.sum());
+    // L = -mean Q1(s, actor(s)): dL/dQ = -1 / batch_size, then through Q1 to the action rows.
+    k.value_gradient.setConstant(b, -1.0f / total);
+    critics_[0].backward(k.critic_input, k.critic_workspace[0], k.value_gradient, nullptr, false, &k.action_gradient,
+                         obs);
+    actor_.backward(k.batch.actor_observation, k.actor_workspace, k.action_gradient, &k.actor_gradient, false,
+                    nullptr);
+  });
+  Eigen::VectorXf& gradient = workers_[0]->actor_gradient;
+  for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient;
+  actor_optimizer_.step(actor_.parameters(), gradient);
+  nn::polyak_update<float>(actor_target_.parameters(), actor_.parameters(), static_cast<float>(config_.polyak()));
+  ++actor_updates_;
+  ActorUpdateStats stats;
+  for (const auto& k : workers_) stats.loss += k->actor_loss_sum / total;
+  return stats;
+}
+
+void Td3::act(const float* actor_observation, float* action) {
+  const Eigen::Map<const Matrix> input(actor_observation, actor_.input_size(), 1);
+  const Matrix& out = actor_.forward(input, act_workspace_);
+  for (int i = 0; i < layout::kActionSize; ++i) action[i] = out(i, 0);
+}
+
+}  // namespace l2f::learner

@@ -1,0 +1,270 @@
+// TD3 (learner/include/l2f/learner/td3.hpp, FACTS.md section 4): the update schedule, clipped
+// double-Q targets on hand-built batches (terminal rows bootstrap nothing, truncated rows do,
+// the smaller target critic is used, target-policy noise is clipped and the action clamped),
+// Polyak steps of the targets, the direction of the actor update, and determinism.
+#include "l2f/learner/td3.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "l2f/environment.hpp"
+
+namespace l2f::learner {
+namespace {
+
+constexpr int kActorObs = layout::kActorObservationSize;
+constexpr int kCriticObs = layout::kCriticObservationSize;
+
+config::Td3Config small_config(int batch_size = 8) {
+  config::Td3Config td3;
+  td3.mutable_actor()->set_hidden_width(16);
+  td3.mutable_critic()->set_hidden_width(16);
+  td3.set_batch_size(static_cast<std::uint32_t>(batch_size));
+  return td3;
+}
+
+Batch random_batch(int columns, Rng& rng) {
+  Batch b;
+  auto fill = [&](Eigen::MatrixXf& m, int rows) {
+    m.resize(rows, columns);
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = static_cast<float>(rng.uniform(-1, 1));
+  };
+  fill(b.actor_observation, kActorObs);
+  fill(b.critic_observation, kCriticObs);
+  fill(b.action, 4);
+  fill(b.next_actor_observation, kActorObs);
+  fill(b.next_critic_observation, kCriticObs);
+  b.reward = Eigen::RowVectorXf::Ones(columns);
+  b.terminated = Eigen::RowVectorXf::Zero(columns);
+  b.truncated = Eigen::RowVectorXf::Zero(columns);
+  return b;
+}
+
+// Makes a critic output the constant c: zero last-layer weights, bias c.
+void make_constant(nn::Mlp<float>& critic, float c) {
+  const int last = critic.layer_count() - 1;
+  critic.weights(last).setZero();
+  critic.biases(last).setConstant(c);
+}
+
+// Synthetic 50-step episodes in a replay buffer (values in [-1, 1], the last step truncated).
+ReplayBuffer synthetic_replay(std::size_t steps, Rng& rng) {
+  ReplayBuffer replay(steps);
+  StepRecord r;
+  std::uint64_t episode = 0;
+  std::uint32_t t = 0;
+  for (std::size_t i = 0; i < steps; ++i) {
+    r.episode_id = episode;
+    r.step_in_episode = t;
+    for (auto& v : r.actor_state) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : r.critic_observation) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : r.action) v = static_cast<float>(rng.uniform(-1, 1));
+    r.truncated = ++t == 50;
+    r.next_actor_state = r.actor_state;
+    r.next_critic_observation = r.critic_observation;
+    EXPECT_TRUE(replay.add(r));
+    if (r.truncated) {
+      ++episode;
+      t = 0;
+    }
+  }
+  return replay;
+}
+
+TEST(UpdateSchedule, PaperScheduleCountsUpdatesFromWarmUp) {
+  const auto s = UpdateSchedule::from_config(config::Td3Config{});
+  EXPECT_EQ(s.critic_updates_due(14'999), 0u);
+  EXPECT_EQ(s.critic_updates_due(15'000), 1u) << "first critic update at step 15,000";
+  EXPECT_EQ(s.critic_updates_due(15'009), 1u);
+  EXPECT_EQ(s.critic_updates_due(15'010), 2u);
+  EXPECT_EQ(s.actor_updates_due(29'999), 0u);
+  EXPECT_EQ(s.actor_updates_due(30'000), 1u) << "first actor update at step 30,000";
+  EXPECT_EQ(s.actor_updates_due(30'019), 1u);
+  EXPECT_EQ(s.actor_updates_due(30'020), 2u);
+  EXPECT_EQ(s.critic_updates_due(1'000'000), 98'501u) << "(1,000,000 - 15,000) / 10 + 1";
+  EXPECT_EQ(s.actor_updates_due(1'000'000), 48'501u) << "(1,000,000 - 30,000) / 20 + 1";
+  EXPECT_DOUBLE_EQ(s.critic_updates_per_step(), 0.1);
+  EXPECT_DOUBLE_EQ(s.actor_updates_per_step(), 0.05);
+  const UpdateSchedule no_warmup(3, 7, 0, 0);
+  EXPECT_EQ(no_warmup.critic_updates_due(0), 0u);
+  EXPECT_EQ(no_warmup.critic_updates_due(2), 0u);
+  EXPECT_EQ(no_warmup.critic_updates_due(3), 1u);
+  EXPECT_EQ(no_warmup.actor_updates_due(21), 3u);
+  // Any split of the inserted steps into batches reaches the same totals (distributed learner).
+  std::uint64_t done = 0;
+  for (std::uint64_t n = 0; n <= 100'000; n += 64) done = s.critic_updates_due(n);
+  EXPECT_EQ(done, s.critic_updates_due(99'968));
+  EXPECT_THROW(UpdateSchedule(0, 1, 0, 0), std::invalid_argument);
+}
+
+TEST(Td3Targets, TerminalRowsBootstrapNothingTruncatedRowsDoAndTheSmallerCriticIsUsed) {
+  Td3 agent(small_config(), kActorObs, kCriticObs, 1, 1);
+  Rng rng(2);
+  Batch batch = random_batch(5, rng);
+  // Rows: 0 plain, 1 terminated, 2 truncated, 3 terminated with reward 0.5, 4 plain reward -2.
+  batch.terminated << 0, 1, 0, 1, 0;
+  batch.truncated << 0, 0, 1, 0, 0;
+  batch.reward << 1, 1, 1, 0.5f, -2;
+  const Eigen::MatrixXf noise = Eigen::MatrixXf::Zero(4, 5);
+  const float gamma = 0.99f;
+  for (const auto& [q1, q2] : {std::pair{2.0f, 3.0f}, std::pair{5.0f, -1.0f}}) {
+    make_constant(agent.critic_target(0), q1);
+    make_constant(agent.critic_target(1), q2);
+    Eigen::RowVectorXf y;
+    agent.critic_targets(batch, noise, y);
+    const float m = std::min(q1, q2);
+    ASSERT_EQ(y.cols(), 5);
+    EXPECT_NEAR(y[0], 1 + gamma * m, 1e-6) << "plain row bootstraps from min(Q1', Q2') = " << m;
+    EXPECT_NEAR(y[1], 1.0f, 1e-6) << "terminated row: y = r";
+    EXPECT_NEAR(y[2], 1 + gamma * m, 1e-6) << "truncated row bootstraps (time limit is not death)";
+    EXPECT_NEAR(y[3], 0.5f, 1e-6) << "terminated row: y = r";
+    EXPECT_NEAR(y[4], -2 + gamma * m, 1e-6);
+  }
+}
+
+TEST(Td3Targets, PerSampleMinimumOfTheTargetCriticsAtTheSmoothedAction) {
+  Td3 agent(small_config(), kActorObs, kCriticObs, 3, 1);
+  Rng rng(4);
+  // Make the two target critics differ so that the minimum switches between them.
+  for (auto& v : agent.critic_target(1).parameters()) v = static_cast<float>(rng.uniform(-0.5, 0.5));
+  Batch batch = random_batch(16, rng);
+  batch.terminated.setZero();
+  Eigen::MatrixXf noise(4, 16);
+  for (Eigen::Index i = 0; i < noise.size(); ++i) noise.data()[i] = static_cast<float>(rng.normal(0, 0.6));
+  Eigen::RowVectorXf y;
+  agent.critic_targets(batch, noise, y);
+  // Independently: a' = clamp(actor_target(s') + clip(noise, 0.9), 1), Q' at [s'_critic; a'].
+  nn::MlpWorkspace<float> ws;
+  Eigen::MatrixXf a = agent.actor_target().forward(batch.next_actor_observation, ws);
+  a = (a + noise.cwiseMax(-0.9f).cwiseMin(0.9f)).cwiseMax(-1.0f).cwiseMin(1.0f);
+  Eigen::MatrixXf input(kCriticObs + 4, 16);
+  input << batch.next_critic_observation, a;
+  const Eigen::MatrixXf q1 = agent.critic_target(0).forward(input, ws);
+  const Eigen::MatrixXf q2 = agent.critic_target(1).forward(input, ws);
+  int first_smaller = 0;
+  for (int j = 0; j < 16; ++j) {
+    const float expected = 1 + 0.99f * std::min(q1(0, j), q2(0, j));
+    EXPECT_NEAR(y[j], expected, 1e-5) << "column " << j << " Q1' " << q1(0, j) << " Q2' " << q2(0, j);
+    first_smaller += q1(0, j) < q2(0, j);
+  }
+  EXPECT_GT(first_smaller, 0) << "the test needs columns where Q1' is the smaller";
+  EXPECT_LT(first_smaller, 16) << "the test needs columns where Q2' is the smaller";
+}
+
+TEST(Td3Targets, TargetPolicyNoiseIsClippedAndTheActionClamped) {
+  // Identity critics reading only action 0: Q'(s, a) = a_0, so y - r = gamma * a'_0.
+  config::Td3Config td3 = small_config();
+  td3.mutable_critic()->set_hidden_activation(config::IDENTITY);
+  td3.mutable_critic()->set_hidden_layers(1);
+  td3.mutable_critic()->set_hidden_width(1);
+  Td3 agent(td3, kActorObs, kCriticObs, 5, 1);
+  for (int i = 0; i < 2; ++i) {
+    auto& c = agent.critic_target(i);
+    c.parameters().setZero();
+    c.weights(0)(0, kCriticObs) = 1;  // hidden = a_0
+    c.weights(1)(0, 0) = 1;           // Q' = hidden
+  }
+  Rng rng(6);
+  Batch batch = random_batch(3, rng);
+  nn::MlpWorkspace<float> ws;
+  const Eigen::MatrixXf a = agent.actor_target().forward(batch.next_actor_observation, ws);
+  Eigen::MatrixXf noise = Eigen::MatrixXf::Zero(4, 3);
+  noise(0, 0) = 0.0f;
+  noise(0, 1) = 10.0f;   // clipped to +0.9, then clamped to at most 1
+  noise(0, 2) = -0.5f;   // inside the clip
+  Eigen::RowVectorXf y;
+  agent.critic_targets(batch, noise, y);
+  EXPECT_NEAR((y[0] - 1) / 0.99f, a(0, 0), 1e-5) << "no noise: the target actor's action";
+  EXPECT_NEAR((y[1] - 1) / 0.99f, std::min(a(0, 1) + 0.9f, 1.0f), 1e-5) << "noise 10 clipped to 0.9, clamp at 1";
+  EXPECT_NEAR((y[2] - 1) / 0.99f, std::max(a(0, 2) - 0.5f, -1.0f), 1e-5) << "noise -0.5 kept";
+  noise(0, 1) = -10.0f;
+  agent.critic_targets(batch, noise, y);
+  EXPECT_NEAR((y[1] - 1) / 0.99f, std::max(a(0, 1) - 0.9f, -1.0f), 1e-5) << "noise -10 clipped to -0.9";
+}
+
+TEST(Td3Update, CriticStepMovesTargetsByPolyakAndLowersTheLoss) {
+  Rng rng(7);
+  const ReplayBuffer replay = synthetic_replay(2000, rng);
+  Td3 agent(small_config(64), kActorObs, kCriticObs, 8, 2);
+  const Eigen::VectorXf target_before = agent.critic_target(0).parameters();
+  agent.update_critic(replay);
+  const Eigen::VectorXf expected = 0.995f * target_before + 0.005f * agent.critic(0).parameters();
+  EXPECT_LT((agent.critic_target(0).parameters() - expected).cwiseAbs().maxCoeff(), 1e-6f)
+      << "target <- 0.995 target + 0.005 online after the Adam step";
+  EXPECT_EQ(agent.critic_updates(), 1u);
+  EXPECT_EQ(agent.critic_optimizer(0).step_count(), 1u);
+  EXPECT_EQ(agent.actor_target().parameters(), agent.actor().parameters()) << "actor untouched by a critic update";
+  // Regressing towards targets of a slowly moving network: the loss falls over updates.
+  double first = 0, last = 0;
+  for (int i = 0; i < 300; ++i) {
+    const auto stats = agent.update_critic(replay);
+    if (i < 20) first += stats.loss[0] + stats.loss[1];
+    if (i >= 280) last += stats.loss[0] + stats.loss[1];
+  }
+  EXPECT_LT(last, 0.5 * first) << "critic loss, first 20 updates " << first << " vs last 20 " << last;
+}
+
+TEST(Td3Update, ActorStepRaisesQ1AndMovesItsTarget) {
+  Rng rng(9);
+  const ReplayBuffer replay = synthetic_replay(2000, rng);
+  Td3 agent(small_config(128), kActorObs, kCriticObs, 10, 2);
+  const Eigen::VectorXf target_before = agent.actor_target().parameters();
+  const Eigen::VectorXf critic_before = agent.critic(0).parameters();
+  double first = 0, last = 0;
+  for (int i = 0; i < 100; ++i) {
+    const double loss = agent.update_actor(replay).loss;
+    if (i == 0) {
+      const Eigen::VectorXf expected = 0.995f * target_before + 0.005f * agent.actor().parameters();
+      EXPECT_LT((agent.actor_target().parameters() - expected).cwiseAbs().maxCoeff(), 1e-6f);
+    }
+    if (i < 10) first += loss;
+    if (i >= 90) last += loss;
+  }
+  EXPECT_EQ(agent.critic(0).parameters(), critic_before) << "an actor update leaves the critic alone";
+  EXPECT_LT(last, first - 0.05) << "-Q1(s, actor(s)), first 10 updates " << first << " vs last 10 " << last;
+  EXPECT_EQ(agent.actor_updates(), 100u);
+}
+
+TEST(Td3Update, SameSeedAndWorkersGiveTheSameNetworksBitForBit) {
+  Rng rng(11);
+  const ReplayBuffer replay = synthetic_replay(1000, rng);
+  Td3 a(small_config(32), kActorObs, kCriticObs, 12, 2), b(small_config(32), kActorObs, kCriticObs, 12, 2);
+  for (int i = 0; i < 20; ++i) {
+    a.update_critic(replay);
+    b.update_critic(replay);
+    if (i % 2) {
+      a.update_actor(replay);
+      b.update_actor(replay);
+    }
+  }
+  EXPECT_EQ(a.actor().parameters(), b.actor().parameters());
+  EXPECT_EQ(a.critic(1).parameters(), b.critic(1).parameters());
+  EXPECT_EQ(a.critic_target(0).parameters(), b.critic_target(0).parameters());
+  Td3 other_seed(small_config(32), kActorObs, kCriticObs, 13, 2);
+  EXPECT_NE(other_seed.actor().parameters(), a.actor().parameters());
+}
+
+TEST(Td3, ActMatchesTheActorForwardAndStaysInRange) {
+  Td3 agent(config::Td3Config{}, kActorObs, kCriticObs, 14, 1);
+  EXPECT_EQ(agent.actor().layer_count(), 3);
+  EXPECT_EQ(agent.actor().layer(0).output_size, 64);
+  EXPECT_EQ(agent.critic(0).input_size(), 34);
+  EXPECT_EQ(agent.critic(0).output_size(), 1);
+  EXPECT_EQ(agent.critic(0).layer(2).activation, nn::Activation::kIdentity);
+  EXPECT_EQ(agent.actor().layer(2).activation, nn::Activation::kTanh);
+  Rng rng(15);
+  Eigen::VectorXf obs(kActorObs);
+  for (auto& v : obs) v = static_cast<float>(rng.uniform(-3, 3));
+  float action[4];
+  agent.act(obs.data(), action);
+  nn::MlpWorkspace<float> ws;
+  const Eigen::MatrixXf expected = agent.actor().forward(obs, ws);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(action[i], expected(i, 0));
+    EXPECT_LE(std::abs(action[i]), 1.0f);
+  }
+}
+
+}  // namespace
+}  // namespace l2f::learner
