@@ -4,11 +4,9 @@
 file(GLOB L2F_COMMON_PROTOS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/proto/*.proto)
 file(GLOB L2F_COMMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 
-add_library(l2f_common STATIC ${L2F_COMMON_SOURCES} ${L2F_COMMON_PROTOS})
+add_library(l2f_common STATIC ${L2F_COMMON_SOURCES})
 add_library(l2f::common ALIAS l2f_common)
-protobuf_generate(TARGET l2f_common LANGUAGE cpp
-  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/proto
-  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+l2f_protobuf(l2f_common ${L2F_COMMON_PROTOS})
 target_include_directories(l2f_common PUBLIC
   ${CMAKE_CURRENT_SOURCE_DIR}/include
   ${CMAKE_CURRENT_BINARY_DIR}

@@ -1,0 +1,99 @@
+// The actor's transport: a DDS adder for the transitions topic, a DDS variable source for the
+// policy topic, and the run configuration the learner publishes. Everything above these
+// adapters (QuadrotorActor) sees only the Adder / VariableSource interfaces.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "l2f/actor/actor.hpp"
+#include "l2f/dds/entity.hpp"
+#include "l2f/dds/sample.hpp"
+#include "l2f/idl/policy.hpp"
+#include "l2f/idl/run_config.hpp"
+#include "l2f/idl/topics.hpp"
+#include "l2f/idl/transitions.hpp"
+#include "l2f/policy.hpp"
+
+namespace l2f::actor {
+
+// Publishes an actor's steps in batches of `steps_per_batch` with rising sequence numbers. A
+// batch holds steps of one policy version. The topic is RELIABLE + KEEP_ALL with bounded
+// resources: when the learner is behind, writing blocks (back-pressure) and is retried until it
+// succeeds or `stop` turns true; with no learner matched it waits for one, since a volatile
+// topic would drop what is written to nobody.
+class DdsTransitionAdder final : public Adder {
+ public:
+  DdsTransitionAdder(const dds::Participant& participant, std::uint32_t actor_id, std::uint32_t steps_per_batch,
+                     const std::atomic<bool>& stop);
+  void set_run(const std::string& run_id, std::uint64_t environment_hash);
+  // Flushes what was acted with the previous version before the new one's steps start.
+  void set_policy_version(std::uint64_t version);
+  void add(const learner::StepRecord& step) override;
+  void flush() override;
+
+  std::uint64_t batches_sent() const { return sequence_; }
+  std::uint64_t steps_sent() const { return steps_sent_; }
+  // Time spent blocked by back-pressure or waiting for a learner [s].
+  double blocked_s() const { return blocked_s_; }
+  const dds::Writer& writer() const { return writer_; }
+
+ private:
+  std::uint32_t actor_id_;
+  std::uint32_t steps_per_batch_;
+  const std::atomic<bool>& stop_;
+  idl::TransitionBatchHeader header_;
+  std::vector<learner::StepRecord> pending_;
+  std::uint64_t sequence_ = 0;
+  std::uint64_t steps_sent_ = 0;
+  double blocked_s_ = 0;
+  dds::Topic topic_;
+  dds::Writer writer_;
+  dds::OwnedSample<l2f_wire_TransitionBatch> sample_;
+};
+
+// Receives policy snapshots and hands out the newest verified one. A snapshot is accepted only
+// if it converts from the wire, passes policy::verify_snapshot (checksum, sizes, test vector),
+// fits the expected observation size, belongs to the run (once the run id is known) and has a
+// higher version than the one in use; anything else is rejected and counted by reason.
+class DdsPolicySource final : public VariableSource {
+ public:
+  DdsPolicySource(const dds::Participant& participant, int observation_size);
+  void set_run_id(const std::string& run_id) { run_id_ = run_id; }
+  std::shared_ptr<const VersionedPolicy> latest() override;
+  // Waits for the first acceptable policy; nullptr when `stop` turned true first.
+  std::shared_ptr<const VersionedPolicy> wait_for_policy(const std::atomic<bool>& stop);
+  const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
+  std::uint64_t accepted() const { return accepted_; }
+  // Receive time of the newest accepted policy (for latency measurements).
+  std::chrono::steady_clock::time_point accepted_at() const { return accepted_at_; }
+
+ private:
+  void poll();
+  int observation_size_;
+  std::string run_id_;
+  dds::Topic topic_;
+  dds::Reader reader_;
+  dds::ReadCondition ready_;
+  dds::WaitSet waitset_;
+  std::shared_ptr<const VersionedPolicy> current_;
+  std::map<std::string, std::uint64_t> rejections_;
+  std::uint64_t accepted_ = 0;
+  std::chrono::steady_clock::time_point accepted_at_{};
+};
+
+// A VersionedPolicy that runs a verified snapshot (throws policy::SnapshotError otherwise).
+std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::PolicySnapshot& snapshot);
+
+// Waits for the learner's run configuration (latest-value topic); nullopt when `stop` turned
+// true first. Rejected samples are logged and skipped.
+std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Participant& participant,
+                                                                const std::atomic<bool>& stop);
+
+}  // namespace l2f::actor

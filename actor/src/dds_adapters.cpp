@@ -1,0 +1,144 @@
+#include "l2f/actor/dds_adapters.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <thread>
+
+namespace l2f::actor {
+
+using namespace std::chrono_literals;
+
+DdsTransitionAdder::DdsTransitionAdder(const dds::Participant& participant, std::uint32_t actor_id,
+                                       std::uint32_t steps_per_batch, const std::atomic<bool>& stop)
+    : actor_id_(actor_id),
+      steps_per_batch_(std::max<std::uint32_t>(1, steps_per_batch)),
+      stop_(stop),
+      topic_(idl::transitions_topic(participant)),
+      writer_(participant, topic_, idl::transitions_qos()),
+      sample_(l2f_wire_TransitionBatch_desc) {
+  header_.actor_id = actor_id;
+  pending_.reserve(steps_per_batch_);
+}
+
+void DdsTransitionAdder::set_run(const std::string& run_id, std::uint64_t environment_hash) {
+  flush();
+  header_.run_id = run_id;
+  header_.environment_hash = environment_hash;
+}
+
+void DdsTransitionAdder::set_policy_version(std::uint64_t version) {
+  if (version == header_.policy_version) return;
+  flush();
+  header_.policy_version = version;
+}
+
+void DdsTransitionAdder::add(const learner::StepRecord& step) {
+  pending_.push_back(step);
+  pending_.back().actor_id = actor_id_;
+  if (pending_.size() >= steps_per_batch_) flush();
+}
+
+void DdsTransitionAdder::flush() {
+  if (pending_.empty()) return;
+  header_.batch_sequence_number = sequence_;
+  idl::to_wire(header_, pending_, *sample_);
+  const auto started = std::chrono::steady_clock::now();
+  // No learner: wait for one (what is written to no reader of a volatile topic is gone).
+  while (writer_.matched_readers() == 0 && !stop_) writer_.wait_for_readers(1, 200ms);
+  // Back-pressure: the write times out while the learner's resources are full; retry.
+  while (!writer_.try_write(sample_.get())) {
+    if (stop_) break;
+  }
+  blocked_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  if (stop_ && writer_.matched_readers() == 0) return;
+  ++sequence_;
+  steps_sent_ += pending_.size();
+  pending_.clear();
+}
+
+std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::PolicySnapshot& snapshot) {
+  auto runner = std::make_shared<policy::PolicyRunner>(snapshot);
+  auto versioned = std::make_shared<VersionedPolicy>();
+  versioned->version = snapshot.policy_version();
+  versioned->act = [runner](const Eigen::MatrixXf& observations, Eigen::MatrixXf& actions) {
+    (*runner)(observations, actions);
+  };
+  return versioned;
+}
+
+DdsPolicySource::DdsPolicySource(const dds::Participant& participant, int observation_size)
+    : observation_size_(observation_size),
+      topic_(idl::policy_topic(participant)),
+      reader_(participant, topic_, idl::policy_qos()),
+      ready_(reader_),
+      waitset_(participant) {
+  waitset_.attach(ready_, 1);
+}
+
+void DdsPolicySource::poll() {
+  reader_.take_each<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire,
+                                                     const dds_sample_info_t&) {
+    policy::PolicySnapshot snapshot;
+    if (const auto rejection = idl::from_wire(wire, snapshot)) {
+      ++rejections_[rejection->reason];
+      spdlog::warn("policy sample rejected ({}): {}", rejection->reason, rejection->detail);
+      return;
+    }
+    auto reject = [&](const std::string& reason, const std::string& detail) {
+      ++rejections_[reason];
+      spdlog::warn("policy version {} rejected ({}): {}", snapshot.policy_version(), reason, detail);
+    };
+    if (!run_id_.empty() && snapshot.run_id() != run_id_)
+      return reject("foreign_run", "run id '" + snapshot.run_id() + "', expected '" + run_id_ + "'");
+    if (current_ && snapshot.policy_version() <= current_->version)
+      return reject("stale_version", "not above version " + std::to_string(current_->version));
+    if (static_cast<int>(snapshot.observation_size()) != observation_size_)
+      return reject("observation_size", std::to_string(snapshot.observation_size()) + " values, expected " +
+                                            std::to_string(observation_size_));
+    try {
+      current_ = make_versioned_policy(snapshot);
+      ++accepted_;
+      accepted_at_ = std::chrono::steady_clock::now();
+    } catch (const policy::SnapshotError& e) {
+      reject("verification", e.what());
+    }
+  });
+}
+
+std::shared_ptr<const VersionedPolicy> DdsPolicySource::latest() {
+  poll();
+  return current_;
+}
+
+std::shared_ptr<const VersionedPolicy> DdsPolicySource::wait_for_policy(const std::atomic<bool>& stop) {
+  while (!stop) {
+    poll();
+    if (current_) return current_;
+    waitset_.wait(200ms);
+  }
+  return nullptr;
+}
+
+std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Participant& participant,
+                                                                const std::atomic<bool>& stop) {
+  const auto topic = idl::run_config_topic(participant);
+  const dds::Reader reader(participant, topic, idl::run_config_qos());
+  const dds::ReadCondition ready(reader);
+  const dds::WaitSet waitset(participant);
+  waitset.attach(ready, 1);
+  std::optional<idl::RunConfiguration> result;
+  while (!stop && !result) {
+    reader.take_each<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire, const dds_sample_info_t&) {
+      idl::RunConfiguration configuration;
+      if (const auto rejection = idl::from_wire(wire, configuration)) {
+        spdlog::warn("run configuration rejected ({}): {}", rejection->reason, rejection->detail);
+        return;
+      }
+      result = std::move(configuration);
+    });
+    if (!result) waitset.wait(200ms);
+  }
+  return result;
+}
+
+}  // namespace l2f::actor
