@@ -48,9 +48,8 @@ endif()
 
 include(${CMAKE_SOURCE_DIR}/cmake/L2fFolder.cmake)
 add_subdirectory(common)
-add_subdirectory(learner)
-# After learner: the transitions converter speaks the replay buffer's StepRecord.
 add_subdirectory(idl)
+add_subdirectory(learner)
 add_subdirectory(actor)
 add_subdirectory(evaluator)
 if(L2F_BUILD_BENCH)

@@ -43,6 +43,10 @@ namespace idl = l2f::idl;
 constexpr std::size_t kStepsPerBatch = 64;
 constexpr std::uint32_t kEpisodeSteps = 500;  // truncation limit (FACTS section 3)
 
+Clock::duration seconds(double value) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(value));
+}
+
 struct Options {
   double transition_seconds = 3;  // publishing time limit of the throughput run [s]
   std::uint64_t max_transitions = 3'000'000;
@@ -119,7 +123,7 @@ int publish_transitions(const Options& options, const Pipe& done) {
   dds::OwnedSample<l2f_wire_TransitionBatch> sample(l2f_wire_TransitionBatch_desc);
   std::vector<l2f::learner::StepRecord> steps(kStepsPerBatch);
   idl::TransitionBatchHeader header{"bench", 0, 0, 1, 0};
-  const auto deadline = Clock::now() + std::chrono::duration<double>(options.transition_seconds);
+  const auto deadline = Clock::now() + seconds(options.transition_seconds);
   std::uint64_t sent = 0;
   while (sent < options.max_transitions && Clock::now() < deadline) {
     fill_steps(sent, steps);
@@ -152,13 +156,14 @@ ThroughputResult ingest_transitions(const Options& options) {
     const dds::ReadCondition data(reader);
     dds::WaitSet waitset(participant);
     waitset.attach(data, 1);
-    l2f::learner::ReplayBuffer replay(options.max_transitions + kStepsPerBatch);
+    // The paper's capacity (FACTS section 4); a longer run wraps around as a learner's does.
+    l2f::learner::ReplayBuffer replay(1'000'000);
     idl::TransitionBatchHeader header;
     std::vector<l2f::learner::StepRecord> steps;
     std::uint64_t expected_sequence = 0;
     bool ended = false;
     Clock::time_point first{}, last{};
-    const auto deadline = Clock::now() + 20s + std::chrono::duration<double>(options.transition_seconds);
+    const auto deadline = Clock::now() + 20s + seconds(options.transition_seconds);
     while (!ended && Clock::now() < deadline) {
       waitset.wait(deadline - Clock::now());
       reader.take_each<l2f_wire_TransitionBatch>([&](const l2f_wire_TransitionBatch& wire, const dds_sample_info_t&) {
@@ -180,9 +185,9 @@ ThroughputResult ingest_transitions(const Options& options) {
       });
     }
     // The first batch's arrival starts the clock, so it is not counted in the rate.
-    const double seconds = std::chrono::duration<double>(last - first).count();
-    if (result.transitions > kStepsPerBatch && seconds > 0)
-      result.transitions_per_s = static_cast<double>(result.transitions - kStepsPerBatch) / seconds;
+    const double elapsed_s = std::chrono::duration<double>(last - first).count();
+    if (result.transitions > kStepsPerBatch && elapsed_s > 0)
+      result.transitions_per_s = static_cast<double>(result.transitions - kStepsPerBatch) / elapsed_s;
     done.signal();
   }
   if (wait_for_exit(publisher) != 0) std::fprintf(stderr, "transition publisher failed\n");
