@@ -110,17 +110,20 @@ std::shared_ptr<const VersionedPolicy> DdsPolicySource::latest() {
   return current_;
 }
 
-std::shared_ptr<const VersionedPolicy> DdsPolicySource::wait_for_policy(const std::atomic<bool>& stop) {
+std::shared_ptr<const VersionedPolicy> DdsPolicySource::wait_for_policy(const std::atomic<bool>& stop,
+                                                                        const std::function<void()>& tick) {
   while (!stop) {
     poll();
     if (current_) return current_;
     waitset_.wait(200ms);
+    if (tick) tick();
   }
   return nullptr;
 }
 
 std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Participant& participant,
-                                                                const std::atomic<bool>& stop) {
+                                                                const std::atomic<bool>& stop,
+                                                                const std::function<void()>& tick) {
   const auto topic = idl::run_config_topic(participant);
   const dds::Reader reader(participant, topic, idl::run_config_qos());
   const dds::ReadCondition ready(reader);
@@ -137,6 +140,7 @@ std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Parti
       result = std::move(configuration);
     });
     if (!result) waitset.wait(200ms);
+    if (tick) tick();
   }
   return result;
 }

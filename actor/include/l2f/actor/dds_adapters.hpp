@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -68,7 +69,8 @@ class DdsPolicySource final : public VariableSource {
   void set_run_id(const std::string& run_id) { run_id_ = run_id; }
   std::shared_ptr<const VersionedPolicy> latest() override;
   // Waits for the first acceptable policy; nullptr when `stop` turned true first.
-  std::shared_ptr<const VersionedPolicy> wait_for_policy(const std::atomic<bool>& stop);
+  std::shared_ptr<const VersionedPolicy> wait_for_policy(const std::atomic<bool>& stop,
+                                                         const std::function<void()>& tick = {});
   const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
   std::uint64_t accepted() const { return accepted_; }
   // Receive time of the newest accepted policy (for latency measurements).
@@ -93,7 +95,9 @@ std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::Polic
 
 // Waits for the learner's run configuration (latest-value topic); nullopt when `stop` turned
 // true first. Rejected samples are logged and skipped.
+// `tick` runs about every 200 ms while waiting (heartbeats).
 std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Participant& participant,
-                                                                const std::atomic<bool>& stop);
+                                                                const std::atomic<bool>& stop,
+                                                                const std::function<void()>& tick = {});
 
 }  // namespace l2f::actor
