@@ -1,0 +1,86 @@
+// l2f-evaluator: benchmarks of one saved policy (issue 5): hover rollouts by the evaluation
+// protocol of FACTS.md section 9, or the figure-eight tracking of FACTS section 5.
+#include <CLI/CLI.hpp>
+
+#include <fstream>
+#include <iostream>
+
+#include "l2f/config.hpp"
+#include "l2f/evaluator/benchmark.hpp"
+#include "l2f/evaluator/geometric_controller.hpp"
+#include "l2f/evaluator/snapshot_policy.hpp"
+#include "l2f/log.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"l2f-evaluator: hover and figure-eight tracking benchmarks of a policy snapshot"};
+  std::string policy_path, controller, benchmark = "hover", config_path, out_path, log_level = "info";
+  l2f::evaluator::BenchmarkOptions options;
+  bool no_trajectories = false;
+  auto* policy_option = app.add_option("--policy", policy_path, "Policy snapshot (policy.pb) to evaluate");
+  app.add_option("--controller", controller, "Evaluate a built-in controller instead of a snapshot")
+      ->check(CLI::IsMember({"geometric"}))
+      ->excludes(policy_option);
+  app.add_option("--benchmark", benchmark, "hover (FACTS 9 rollouts) or tracking (figure eight, FACTS 5)")
+      ->check(CLI::IsMember({"hover", "tracking"}))
+      ->capture_default_str();
+  app.add_option("--episodes", options.episodes, "Hover: episodes")->check(CLI::Range(1, 1000000))->capture_default_str();
+  app.add_option("--seed", options.seed, "Fixed evaluation seed (independent of training)")->capture_default_str();
+  app.add_option("--interval-s", options.interval_s, "Tracking: seconds per cycle (5.5 normal, 15 slow)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--cycles", options.cycles, "Tracking: cycles after the 2 s ramp")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  app.add_option("--config", config_path, "Run config (text proto) the policy was trained with; default: the paper's");
+  app.add_option("--out", out_path, "Write the result JSON here (default: stdout)");
+  app.add_flag("--no-trajectories", no_trajectories, "Hover: leave the per-episode positions out of the JSON");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  l2f::setup_logging("evaluator", "", log_level);
+  try {
+    if (policy_path.empty() && controller.empty()) throw std::invalid_argument("give --policy FILE or --controller NAME");
+    options.benchmark = l2f::evaluator::benchmark_from_name(benchmark);
+    options.record_trajectories = !no_trajectories;
+    if (!config_path.empty()) options.environment = l2f::config::load_file(config_path).environment();
+    const std::string what = policy_path.empty() ? controller : policy_path;
+    if (options.benchmark == l2f::evaluator::Benchmark::kHover)
+      spdlog::info("hover benchmark of {}: {} episodes, evaluation seed {}", what, options.episodes, options.seed);
+    else
+      spdlog::info("tracking benchmark of {}: {:.1f} s per cycle, {} cycles", what, options.interval_s, options.cycles);
+    nlohmann::json result;
+    if (!policy_path.empty()) {
+      const auto snapshot = l2f::evaluator::read_policy_snapshot(policy_path);
+      result = l2f::evaluator::run_benchmark(snapshot, options);
+      if (!result["policy"]["environment_hash_matches"].get<bool>())
+        spdlog::warn("the policy was trained in another environment (environment_hash differs from --config)");
+      result["policy"]["path"] = policy_path;
+    } else {
+      const auto dynamics = l2f::evaluation_parameters<float>(options.environment).dynamics;
+      result = l2f::evaluator::run_benchmark(l2f::evaluator::geometric_controller(dynamics), options);
+      result["controller"] = controller;
+    }
+    if (options.benchmark == l2f::evaluator::Benchmark::kHover)
+      spdlog::info("survival_rate {:.3f}, mean_episode_steps {:.1f}, position_rmse_m {:.4f}, final_position_error_m {}",
+                   result["survival_rate"].get<double>(), result["mean_episode_steps"].get<double>(),
+                   result["position_rmse_m"].get<double>(), result["final_position_error_m"].dump());
+    else
+      spdlog::info("rmse_m {}, rmse_xy_m {}, max_error_m {}, terminated {} after {} of {} steps",
+                   result["rmse_m"].dump(), result["rmse_xy_m"].dump(), result["max_error_m"].dump(),
+                   result["terminated"].get<bool>(), result["flown_steps"].get<std::size_t>(),
+                   result["planned_steps"].get<std::size_t>());
+    if (out_path.empty()) {
+      std::cout << result.dump() << "\n";
+    } else {
+      std::ofstream out(out_path);
+      if (!out) throw std::runtime_error("cannot write " + out_path);
+      out << result.dump() << "\n";
+      if (!out) throw std::runtime_error("failed writing " + out_path);
+      spdlog::info("wrote {}", out_path);
+    }
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
+  return 0;
+}
