@@ -468,7 +468,7 @@ std::string table1_md(const json& s, const std::string& figure_file) {
        << fixed(row["normal_rmse_xy_m"], 2) << " |\n";
   auto simulated_row = [&](const std::string& name, const json& slow, const json& normal) {
     const int n_slow = static_cast<int>(slow["runs"].size()), n_normal = static_cast<int>(normal["runs"].size());
-    md << "| " << name << " | simulation, " << n_slow << " runs";
+    md << "| " << name << " | simulation, " << n_slow << (n_slow == 1 ? " run" : " runs");
     if (slow["terminated"].get<int>() + normal["terminated"].get<int>() > 0)
       md << " (terminated: " << slow["terminated"] << " slow, " << normal["terminated"] << " normal)";
     (void)n_normal;

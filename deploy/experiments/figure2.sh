@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# The paper's Figure 2 (issue 5): trains SEEDS policies with the constant reward alone and SEEDS
+# with error-integral termination, flies 100 hover rollouts of each by the evaluation protocol
+# (FACTS.md section 9), and writes experiments/figure2/{summary.json,figure2.svg,report.md}.
+# Policies already trained (experiments/runs/<variant>/steps<N>/seed<S>/policy.pb) are reused.
+set -euo pipefail
+# shellcheck source=deploy/experiments/lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+seeds=10 steps=1000000 jobs="$(nproc 2>/dev/null || echo 2)" episodes=100 eval_seed=1000000
+out="$L2F_ROOT/experiments/figure2"
+usage() {
+  cat <<USAGE
+usage: deploy/experiments/figure2.sh [--seeds N] [--steps N] [--jobs N] [--episodes N] [--eval-seed S] [--out DIR]
+  --seeds N      policies per variant, seeds 0 .. N-1 (default $seeds; the reported figures use 10)
+  --steps N      training steps per policy (default $steps)
+  --jobs N       trainings at a time (default: the number of cores, $jobs)
+  --episodes N   hover rollouts per policy (default $episodes)
+  --eval-seed S  fixed evaluation seed, the same for every policy (default $eval_seed)
+  --out DIR      report folder (default $out)
+  Environment: L2F_BIN (binaries, default build/bin), L2F_RUNS (trained policies, default experiments/runs).
+USAGE
+}
+while (( $# > 0 )); do
+  case "$1" in
+    --seeds) seeds="$2"; shift 2 ;;
+    --steps) steps="$2"; shift 2 ;;
+    --jobs) jobs="$2"; shift 2 ;;
+    --episodes) episodes="$2"; shift 2 ;;
+    --eval-seed) eval_seed="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) usage >&2; exp_die "unknown argument $1" ;;
+  esac
+done
+[[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ ]] ||
+  exp_die "--seeds, --steps and --jobs take positive integers"
+exp_need_bins l2f-train l2f-evaluator l2f-report
+
+mkdir -p "$out"
+declare -A hover_files
+for variant in constant_reward error_integral; do
+  config="$out/$variant.textproto"
+  exp_variant_config "$variant" "$config"
+  echo "[$variant] training $seeds policies, $jobs at a time"
+  # shellcheck disable=SC2046
+  exp_train_variant "$variant" "$config" "$steps" "$jobs" $(exp_seq "$seeds")
+  files=()
+  for seed in $(exp_seq "$seeds"); do
+    dir="$(exp_run_dir "$variant" "$steps" "$seed")"
+    echo "[$variant] hover benchmark of seed $seed ($episodes episodes)"
+    "$L2F_BIN/l2f-evaluator" --policy "$dir/policy.pb" --config "$dir/config.textproto" --benchmark hover \
+      --episodes "$episodes" --seed "$eval_seed" --out "$dir/hover.json" --log-level warn
+    files+=("seed$seed=$dir/hover.json")
+  done
+  hover_files[$variant]="${files[*]}"
+done
+
+# shellcheck disable=SC2086
+"$L2F_BIN/l2f-report" figure2 --constant-reward ${hover_files[constant_reward]} \
+  --error-integral ${hover_files[error_integral]} --out "$out"
+echo "Figure 2: $out/report.md"
