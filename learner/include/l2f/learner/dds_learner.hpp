@@ -1,0 +1,71 @@
+// The learner's DDS adapters: transitions in, policies and the run configuration out, heartbeats
+// and metrics. LearnerService sees only the interfaces of l2f/learner/service.hpp.
+#pragma once
+
+#include <map>
+#include <string>
+
+#include "l2f/dds/entity.hpp"
+#include "l2f/dds/sample.hpp"
+#include "l2f/idl/reporter.hpp"
+#include "l2f/idl/topics.hpp"
+#include "l2f/learner/service.hpp"
+
+namespace l2f::learner {
+
+class DdsTransitionSource final : public TransitionSource {
+ public:
+  explicit DdsTransitionSource(const dds::Participant& participant);
+  std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) override;
+  void wait(std::chrono::milliseconds timeout) override;
+  std::map<std::string, std::uint64_t> wire_rejections() const override { return rejections_; }
+  const dds::Reader& reader() const { return reader_; }
+
+ private:
+  dds::Topic topic_;
+  dds::Reader reader_;
+  dds::ReadCondition ready_;
+  dds::WaitSet waitset_;
+  std::map<std::string, std::uint64_t> rejections_;
+  std::vector<IncomingBatch> spare_;
+};
+
+class DdsPolicyPublisher final : public PolicyPublisher {
+ public:
+  explicit DdsPolicyPublisher(const dds::Participant& participant);
+  void publish(const policy::PolicySnapshot& snapshot) override;
+
+ private:
+  dds::Topic topic_;
+  dds::Writer writer_;
+  dds::OwnedSample<l2f_msg_dds__PolicySnapshot_> sample_;
+};
+
+class DdsLearnerReporter final : public LearnerReporter {
+ public:
+  DdsLearnerReporter(const dds::Participant& participant, double heartbeat_period_s)
+      : reporter_(participant, "learner", "0", heartbeat_period_s) {}
+  void heartbeat(const std::string& state, std::uint64_t policy_version, std::uint64_t step) override {
+    reporter_.heartbeat(state, policy_version, step);
+  }
+  void metrics(std::uint64_t step, const std::vector<std::pair<std::string, double>>& values) override {
+    reporter_.publish_metrics(step, values);
+  }
+  idl::ProcessReporter& process() { return reporter_; }
+
+ private:
+  idl::ProcessReporter reporter_;
+};
+
+// Publishes the run configuration once (latest value: late joiners get it); keep it alive for
+// the learner's lifetime.
+class RunConfigPublisher {
+ public:
+  RunConfigPublisher(const dds::Participant& participant, const std::string& run_id, const config::RunConfig& config);
+
+ private:
+  dds::Topic topic_;
+  dds::Writer writer_;
+};
+
+}  // namespace l2f::learner

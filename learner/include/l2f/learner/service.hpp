@@ -1,0 +1,168 @@
+// The distributed learner (l2f-learner): ingests transition batches from any number of actors
+// into the replay buffer, keeps the paper's update ratio with a sample-to-insert limiter,
+// publishes policy snapshots, metrics and checkpoints. Transport sits behind the small
+// interfaces below (DDS adapters in learner/src/dds_learner.cpp; tests use fakes).
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "checkpoint.pb.h"
+#include "config.pb.h"
+#include "l2f/idl/transitions.hpp"
+#include "l2f/learner/rate_limiter.hpp"
+#include "l2f/learner/replay_buffer.hpp"
+#include "l2f/learner/td3.hpp"
+#include "policy.pb.h"
+
+namespace l2f::learner {
+
+struct IncomingBatch {
+  idl::TransitionBatchHeader header;
+  std::vector<StepRecord> steps;
+};
+
+class TransitionSource {
+ public:
+  virtual ~TransitionSource() = default;
+  // Moves up to `max_batches` decoded batches into `out` (cleared first); returns how many.
+  virtual std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) = 0;
+  // Blocks until data may be there or the timeout passes.
+  virtual void wait(std::chrono::milliseconds timeout) = 0;
+  // Samples that could not be decoded, by reason.
+  virtual std::map<std::string, std::uint64_t> wire_rejections() const { return {}; }
+};
+
+class PolicyPublisher {
+ public:
+  virtual ~PolicyPublisher() = default;
+  virtual void publish(const policy::PolicySnapshot& snapshot) = 0;
+};
+
+class LearnerReporter {
+ public:
+  virtual ~LearnerReporter() = default;
+  virtual void heartbeat(const std::string& state, std::uint64_t policy_version, std::uint64_t step) = 0;
+  virtual void metrics(std::uint64_t step, const std::vector<std::pair<std::string, double>>& values) = 0;
+};
+
+// Accepts the batches of this run, in order per actor: a foreign run id, another environment
+// (hash) or a batch older than one already taken is rejected and counted; a batch past the
+// expected one is taken and the missing ones are counted as sequence gaps.
+class BatchValidator {
+ public:
+  BatchValidator(std::string run_id, std::uint64_t environment_hash)
+      : run_id_(std::move(run_id)), environment_hash_(environment_hash) {}
+  // Empty when accepted; otherwise the reason.
+  std::optional<std::string> check(const idl::TransitionBatchHeader& header);
+  std::uint64_t sequence_gaps() const { return sequence_gaps_; }
+  const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
+  const std::map<std::uint32_t, std::uint64_t>& next_sequence() const { return next_sequence_; }
+  void restore(const std::map<std::uint32_t, std::uint64_t>& next_sequence, std::uint64_t gaps) {
+    next_sequence_ = next_sequence;
+    sequence_gaps_ = gaps;
+  }
+
+ private:
+  std::string run_id_;
+  std::uint64_t environment_hash_;
+  std::map<std::uint32_t, std::uint64_t> next_sequence_;
+  std::uint64_t sequence_gaps_ = 0;
+  std::map<std::string, std::uint64_t> rejections_;
+};
+
+struct LearnerOptions {
+  config::RunConfig config;
+  std::uint64_t seed = 0;
+  // Steps to ingest before the learner finishes (defaults to config.total_steps()).
+  std::uint64_t total_steps = 0;
+  int workers = 2;
+  std::string run_id;
+  // Periodic checkpoints and the final files go here (empty: none written).
+  std::string run_directory;
+};
+
+class LearnerService {
+ public:
+  LearnerService(const LearnerOptions& options, TransitionSource& source, PolicyPublisher& publisher,
+                 LearnerReporter& reporter);
+  // Continues from a checkpoint of this learner (run id, policy versions, replay, counters).
+  // `total_steps` 0 keeps the stored target. Throws CheckpointError.
+  static std::unique_ptr<LearnerService> resume(const std::string& checkpoint_path, std::uint64_t total_steps,
+                                                TransitionSource& source, PolicyPublisher& publisher,
+                                                LearnerReporter& reporter);
+  ~LearnerService();
+
+  // Ingests and trains until the step target is reached and its updates are done, or `stop`.
+  // Returns true when the target was reached.
+  bool run(const std::atomic<bool>& stop);
+  // Publishes the current actor under the next policy version and returns it.
+  policy::PolicySnapshot publish_policy();
+
+  checkpoint::CheckpointHeader checkpoint_header() const;
+  void write_checkpoint(const std::string& path) const;
+  // run_directory/policy.pb and run_directory/checkpoint.pb.
+  void write_final_files();
+
+  // Where periodic checkpoints and the final files go (a resumed learner keeps its run directory).
+  void set_run_directory(const std::string& directory) { run_directory_ = directory; }
+  const std::string& run_id() const { return run_id_; }
+  std::uint64_t inserted_steps() const { return inserted_; }
+  std::uint64_t policy_version() const { return policy_version_; }
+  const Td3& td3() const { return *td3_; }
+  const ReplayBuffer& replay() const { return *replay_; }
+  const BatchValidator& validator() const { return validator_; }
+  std::uint64_t rejected_steps() const { return rejected_steps_; }
+  const config::RunConfig& config() const { return config_; }
+
+ private:
+  struct Resumed {};
+  LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path, std::uint64_t total_steps,
+                 TransitionSource& source, PolicyPublisher& publisher, LearnerReporter& reporter, Resumed);
+  void ingest(std::vector<IncomingBatch>& batches);
+  void report(bool force);
+  bool updates_done() const;
+
+  config::RunConfig config_;
+  std::uint64_t seed_ = 0;
+  int workers_ = 2;
+  std::string run_id_;
+  std::string run_directory_;
+  std::uint64_t environment_hash_ = 0;
+  std::uint64_t total_steps_ = 0;
+  TransitionSource& source_;
+  PolicyPublisher& publisher_;
+  LearnerReporter& reporter_;
+  std::unique_ptr<Td3> td3_;
+  std::unique_ptr<ReplayBuffer> replay_;
+  IntervalSchedule critic_schedule_, actor_schedule_;
+  SampleToInsertLimiter limiter_;
+  BatchValidator validator_;
+  std::uint64_t inserted_ = 0;
+  std::uint64_t rejected_steps_ = 0;
+  std::uint64_t surplus_steps_ = 0;
+  std::uint64_t policy_version_ = 0;
+  std::uint64_t actor_updates_at_last_publish_ = 0;
+  std::uint64_t next_checkpoint_step_ = 0;
+  double wall_before_s_ = 0;
+  std::chrono::steady_clock::time_point started_;
+  // Metrics over the last period.
+  std::chrono::steady_clock::time_point last_report_;
+  std::uint64_t inserted_at_last_report_ = 0;
+  double critic_loss_sum_ = 0, actor_loss_sum_ = 0;
+  std::uint64_t critic_loss_count_ = 0, actor_loss_count_ = 0;
+  double policy_lag_sum_ = 0;
+  std::uint64_t policy_lag_count_ = 0;
+  double episode_steps_sum_ = 0;
+  std::uint64_t episodes_ = 0;
+  std::map<std::uint32_t, std::uint64_t> last_step_in_episode_;
+};
+
+}  // namespace l2f::learner

@@ -1,0 +1,63 @@
+#include "l2f/learner/dds_learner.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include "l2f/idl/policy.hpp"
+#include "l2f/idl/run_config.hpp"
+
+namespace l2f::learner {
+
+DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant)
+    : topic_(idl::transitions_topic(participant)),
+      reader_(participant, topic_, idl::transitions_qos()),
+      ready_(reader_),
+      waitset_(participant) {
+  waitset_.attach(ready_, 1);
+}
+
+std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size_t max_batches) {
+  // Reuses the step vectors of earlier batches (no allocation once warm).
+  for (auto& batch : out) spare_.push_back(std::move(batch));
+  out.clear();
+  while (out.size() < max_batches) {
+    const std::size_t before = out.size();
+    reader_.take_each<l2f_wire_TransitionBatch>([&](const l2f_wire_TransitionBatch& wire, const dds_sample_info_t&) {
+      IncomingBatch batch;
+      if (!spare_.empty()) {
+        batch = std::move(spare_.back());
+        spare_.pop_back();
+      }
+      if (const auto rejection = idl::from_wire(wire, batch.header, batch.steps)) {
+        ++rejections_[rejection->reason];
+        spdlog::warn("transition batch rejected ({}): {}", rejection->reason, rejection->detail);
+        spare_.push_back(std::move(batch));
+        return;
+      }
+      out.push_back(std::move(batch));
+    });
+    if (out.size() == before) break;
+  }
+  return out.size();
+}
+
+void DdsTransitionSource::wait(std::chrono::milliseconds timeout) { waitset_.wait(timeout); }
+
+DdsPolicyPublisher::DdsPolicyPublisher(const dds::Participant& participant)
+    : topic_(idl::policy_topic(participant)),
+      writer_(participant, topic_, idl::policy_qos()),
+      sample_(l2f_msg_dds__PolicySnapshot__desc) {}
+
+void DdsPolicyPublisher::publish(const policy::PolicySnapshot& snapshot) {
+  idl::to_wire(snapshot, *sample_);
+  writer_.write(sample_.get());
+}
+
+RunConfigPublisher::RunConfigPublisher(const dds::Participant& participant, const std::string& run_id,
+                                       const config::RunConfig& config)
+    : topic_(idl::run_config_topic(participant)), writer_(participant, topic_, idl::run_config_qos()) {
+  dds::OwnedSample<l2f_wire_RunConfiguration> sample(l2f_wire_RunConfiguration_desc);
+  idl::to_wire(run_id, config, *sample);
+  writer_.write(sample.get());
+}
+
+}  // namespace l2f::learner
