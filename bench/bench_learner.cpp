@@ -1,11 +1,13 @@
 // TD3 update throughput at the paper's network sizes and batch 256 (FACTS.md section 4) on a
 // replay buffer filled with synthetic episodes. Prints one JSON line:
 // {"batch_size": 256, "workers": W, "critic_updates_per_s": ..., "actor_updates_per_s": ...,
-//  "critic_gflops": ..., "actor_gflops": ..., "sample_batch_us": ...} (sampling one minibatch alone).
+//  "critic_gflops": ..., "actor_gflops": ..., "sample_batch_us": ... (sampling one minibatch alone),
+//  "critic_update_cpu_us": ..., "actor_update_cpu_us": ... (process CPU time per update)}.
 #include <CLI/CLI.hpp>
 
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 
 #include "l2f/environment.hpp"
 #include "l2f/learner/replay_buffer.hpp"
@@ -16,6 +18,14 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+// CPU time of the whole process (all threads, spinning included) [s]: on a shared machine wall
+// rates depend on the other load, this shows what the work itself costs.
+double process_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
 
 // Episodes of 500 steps with random values: only the shapes matter for the arithmetic.
 void fill(l2f::learner::ReplayBuffer& replay, std::size_t steps, l2f::Rng& rng) {
@@ -68,11 +78,13 @@ int main(int argc, char** argv) {
   const double sample_s = seconds_since(start);
   double checksum = batch.reward.sum();
   start = Clock::now();
+  double cpu = process_cpu_s();
   for (int i = 0; i < critic_updates; ++i) checksum += agent.update_critic(replay).loss[0];
-  const double critic_s = seconds_since(start);
+  const double critic_s = seconds_since(start), critic_cpu_s = process_cpu_s() - cpu;
   start = Clock::now();
+  cpu = process_cpu_s();
   for (int i = 0; i < actor_updates; ++i) checksum += agent.update_actor(replay).loss;
-  const double actor_s = seconds_since(start);
+  const double actor_s = seconds_since(start), actor_cpu_s = process_cpu_s() - cpu;
 
   // Multiply-adds per sample: forward W x, backward dW and (except the first layer) W^T delta.
   const double actor_macs = 146.0 * 64 + 64 * 64 + 64 * 4, critic_macs = 34.0 * 64 + 64 * 64 + 64;
@@ -81,9 +93,11 @@ int main(int argc, char** argv) {
   const double critic_rate = critic_updates / critic_s, actor_rate = actor_updates / actor_s;
   std::printf(
       "{\"batch_size\": %u, \"workers\": %d, \"critic_updates_per_s\": %.1f, \"actor_updates_per_s\": %.1f, "
-      "\"critic_gflops\": %.1f, \"actor_gflops\": %.1f, \"sample_batch_us\": %.1f}\n",
+      "\"critic_gflops\": %.1f, \"actor_gflops\": %.1f, \"sample_batch_us\": %.1f, \"critic_update_cpu_us\": %.1f, "
+      "\"actor_update_cpu_us\": %.1f}\n",
       td3.batch_size(), workers, critic_rate, actor_rate, critic_rate * critic_flop * 1e-9,
-      actor_rate * actor_flop * 1e-9, sample_s / samples * 1e6);
+      actor_rate * actor_flop * 1e-9, sample_s / samples * 1e6, critic_cpu_s / critic_updates * 1e6,
+      actor_cpu_s / actor_updates * 1e6);
   if (checksum == 1234.5678) std::printf("%f\n", checksum);
   return 0;
 }

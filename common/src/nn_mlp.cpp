@@ -100,8 +100,10 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
   for (int l = 0; l < layer_count(); ++l) {
     const auto li = static_cast<std::size_t>(l);
     Matrix& z = ws.pre_activation[li];
-    // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z.
-    z.noalias() = biases(l).replicate(1, batch);
+    // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z (a
+    // column loop: Eigen's replicate() evaluates an integer division per coefficient).
+    const auto b = biases(l);
+    for (Eigen::Index c = 0; c < batch; ++c) z.col(c) = b;
     if (l == 0)
       z.noalias() += weights(l) * input;
     else

@@ -1,6 +1,7 @@
 // Worker team of common/include/l2f/nn/parallel.hpp.
 #include "l2f/nn/parallel.hpp"
 
+#include <chrono>
 #include <stdexcept>
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -16,9 +17,28 @@ inline void cpu_relax() {
 #endif
 }
 
-// About 20 to 50 microseconds of spinning before a worker sleeps: longer than the gap between
-// two update phases, much shorter than the warm-up or a checkpoint.
-constexpr int kSpinIterations = 4000;
+// Waiting for a worker: spin (the partner is running on another core and answers within
+// microseconds), then yield (on a loaded machine the partner may need this core), then sleep on
+// the futex (long gaps: warm-up, checkpoints).
+constexpr auto kSpin = std::chrono::microseconds(30);
+constexpr auto kYield = std::chrono::microseconds(300);
+
+// Waits until done() holds, then returns; `sleep` blocks until the watched value changes.
+template <typename Done, typename Sleep>
+void wait_until(Done done, Sleep sleep) {
+  if (done()) return;
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0;; ++i) {
+    if (done()) return;
+    if ((i & 63) == 63) {
+      const auto waited = std::chrono::steady_clock::now() - start;
+      if (waited > kYield) break;
+      if (waited > kSpin) std::this_thread::yield();
+    }
+    cpu_relax();
+  }
+  while (!done()) sleep();
+}
 
 }  // namespace
 
@@ -49,14 +69,11 @@ void WorkerTeam::run(const std::function<void(int)>& task) {
   } catch (...) {
     own_error = std::current_exception();
   }
-  for (int spin = 0; pending_.load(std::memory_order_acquire) != 0; ++spin) {
-    if (spin < kSpinIterations) {
-      cpu_relax();
-    } else {
-      const int now = pending_.load(std::memory_order_acquire);
-      if (now != 0) pending_.wait(now, std::memory_order_acquire);
-    }
-  }
+  wait_until([this] { return pending_.load(std::memory_order_acquire) == 0; },
+             [this] {
+               const int now = pending_.load(std::memory_order_acquire);
+               if (now != 0) pending_.wait(now, std::memory_order_acquire);
+             });
   task_ = nullptr;
   if (own_error) std::rethrow_exception(own_error);
   if (has_error_.exchange(false)) {
@@ -69,16 +86,9 @@ void WorkerTeam::run(const std::function<void(int)>& task) {
 void WorkerTeam::worker_loop(int worker) {
   std::uint64_t seen = 0;
   while (true) {
-    std::uint64_t now = generation_.load(std::memory_order_acquire);
-    for (int spin = 0; now == seen; ++spin) {
-      if (spin < kSpinIterations) {
-        cpu_relax();
-      } else {
-        generation_.wait(seen, std::memory_order_acquire);
-      }
-      now = generation_.load(std::memory_order_acquire);
-    }
-    seen = now;
+    wait_until([&] { return generation_.load(std::memory_order_acquire) != seen; },
+               [&] { generation_.wait(seen, std::memory_order_acquire); });
+    seen = generation_.load(std::memory_order_acquire);
     if (stop_.load(std::memory_order_acquire)) return;
     try {
       (*task_)(worker);

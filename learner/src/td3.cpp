@@ -190,16 +190,24 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
     stats.loss[1] += k->critic_loss_sum[1] / total;
     stats.mean_target += k->target_sum / total;
   }
+  last_critic_stats_ = stats;
   return stats;
 }
 
-ActorUpdateStats Td3::update_actor(const ReplayBuffer& replay) {
+ActorUpdateStats Td3::update_actor(const ReplayBuffer& replay) { return actor_step(&replay); }
+
+ActorUpdateStats Td3::update_actor_on_critic_batch() {
+  if (critic_updates_ == 0) throw std::logic_error("Td3::update_actor_on_critic_batch before any critic update");
+  return actor_step(nullptr);
+}
+
+ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   const float total = static_cast<float>(config_.batch_size());
   const int obs = critic_observation_size_;
   team_.run([&](int w) {
     Worker& k = *workers_[static_cast<std::size_t>(w)];
     const Eigen::Index b = share(w);
-    replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
+    if (replay != nullptr) replay->sample(static_cast<std::size_t>(b), k.rng, k.batch);
     const Matrix& action = actor_.forward(k.batch.actor_observation, k.actor_workspace);
     k.critic_input.resize(obs + layout::kActionSize, b);
     k.critic_input.topRows(obs) = k.batch.critic_observation;
@@ -220,6 +228,7 @@ ActorUpdateStats Td3::update_actor(const ReplayBuffer& replay) {
   ++actor_updates_;
   ActorUpdateStats stats;
   for (const auto& k : workers_) stats.loss += k->actor_loss_sum / total;
+  last_actor_stats_ = stats;
   return stats;
 }
 

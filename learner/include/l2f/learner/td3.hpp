@@ -77,6 +77,10 @@ class Td3 {
   // One actor update on a fresh minibatch: Adam step on -Q1(s, actor(s)), Polyak step of the
   // actor target.
   ActorUpdateStats update_actor(const ReplayBuffer& replay);
+  // The same on the minibatch of the latest critic update, as Fujimoto et al.'s TD3 does when
+  // the delayed actor update follows a critic update: saves one minibatch gather (a third of
+  // the sampling). Throws std::logic_error before the first critic update.
+  ActorUpdateStats update_actor_on_critic_batch();
 
   // The TD targets y = r + gamma (1 - terminated) min(Q1', Q2')(s', a') of a batch, with
   // a' = clamp(actor_target(s') + clip(noise, +-noise_clip), -1, 1) and `noise` the raw
@@ -108,6 +112,9 @@ class Td3 {
   Rng& worker_rng(int w);
   const Rng& worker_rng(int w) const;
 
+  // Statistics of the most recent updates (zero before the first).
+  const CriticUpdateStats& last_critic_stats() const { return last_critic_stats_; }
+  const ActorUpdateStats& last_actor_stats() const { return last_actor_stats_; }
   std::uint64_t critic_updates() const { return critic_updates_; }
   std::uint64_t actor_updates() const { return actor_updates_; }
   // For checkpoint restore.
@@ -119,6 +126,8 @@ class Td3 {
   Eigen::Index share(int w) const;
   // Worker w: targets of its batch into worker.targets (noise already in worker.noise).
   void compute_targets(Worker& worker, const Batch& batch);
+  // Actor gradient of worker w's share on its current batch, then the Adam and Polyak steps.
+  ActorUpdateStats actor_step(const ReplayBuffer* replay);
 
   config::Td3Config config_;
   int critic_observation_size_;
@@ -130,6 +139,8 @@ class Td3 {
   nn::WorkerTeam team_;
   nn::MlpWorkspace<float> act_workspace_;
   std::uint64_t critic_updates_ = 0, actor_updates_ = 0;
+  CriticUpdateStats last_critic_stats_;
+  ActorUpdateStats last_actor_stats_;
 };
 
 // The actor architecture of a config: input -> hidden x hidden_layers -> 4, tanh output.

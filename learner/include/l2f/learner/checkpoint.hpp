@@ -1,0 +1,70 @@
+// Learner checkpoints (learner/proto/checkpoint.proto): TD3 state, the trainer's state and the
+// replay buffer, written atomically (temporary file, fsync, rename) and streamed record by
+// record so that writing one never holds a second copy of the replay buffer in memory.
+// A truncated or corrupt file is rejected with CheckpointError saying where and why.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "checkpoint.pb.h"
+#include "l2f/learner/replay_buffer.hpp"
+#include "l2f/learner/td3.hpp"
+#include "l2f/nn/mlp.hpp"
+#include "l2f/nn/optimizer.hpp"
+#include "l2f/rng.hpp"
+
+namespace l2f::learner {
+
+class CheckpointError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+inline constexpr std::uint32_t kCheckpointFormatVersion = 1;
+
+// Conversions between the in-memory state and its messages; restore_* throw CheckpointError
+// when the stored shapes differ from the object's.
+void save_rng(const Rng& rng, checkpoint::RngState* out);
+Rng::State restore_rng(const checkpoint::RngState& state);
+void save_network(const nn::Mlp<float>& network, checkpoint::Network* out);
+void restore_network(const checkpoint::Network& stored, nn::Mlp<float>& network, const std::string& what);
+void save_adam(const nn::Adam<float>& adam, checkpoint::AdamState* out);
+void restore_adam(const checkpoint::AdamState& stored, nn::Adam<float>& adam, const std::string& what);
+void save_td3(const Td3& td3, checkpoint::Td3State* out);
+// The Td3 must have been built with the same config and worker count.
+void restore_td3(const checkpoint::Td3State& stored, Td3& td3);
+
+struct CheckpointWriteOptions {
+  // fsync the file before the rename and the directory after it (survives power loss, not only
+  // a killed process).
+  bool durable = true;
+};
+
+// Writes `header` and, when `replay` is not null, the replay buffer (header.has_replay is set
+// accordingly) to `path` atomically. Throws CheckpointError on I/O failure (the previous file
+// at `path` is then untouched).
+void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
+                      const CheckpointWriteOptions& options = {});
+
+// Reads and checks the header; when the file holds a replay buffer and `replay` is not null,
+// streams it into *replay (which must have the stored capacity and history length). Every
+// record's CRC is checked and the END record must be present. Throws CheckpointError.
+checkpoint::CheckpointHeader read_checkpoint(const std::string& path, ReplayBuffer* replay);
+// The same, with the buffer chosen once the header is known (e.g. built from its config):
+// `replay_for` is called with the checked header and returns the buffer to fill, or null.
+checkpoint::CheckpointHeader read_checkpoint(
+    const std::string& path, const std::function<ReplayBuffer*(const checkpoint::CheckpointHeader&)>& replay_for);
+
+// Writes `directory`/checkpoint-<step, 12 digits>.pb and removes all but the newest `keep` of
+// that name pattern; returns the path written.
+std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
+                                      const checkpoint::CheckpointHeader& header, const ReplayBuffer* replay,
+                                      const CheckpointWriteOptions& options = {});
+// The periodic checkpoints in `directory`, oldest first.
+std::vector<std::string> list_periodic_checkpoints(const std::string& directory);
+
+}  // namespace l2f::learner

@@ -1,0 +1,381 @@
+// Checkpoint files (learner/include/l2f/learner/checkpoint.hpp, learner/proto/checkpoint.proto).
+#include "l2f/learner/checkpoint.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <regex>
+
+#include "l2f/policy.hpp"
+
+namespace l2f::learner {
+namespace {
+
+constexpr char kMagic[8] = {'L', '2', 'F', 'C', 'K', 'P', 'T', '1'};
+enum RecordType : std::uint32_t { kHeader = 1, kReplay = 2, kEnd = 3 };
+// Far above any real record (replay records are about 4 MiB, the header well below 1 MiB):
+// a corrupt length field fails here rather than in an allocation.
+constexpr std::uint32_t kMaxRecordBytes = 256u << 20;
+
+std::string errno_text() { return std::strerror(errno); }
+
+void put_u32(unsigned char* out, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) out[i] = static_cast<unsigned char>((v >> (8 * i)) & 0xFF);
+}
+std::uint32_t get_u32(const unsigned char* in) {
+  return std::uint32_t(in[0]) | std::uint32_t(in[1]) << 8 | std::uint32_t(in[2]) << 16 | std::uint32_t(in[3]) << 24;
+}
+
+// A file descriptor that is closed on every path.
+class File {
+ public:
+  File(const std::string& path, int flags, mode_t mode = 0644) : path_(path), fd_(::open(path.c_str(), flags, mode)) {}
+  ~File() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  File(const File&) = delete;
+  File& operator=(const File&) = delete;
+  bool ok() const { return fd_ >= 0; }
+  int fd() const { return fd_; }
+  void write_all(const void* data, std::size_t bytes) {
+    const auto* p = static_cast<const char*>(data);
+    while (bytes > 0) {
+      const ssize_t n = ::write(fd_, p, bytes);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw CheckpointError("cannot write checkpoint " + path_ + ": " + errno_text());
+      p += n;
+      bytes -= static_cast<std::size_t>(n);
+    }
+  }
+  // Reads up to `bytes`; fewer only at the end of the file.
+  std::size_t read_some(void* data, std::size_t bytes) {
+    auto* p = static_cast<char*>(data);
+    std::size_t done = 0;
+    while (done < bytes) {
+      const ssize_t n = ::read(fd_, p + done, bytes - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) throw CheckpointError("cannot read checkpoint " + path_ + ": " + errno_text());
+      if (n == 0) break;
+      done += static_cast<std::size_t>(n);
+    }
+    return done;
+  }
+  void close_checked() {
+    if (fd_ >= 0 && ::close(fd_) != 0) {
+      fd_ = -1;
+      throw CheckpointError("cannot close checkpoint " + path_ + ": " + errno_text());
+    }
+    fd_ = -1;
+  }
+
+ private:
+  std::string path_;
+  int fd_;
+};
+
+void write_record(File& file, RecordType type, const void* payload, std::size_t bytes) {
+  if (bytes > kMaxRecordBytes) throw CheckpointError("checkpoint record of " + std::to_string(bytes) + " bytes");
+  unsigned char head[12];
+  put_u32(head, type);
+  put_u32(head + 4, static_cast<std::uint32_t>(bytes));
+  put_u32(head + 8, policy::crc32(payload, bytes));
+  file.write_all(head, sizeof head);
+  file.write_all(payload, bytes);
+}
+
+// Reads records in order, checking each one's frame and CRC.
+class RecordReader {
+ public:
+  RecordReader(File& file, const std::string& path) : file_(file), path_(path) {}
+
+  // The next record's type; its payload is then in payload(). Throws on a cut or corrupt frame.
+  RecordType next() {
+    unsigned char head[12];
+    const std::size_t got = file_.read_some(head, sizeof head);
+    if (got != sizeof head) fail("truncated: the file ends inside a record header");
+    const std::uint32_t type = get_u32(head), bytes = get_u32(head + 4), crc = get_u32(head + 8);
+    if (type < kHeader || type > kEnd) fail("corrupt: unknown record type " + std::to_string(type));
+    if (bytes > kMaxRecordBytes) fail("corrupt: record length " + std::to_string(bytes));
+    payload_.resize(bytes);
+    if (file_.read_some(payload_.data(), bytes) != bytes) fail("truncated: the file ends inside a record");
+    if (policy::crc32(payload_.data(), bytes) != crc) fail("corrupt: record CRC-32 mismatch");
+    ++records_;
+    return static_cast<RecordType>(type);
+  }
+  const std::string& payload() const { return payload_; }
+  [[noreturn]] void fail(const std::string& why) const {
+    throw CheckpointError("checkpoint " + path_ + " (record " + std::to_string(records_) + ") is " + why);
+  }
+
+ private:
+  File& file_;
+  std::string path_;
+  std::string payload_;
+  std::uint64_t records_ = 0;
+};
+
+template <typename Repeated>
+Eigen::VectorXf to_vector(const Repeated& values) {
+  Eigen::VectorXf v(values.size());
+  for (int i = 0; i < values.size(); ++i) v[i] = values.Get(i);
+  return v;
+}
+
+template <typename Repeated>
+void assign(Repeated* out, const Eigen::VectorXf& v) {
+  out->Clear();
+  out->Reserve(static_cast<int>(v.size()));
+  for (Eigen::Index i = 0; i < v.size(); ++i) out->Add(v[i]);
+}
+
+void sync_directory(const std::string& path) {
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  File d(dir.empty() ? "." : dir, O_RDONLY | O_DIRECTORY);
+  if (d.ok()) ::fsync(d.fd());
+}
+
+}  // namespace
+
+void save_rng(const Rng& rng, checkpoint::RngState* out) {
+  out->Clear();
+  for (std::uint64_t w : rng.state().s) out->add_words(w);
+  out->set_cached_normal(rng.state().cached_normal);
+  out->set_normal_cached(rng.state().has_cached_normal);
+}
+
+Rng::State restore_rng(const checkpoint::RngState& stored) {
+  if (stored.words_size() != 4)
+    throw CheckpointError("checkpoint RNG state has " + std::to_string(stored.words_size()) + " words, expected 4");
+  Rng::State s;
+  for (int i = 0; i < 4; ++i) s.s[static_cast<std::size_t>(i)] = stored.words(i);
+  s.cached_normal = stored.cached_normal();
+  s.has_cached_normal = stored.normal_cached();
+  return s;
+}
+
+void save_network(const nn::Mlp<float>& network, checkpoint::Network* out) {
+  out->Clear();
+  out->set_input_size(static_cast<std::uint32_t>(network.input_size()));
+  for (const auto& layer : network.layers()) {
+    out->add_output_sizes(static_cast<std::uint32_t>(layer.output_size));
+    out->add_activations(static_cast<std::uint32_t>(layer.activation));
+  }
+  assign(out->mutable_parameters(), network.parameters());
+}
+
+void restore_network(const checkpoint::Network& stored, nn::Mlp<float>& network, const std::string& what) {
+  bool same = stored.input_size() == static_cast<std::uint32_t>(network.input_size()) &&
+              stored.output_sizes_size() == network.layer_count() &&
+              stored.activations_size() == network.layer_count() &&
+              stored.parameters_size() == network.parameter_count();
+  for (int l = 0; same && l < network.layer_count(); ++l)
+    same = stored.output_sizes(l) == static_cast<std::uint32_t>(network.layer(l).output_size) &&
+           stored.activations(l) == static_cast<std::uint32_t>(network.layer(l).activation);
+  if (!same)
+    throw CheckpointError("checkpoint " + what + " network has another architecture than the config's (" +
+                          std::to_string(stored.parameters_size()) + " parameters stored, " +
+                          std::to_string(network.parameter_count()) + " expected)");
+  network.parameters() = to_vector(stored.parameters());
+}
+
+void save_adam(const nn::Adam<float>& adam, checkpoint::AdamState* out) {
+  out->Clear();
+  assign(out->mutable_first_moment(), adam.first_moment());
+  assign(out->mutable_second_moment(), adam.second_moment());
+  out->set_step_count(adam.step_count());
+}
+
+void restore_adam(const checkpoint::AdamState& stored, nn::Adam<float>& adam, const std::string& what) {
+  if (stored.first_moment_size() != adam.first_moment().size() ||
+      stored.second_moment_size() != adam.second_moment().size())
+    throw CheckpointError("checkpoint " + what + " optimizer has " + std::to_string(stored.first_moment_size()) +
+                          " moments, expected " + std::to_string(adam.first_moment().size()));
+  adam.restore(to_vector(stored.first_moment()), to_vector(stored.second_moment()), stored.step_count());
+}
+
+void save_td3(const Td3& td3, checkpoint::Td3State* out) {
+  out->Clear();
+  save_network(td3.actor(), out->mutable_actor());
+  save_network(td3.actor_target(), out->mutable_actor_target());
+  for (int i = 0; i < 2; ++i) {
+    save_network(td3.critic(i), out->add_critics());
+    save_network(td3.critic_target(i), out->add_critic_targets());
+    save_adam(td3.critic_optimizer(i), out->add_critic_optimizers());
+  }
+  save_adam(td3.actor_optimizer(), out->mutable_actor_optimizer());
+  for (int w = 0; w < td3.workers(); ++w) save_rng(td3.worker_rng(w), out->add_worker_rngs());
+  out->set_critic_updates(td3.critic_updates());
+  out->set_actor_updates(td3.actor_updates());
+}
+
+void restore_td3(const checkpoint::Td3State& stored, Td3& td3) {
+  if (stored.critics_size() != 2 || stored.critic_targets_size() != 2 || stored.critic_optimizers_size() != 2)
+    throw CheckpointError("checkpoint TD3 state does not hold two critics, targets and optimizers");
+  if (stored.worker_rngs_size() != td3.workers())
+    throw CheckpointError("checkpoint was written with " + std::to_string(stored.worker_rngs_size()) +
+                          " update workers, this learner has " + std::to_string(td3.workers()) +
+                          " (the update is exact only with the same count)");
+  restore_network(stored.actor(), td3.actor(), "actor");
+  restore_network(stored.actor_target(), td3.actor_target(), "actor target");
+  for (int i = 0; i < 2; ++i) {
+    restore_network(stored.critics(i), td3.critic(i), "critic " + std::to_string(i + 1));
+    restore_network(stored.critic_targets(i), td3.critic_target(i), "critic target " + std::to_string(i + 1));
+    restore_adam(stored.critic_optimizers(i), td3.critic_optimizer(i), "critic " + std::to_string(i + 1));
+  }
+  restore_adam(stored.actor_optimizer(), td3.actor_optimizer(), "actor");
+  for (int w = 0; w < td3.workers(); ++w) td3.worker_rng(w).set_state(restore_rng(stored.worker_rngs(w)));
+  td3.set_update_counts(stored.critic_updates(), stored.actor_updates());
+}
+
+void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
+                      const CheckpointWriteOptions& options) {
+  header.set_format_version(kCheckpointFormatVersion);
+  header.set_has_replay(replay != nullptr);
+  std::string bytes;
+  if (!header.SerializeToString(&bytes)) throw CheckpointError("cannot serialize the checkpoint header for " + path);
+  const std::string temporary = path + ".tmp";
+  try {
+    File file(temporary, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC);
+    if (!file.ok()) throw CheckpointError("cannot create checkpoint " + temporary + ": " + errno_text());
+    file.write_all(kMagic, sizeof kMagic);
+    write_record(file, kHeader, bytes.data(), bytes.size());
+    bytes.clear();
+    bytes.shrink_to_fit();
+    checkpoint::CheckpointTrailer trailer;
+    std::uint64_t replay_bytes = 0, replay_records = 0;
+    if (replay != nullptr) {
+      // Each chunk the buffer hands out becomes one record: nothing is buffered here.
+      replay->save([&](const void* data, std::size_t n) {
+        write_record(file, kReplay, data, n);
+        replay_bytes += n;
+        ++replay_records;
+      });
+    }
+    trailer.set_replay_bytes(replay_bytes);
+    trailer.set_replay_records(replay_records);
+    const std::string end = trailer.SerializeAsString();
+    write_record(file, kEnd, end.data(), end.size());
+    if (options.durable && ::fsync(file.fd()) != 0)
+      throw CheckpointError("cannot fsync checkpoint " + temporary + ": " + errno_text());
+    file.close_checked();
+  } catch (...) {
+    std::remove(temporary.c_str());
+    throw;
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    const std::string why = errno_text();
+    std::remove(temporary.c_str());
+    throw CheckpointError("cannot rename " + temporary + " to " + path + ": " + why);
+  }
+  if (options.durable) sync_directory(path);
+}
+
+checkpoint::CheckpointHeader read_checkpoint(const std::string& path, ReplayBuffer* replay) {
+  return read_checkpoint(path, [replay](const checkpoint::CheckpointHeader&) { return replay; });
+}
+
+checkpoint::CheckpointHeader read_checkpoint(
+    const std::string& path, const std::function<ReplayBuffer*(const checkpoint::CheckpointHeader&)>& replay_for) {
+  File file(path, O_RDONLY | O_CLOEXEC);
+  if (!file.ok()) throw CheckpointError("cannot open checkpoint " + path + ": " + errno_text());
+  char magic[sizeof kMagic];
+  if (file.read_some(magic, sizeof magic) != sizeof magic || std::memcmp(magic, kMagic, sizeof kMagic) != 0)
+    throw CheckpointError("checkpoint " + path + " is not an l2f checkpoint (bad magic; truncated or another file)");
+  RecordReader reader(file, path);
+  if (reader.next() != kHeader) reader.fail("corrupt: the first record is not the header");
+  checkpoint::CheckpointHeader header;
+  if (!header.ParseFromString(reader.payload())) reader.fail("corrupt: the header does not parse");
+  if (header.format_version() != kCheckpointFormatVersion)
+    reader.fail("of format version " + std::to_string(header.format_version()) + ", this code reads " +
+                std::to_string(kCheckpointFormatVersion));
+
+  ReplayBuffer* replay = replay_for(header);
+  std::uint64_t replay_bytes = 0, replay_records = 0;
+  RecordType type = reader.next();
+  if (header.has_replay() && replay != nullptr) {
+    // The buffer pulls bytes; records are fetched (and checked) as it drains them.
+    std::size_t offset = 0;
+    bool ended = false;
+    auto pull = [&]() {
+      while (type == kReplay && offset == reader.payload().size()) {
+        replay_bytes += reader.payload().size();
+        ++replay_records;
+        type = reader.next();
+        offset = 0;
+      }
+      if (type == kHeader) reader.fail("corrupt: a second header record");
+      ended = type == kEnd;
+    };
+    try {
+      replay->load([&](void* data, std::size_t n) -> std::size_t {
+        std::size_t done = 0;
+        while (done < n) {
+          pull();
+          if (ended) break;
+          const std::size_t take = std::min(n - done, reader.payload().size() - offset);
+          std::memcpy(static_cast<char*>(data) + done, reader.payload().data() + offset, take);
+          offset += take;
+          done += take;
+        }
+        return done;
+      });
+    } catch (const CheckpointError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw CheckpointError("checkpoint " + path + ": replay buffer rejected: " + e.what());
+    }
+    if (offset != reader.payload().size() && type == kReplay)
+      reader.fail("corrupt: replay data continues after the buffer's end");
+    pull();
+    if (!ended) reader.fail("corrupt: replay data continues after the buffer's end");
+  } else {
+    while (type == kReplay) {
+      replay_bytes += reader.payload().size();
+      ++replay_records;
+      type = reader.next();
+    }
+  }
+  if (type != kEnd) reader.fail("corrupt: unexpected record after the replay buffer");
+  checkpoint::CheckpointTrailer trailer;
+  if (!trailer.ParseFromString(reader.payload())) reader.fail("corrupt: the end record does not parse");
+  if (trailer.replay_bytes() != replay_bytes || trailer.replay_records() != replay_records)
+    reader.fail("inconsistent: the end record counts " + std::to_string(trailer.replay_records()) +
+                " replay records, the file has " + std::to_string(replay_records));
+  char extra;
+  if (file.read_some(&extra, 1) != 0) reader.fail("corrupt: bytes after the end record");
+  return header;
+}
+
+std::vector<std::string> list_periodic_checkpoints(const std::string& directory) {
+  std::vector<std::string> found;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(directory, ec)) return found;
+  static const std::regex name(R"(checkpoint-[0-9]{12}\.pb)");
+  for (const auto& entry : std::filesystem::directory_iterator(directory, ec))
+    if (entry.is_regular_file() && std::regex_match(entry.path().filename().string(), name))
+      found.push_back(entry.path().string());
+  // Zero-padded steps: name order is step order.
+  std::sort(found.begin(), found.end());
+  return found;
+}
+
+std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
+                                      const checkpoint::CheckpointHeader& header, const ReplayBuffer* replay,
+                                      const CheckpointWriteOptions& options) {
+  std::filesystem::create_directories(directory);
+  char name[40];
+  std::snprintf(name, sizeof name, "checkpoint-%012llu.pb", static_cast<unsigned long long>(step));
+  const std::string path = (std::filesystem::path(directory) / name).string();
+  write_checkpoint(path, header, replay, options);
+  auto all = list_periodic_checkpoints(directory);
+  const std::size_t kept = std::max<std::uint32_t>(keep, 1);
+  for (std::size_t i = 0; i + kept < all.size(); ++i) std::filesystem::remove(all[i]);
+  return path;
+}
+
+}  // namespace l2f::learner

@@ -1,0 +1,236 @@
+// Checkpoints (learner/include/l2f/learner/checkpoint.hpp): TD3 state round trip, file round
+// trip with the replay buffer streamed, periodic checkpoints keeping the newest few, atomic
+// replacement, and rejection of corrupt and truncated files with a clear error.
+#include "l2f/learner/checkpoint.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "l2f/environment.hpp"
+
+namespace l2f::learner {
+namespace {
+
+namespace fs = std::filesystem;
+
+config::Td3Config small_config() {
+  config::Td3Config td3;
+  td3.mutable_actor()->set_hidden_width(16);
+  td3.mutable_critic()->set_hidden_width(16);
+  td3.set_batch_size(16);
+  return td3;
+}
+
+ReplayBuffer synthetic_replay(std::size_t capacity, std::size_t steps, Rng& rng) {
+  ReplayBuffer replay(capacity);
+  StepRecord r;
+  std::uint64_t episode = 0;
+  std::uint32_t t = 0;
+  for (std::size_t i = 0; i < steps; ++i) {
+    r.episode_id = episode;
+    r.step_in_episode = t;
+    for (auto& v : r.actor_state) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : r.critic_observation) v = static_cast<float>(rng.uniform(-1, 1));
+    for (auto& v : r.action) v = static_cast<float>(rng.uniform(-1, 1));
+    r.terminated = ++t == 37;
+    r.next_actor_state = r.actor_state;
+    r.next_critic_observation = r.critic_observation;
+    replay.add(r);
+    if (r.terminated) {
+      ++episode;
+      t = 0;
+    }
+  }
+  return replay;
+}
+
+std::string temp_dir() {
+  const auto dir = fs::temp_directory_path() / ("l2f_checkpoint_test_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+template <typename F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const CheckpointError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A header with a trained TD3 in it.
+checkpoint::CheckpointHeader header_of(const Td3& td3) {
+  checkpoint::CheckpointHeader h;
+  h.mutable_config()->mutable_td3()->CopyFrom(td3.config());
+  save_td3(td3, h.mutable_td3());
+  return h;
+}
+
+bool same_batch(const Batch& a, const Batch& b) {
+  return a.actor_observation == b.actor_observation && a.critic_observation == b.critic_observation &&
+         a.action == b.action && a.reward == b.reward && a.terminated == b.terminated &&
+         a.next_actor_observation == b.next_actor_observation &&
+         a.next_critic_observation == b.next_critic_observation;
+}
+
+TEST(Checkpoint, Td3StateRoundTripContinuesIdentically) {
+  Rng rng(1);
+  const ReplayBuffer replay = synthetic_replay(3000, 3000, rng);
+  Td3 a(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 2, 2);
+  for (int i = 0; i < 5; ++i) {
+    a.update_critic(replay);
+    a.update_actor(replay);
+  }
+  checkpoint::Td3State stored;
+  save_td3(a, &stored);
+  // A different seed: everything that matters must come from the checkpoint.
+  Td3 b(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 99, 2);
+  restore_td3(stored, b);
+  EXPECT_EQ(b.critic_updates(), 5u);
+  EXPECT_EQ(b.actor_optimizer().step_count(), 5u);
+  for (int i = 0; i < 3; ++i) {
+    a.update_critic(replay);
+    b.update_critic(replay);
+    a.update_actor_on_critic_batch();
+    b.update_actor_on_critic_batch();
+  }
+  EXPECT_EQ(a.actor().parameters(), b.actor().parameters()) << "actor after 3 more updates";
+  EXPECT_EQ(a.critic_target(1).parameters(), b.critic_target(1).parameters());
+  EXPECT_EQ(a.critic_optimizer(0).second_moment(), b.critic_optimizer(0).second_moment());
+  Td3 one_worker(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 2, 1);
+  EXPECT_NE(error_of([&] { restore_td3(stored, one_worker); }).find("workers"), std::string::npos);
+  config::Td3Config wider = small_config();
+  wider.mutable_actor()->set_hidden_width(17);
+  Td3 other(wider, layout::kActorObservationSize, layout::kCriticObservationSize, 2, 2);
+  EXPECT_NE(error_of([&] { restore_td3(stored, other); }).find("architecture"), std::string::npos);
+}
+
+TEST(Checkpoint, FileRoundTripStreamsTheReplayBuffer) {
+  Rng rng(3);
+  const ReplayBuffer replay = synthetic_replay(5000, 7000, rng);  // wrapped around
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 4, 2);
+  td3.update_critic(replay);
+  const auto header = header_of(td3);
+  const std::string path = temp_dir() + "/round.pb";
+  write_checkpoint(path, header, &replay);
+  ReplayBuffer restored(5000);
+  const auto read = read_checkpoint(path, &restored);
+  EXPECT_TRUE(read.has_replay());
+  EXPECT_EQ(read.format_version(), kCheckpointFormatVersion);
+  checkpoint::CheckpointHeader expected = header;
+  expected.set_format_version(kCheckpointFormatVersion);
+  expected.set_has_replay(true);
+  EXPECT_EQ(read.SerializeAsString(), expected.SerializeAsString()) << "header round trip";
+  EXPECT_EQ(restored.size(), replay.size());
+  EXPECT_EQ(restored.sampleable(), replay.sampleable());
+  Rng r1(5), r2(5);
+  Batch b1, b2;
+  replay.sample(64, r1, b1);
+  restored.sample(64, r2, b2);
+  EXPECT_TRUE(same_batch(b1, b2)) << "restored buffer samples what the original samples";
+
+  // Without the replay buffer: the header alone, and a reader that wants one gets none.
+  const std::string small = temp_dir() + "/no_replay.pb";
+  write_checkpoint(small, header, nullptr, CheckpointWriteOptions{false});
+  ReplayBuffer untouched(5000);
+  EXPECT_FALSE(read_checkpoint(small, &untouched).has_replay());
+  EXPECT_EQ(untouched.size(), 0u);
+  EXPECT_LT(fs::file_size(small), fs::file_size(path) / 4);
+  // A reader that does not want the buffer skips it.
+  EXPECT_TRUE(read_checkpoint(path, nullptr).has_replay());
+}
+
+TEST(Checkpoint, CorruptAndTruncatedFilesAreRejected) {
+  Rng rng(6);
+  const ReplayBuffer replay = synthetic_replay(2000, 2000, rng);
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 7, 1);
+  const std::string dir = temp_dir();
+  const std::string path = dir + "/good.pb", bad = dir + "/bad.pb";
+  write_checkpoint(path, header_of(td3), &replay, CheckpointWriteOptions{false});
+  const std::string bytes = read_bytes(path);
+  ASSERT_GT(bytes.size(), 100000u);
+  auto load = [&](const std::string& p) {
+    ReplayBuffer r(2000);
+    read_checkpoint(p, &r);
+  };
+  EXPECT_TRUE(error_of([&] { load(path); }).empty());
+  // Cut anywhere: header, replay records, end record.
+  for (std::size_t length : {std::size_t{0}, std::size_t{5}, std::size_t{20}, std::size_t{1000}, bytes.size() / 2,
+                             bytes.size() - 30, bytes.size() - 1}) {
+    write_bytes(bad, bytes.substr(0, length));
+    const std::string error = error_of([&] { load(bad); });
+    EXPECT_FALSE(error.empty()) << "cut to " << length << " of " << bytes.size() << " bytes was accepted";
+    if (length >= 20) {
+      EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+    }
+  }
+  // One flipped byte in the header, in the replay data and in the end record.
+  for (std::size_t at : {std::size_t{40}, std::size_t{5000}, bytes.size() / 2, bytes.size() - 3}) {
+    std::string flipped = bytes;
+    flipped[at] = static_cast<char>(flipped[at] ^ 0x10);
+    write_bytes(bad, flipped);
+    const std::string error = error_of([&] { load(bad); });
+    EXPECT_NE(error.find("corrupt"), std::string::npos) << "byte " << at << " flipped: '" << error << "'";
+  }
+  write_bytes(bad, bytes + "x");
+  EXPECT_NE(error_of([&] { load(bad); }).find("after the end"), std::string::npos);
+  write_bytes(bad, "L2FPOLICY and more");
+  EXPECT_NE(error_of([&] { load(bad); }).find("not an l2f checkpoint"), std::string::npos);
+  EXPECT_NE(error_of([&] { load(dir + "/missing.pb"); }).find("cannot open"), std::string::npos);
+  // A buffer of another capacity refuses the stored one.
+  ReplayBuffer other(1000);
+  EXPECT_NE(error_of([&] { read_checkpoint(path, &other); }).find("replay"), std::string::npos);
+}
+
+TEST(Checkpoint, FailedWriteLeavesThePreviousFile) {
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 8, 1);
+  const std::string dir = temp_dir();
+  const std::string path = dir + "/atomic.pb";
+  write_checkpoint(path, header_of(td3), nullptr, CheckpointWriteOptions{false});
+  const std::string before = read_bytes(path);
+  // The temporary file cannot be created where a directory of its name stands.
+  fs::create_directories(path + ".tmp");
+  td3.set_update_counts(5, 5);
+  EXPECT_FALSE(error_of([&] { write_checkpoint(path, header_of(td3), nullptr); }).empty());
+  EXPECT_EQ(read_bytes(path), before) << "the old checkpoint is intact";
+  fs::remove_all(path + ".tmp");
+  write_checkpoint(path, header_of(td3), nullptr);
+  EXPECT_EQ(read_checkpoint(path, nullptr).td3().critic_updates(), 5u);
+  EXPECT_FALSE(fs::exists(path + ".tmp"));
+}
+
+TEST(Checkpoint, PeriodicCheckpointsKeepTheNewest) {
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 9, 1);
+  const std::string dir = temp_dir() + "/periodic";
+  fs::remove_all(dir);
+  for (std::uint64_t step : {100, 200, 300, 1000, 2000}) {
+    td3.set_update_counts(step, 0);
+    write_periodic_checkpoint(dir, step, 3, header_of(td3), nullptr, CheckpointWriteOptions{false});
+  }
+  const auto kept = list_periodic_checkpoints(dir);
+  ASSERT_EQ(kept.size(), 3u);
+  EXPECT_NE(kept[0].find("checkpoint-000000000300.pb"), std::string::npos) << kept[0];
+  EXPECT_NE(kept[2].find("checkpoint-000000002000.pb"), std::string::npos) << kept[2];
+  EXPECT_EQ(read_checkpoint(kept[2], nullptr).td3().critic_updates(), 2000u);
+}
+
+}  // namespace
+}  // namespace l2f::learner
