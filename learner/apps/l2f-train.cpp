@@ -1,0 +1,100 @@
+// l2f-train: the single-process trainer (one environment, the paper's loop, no DDS). Writes
+// DIR/policy.pb, DIR/checkpoint.pb and DIR/curve.jsonl, evaluates the final policy (FACTS.md
+// section 9) and prints one JSON line: {"steps", "wall_s", "survival_rate",
+// "mean_episode_steps", "position_rmse_m", "final_position_error_m", ...}.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <exception>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "l2f/config.hpp"
+#include "l2f/learner/checkpoint.hpp"
+#include "l2f/learner/trainer.hpp"
+#include "l2f/log.hpp"
+#include "l2f/shutdown.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"l2f-train: trains a quadrotor hover policy with TD3 from the constant reward in one process "
+               "(FACTS.md section 4), writes DIR/policy.pb, DIR/checkpoint.pb, DIR/curve.jsonl and prints the "
+               "final evaluation (FACTS.md section 9) as one JSON line"};
+  std::string config_path, out_dir, resume_path, log_level = "info";
+  std::uint64_t seed = 0, steps = 0, checkpoint_interval = 0;
+  int workers = 2;
+  bool no_replay = false, no_eval = false, no_fsync = false, checkpoint_interval_set = false;
+  app.add_option("--config", config_path, "run config (text proto, e.g. deploy/configs/paper.textproto)");
+  app.add_option("--seed", seed, "training seed (networks, environment, exploration)");
+  app.add_option("--steps", steps, "total environment steps (with --resume: the total, not the remainder); "
+                                   "default: the config's total_steps");
+  app.add_option("--out", out_dir, "output directory")->required();
+  app.add_option("--resume", resume_path, "continue from this checkpoint (its config, seed and workers)");
+  app.add_option("--workers", workers, "update worker threads (data-parallel TD3 updates)")->check(CLI::Range(1, 64));
+  auto* interval = app.add_option("--checkpoint-interval", checkpoint_interval,
+                                  "periodic checkpoints every N steps into DIR/checkpoints (0: none); default: the "
+                                  "config's service.checkpoint_interval_steps");
+  app.add_flag("--no-replay-in-checkpoint", no_replay, "leave the replay buffer out of checkpoints");
+  app.add_flag("--no-fsync", no_fsync, "do not fsync checkpoints (safe against killed processes, not power loss)");
+  app.add_flag("--no-eval", no_eval, "skip the final evaluation");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off");
+  CLI11_PARSE(app, argc, argv);
+  checkpoint_interval_set = interval->count() > 0;
+
+  l2f::ShutdownSignal shutdown;
+  try {
+    l2f::setup_logging("train", "", log_level);
+    std::unique_ptr<l2f::learner::Trainer> trainer;
+    if (!resume_path.empty()) {
+      trainer = l2f::learner::Trainer::resume(resume_path);
+      if (!config_path.empty()) {
+        const auto given = l2f::config::load_file(config_path);
+        if (l2f::config::environment_hash(given.environment()) !=
+                l2f::config::environment_hash(trainer->config().environment()) ||
+            given.td3().SerializeAsString() != trainer->config().td3().SerializeAsString())
+          throw std::runtime_error("--config " + config_path + " differs from the config in " + resume_path +
+                                   " (a resumed run keeps its config; leave --config out)");
+      }
+      spdlog::info("resumed {} at step {}", resume_path, trainer->steps());
+    } else {
+      if (config_path.empty()) throw std::runtime_error("--config is required unless --resume is given");
+      l2f::learner::TrainerOptions options;
+      options.config = l2f::config::load_file(config_path);
+      options.seed = seed;
+      options.workers = workers;
+      trainer = std::make_unique<l2f::learner::Trainer>(options);
+    }
+    const auto& config = trainer->config();
+    l2f::learner::TrainOutputs out;
+    out.directory = out_dir;
+    out.total_steps = steps > 0 ? steps : config.total_steps();
+    out.checkpoint_interval_steps =
+        checkpoint_interval_set ? checkpoint_interval : config.service().checkpoint_interval_steps();
+    out.checkpoints_kept = config.service().checkpoints_kept();
+    out.checkpoint_replay = config.service().checkpoint_replay() && !no_replay;
+    out.durable_checkpoints = !no_fsync;
+    out.append_curve = !resume_path.empty();
+    out.evaluate = !no_eval;
+    out.stop_requested = [&shutdown] { return shutdown.requested(); };
+    const auto result = l2f::learner::train(*trainer, out);
+
+    nlohmann::json line;
+    line["steps"] = result.steps;
+    line["wall_s"] = std::round(result.wall_s * 100) / 100;
+    if (result.evaluation) {
+      const auto& e = *result.evaluation;
+      line["survival_rate"] = e.survival_rate;
+      line["mean_episode_steps"] = e.mean_episode_steps;
+      line["position_rmse_m"] = e.position_rmse_m;
+      line["final_position_error_m"] =
+          e.final_position_error_m ? nlohmann::json(*e.final_position_error_m) : nlohmann::json(nullptr);
+      line["evaluation_wall_s"] = std::round(result.evaluation_wall_s * 100) / 100;
+    }
+    line["critic_updates"] = trainer->td3().critic_updates();
+    line["actor_updates"] = trainer->td3().actor_updates();
+    std::printf("%s\n", line.dump().c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "l2f-train: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,154 @@
+// The single-process trainer of l2f-train: one environment, the paper's loop (FACTS.md section
+// 4): act with exploration noise on the noisy actor observation, store the step, run the TD3
+// updates the schedule says are due; learning curve, periodic checkpoints, policy snapshot,
+// exact resume. No DDS.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "checkpoint.pb.h"
+#include "config.pb.h"
+#include "l2f/environment.hpp"
+#include "l2f/evaluation.hpp"
+#include "l2f/learner/replay_buffer.hpp"
+#include "l2f/learner/td3.hpp"
+#include "l2f/rng.hpp"
+#include "policy.pb.h"
+
+namespace l2f::learner {
+
+struct TrainerOptions {
+  config::RunConfig config;
+  std::uint64_t seed = 0;
+  // Update workers (threads of the data-parallel TD3 update); a resume keeps the stored count.
+  int workers = 2;
+  // Run identity written into snapshots; empty: derived from the seed and the start time.
+  std::string run_id;
+  // An actor update due in the same step as a critic update reuses the critic's minibatch
+  // (Td3::update_actor_on_critic_batch); otherwise it samples its own.
+  bool reuse_critic_batch = true;
+};
+
+// One curve.jsonl line: state at `step` and the episodes finished since the previous line.
+struct CurveRecord {
+  std::uint64_t step = 0;
+  double wall_s = 0;
+  std::uint64_t episodes = 0;
+  // Mean length [steps] of those episodes; none when no episode finished.
+  std::optional<double> mean_episode_steps;
+  std::uint64_t critic_updates = 0;
+  std::uint64_t actor_updates = 0;
+};
+std::string to_json_line(const CurveRecord& record);
+
+class Trainer {
+ public:
+  // A fresh run (networks from the seed, empty replay buffer, first episode started).
+  explicit Trainer(const TrainerOptions& options);
+  // Resumes from a checkpoint of this trainer (config, seed and workers from the file; the
+  // replay buffer is restored when the file has one). Throws CheckpointError.
+  static std::unique_ptr<Trainer> resume(const std::string& checkpoint_path);
+  ~Trainer();
+
+  // One environment step and the updates due after it.
+  void step();
+  // Steps until `total_steps` environment steps are done. Every `curve_interval` steps (the
+  // step count a multiple of it) `on_curve` gets a record.
+  void run_until(std::uint64_t total_steps, std::uint64_t curve_interval,
+                 const std::function<void(const CurveRecord&)>& on_curve);
+
+  // Closes the current curve interval: the record at this step with the episodes finished since
+  // the previous call.
+  CurveRecord take_curve_record();
+
+  std::uint64_t steps() const { return steps_; }
+  std::uint64_t episodes_finished() const { return episodes_finished_; }
+  const config::RunConfig& config() const { return config_; }
+  const Td3& td3() const { return *td3_; }
+  const ReplayBuffer& replay() const { return *replay_; }
+  const QuadrotorEnvironment<float>& environment() const { return env_; }
+  // Training wall time so far, summed over resumes [s].
+  double wall_s() const;
+
+  // Everything that continues the run exactly (the replay buffer goes beside it in the file).
+  checkpoint::CheckpointHeader checkpoint_header() const;
+  void write_checkpoint(const std::string& path, bool include_replay) const;
+  // The current actor as a snapshot; each call takes the next policy version.
+  policy::PolicySnapshot snapshot();
+  // The deterministic actor as a BatchPolicy (a copy: later training does not change it).
+  BatchPolicy policy() const;
+
+ private:
+  Trainer(const checkpoint::CheckpointHeader& header, const std::string& path);
+  void start_episode();
+
+  config::RunConfig config_;
+  std::uint64_t seed_ = 0;
+  std::string run_id_;
+  EnvironmentParameters<float> parameters_;
+  QuadrotorEnvironment<float> env_;
+  std::unique_ptr<Td3> td3_;
+  std::unique_ptr<ReplayBuffer> replay_;
+  UpdateSchedule schedule_;
+  Rng environment_rng_, exploration_rng_;
+  float exploration_std_ = 0;
+  bool reuse_critic_batch_ = true;
+
+  // The episode in progress: its start, the actions applied, the noisy observation to act on.
+  std::uint64_t episode_id_ = 0;
+  QuadrotorState<float> episode_start_;
+  float initial_history_action_ = 0;
+  std::vector<float> episode_actions_;
+  std::vector<float> observation_, next_observation_;
+  std::array<float, layout::kCriticObservationSize> critic_observation_{};
+  StepRecord record_;
+
+  std::uint64_t steps_ = 0;
+  std::uint64_t policy_version_ = 0;
+  std::uint64_t episodes_finished_ = 0;
+  std::uint64_t episodes_since_record_ = 0, episode_steps_since_record_ = 0;
+  double wall_before_s_ = 0;
+  double started_at_s_ = 0;
+};
+
+// What l2f-train writes and when (the loop of learner/apps/l2f-train.cpp).
+struct TrainOutputs {
+  // DIR: policy.pb, checkpoint.pb, curve.jsonl, checkpoints/checkpoint-<step>.pb.
+  std::string directory;
+  std::uint64_t total_steps = 0;
+  std::uint64_t curve_interval_steps = 10'000;
+  // Periodic checkpoints every this many steps (0: only the final one), newest `kept` kept.
+  std::uint64_t checkpoint_interval_steps = 0;
+  std::uint32_t checkpoints_kept = 3;
+  bool checkpoint_replay = true;
+  bool durable_checkpoints = true;
+  // Append to an existing curve.jsonl (a resumed run) instead of starting it afresh.
+  bool append_curve = false;
+  // Progress log line every this many steps (spdlog info).
+  std::uint64_t progress_interval_steps = 100'000;
+  // Polled between steps: when it returns true the run stops early, still writing the final
+  // checkpoint and policy (SIGINT/SIGTERM in l2f-train). Null: never.
+  std::function<bool()> stop_requested;
+  // Evaluate the final policy by FACTS section 9.
+  bool evaluate = true;
+  EvaluationOptions evaluation;
+};
+
+struct TrainResult {
+  std::uint64_t steps = 0;
+  // Training wall time (all runs of a resumed training) and this run's evaluation time [s].
+  double wall_s = 0;
+  double evaluation_wall_s = 0;
+  std::optional<EvaluationResult> evaluation;
+};
+
+// Runs `trainer` to outputs.total_steps, writing the curve, periodic and final checkpoints and
+// the final policy snapshot, then evaluates. Throws on I/O failure (CheckpointError,
+// std::runtime_error naming the file).
+TrainResult train(Trainer& trainer, const TrainOutputs& outputs);
+
+}  // namespace l2f::learner

@@ -1,0 +1,160 @@
+// The single-process trainer (learner/include/l2f/learner/trainer.hpp): N steps, checkpoint,
+// resume for M equals N + M straight, bit for bit (networks, optimizers, RNGs, episode, replay);
+// the outputs of train(); and a short learning run on the quadrotor whose episodes get clearly
+// longer.
+#include "l2f/learner/trainer.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "l2f/learner/checkpoint.hpp"
+#include "l2f/policy.hpp"
+
+namespace l2f::learner {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string temp_dir(const std::string& name) {
+  const auto dir = fs::temp_directory_path() / ("l2f_trainer_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+// Small networks and early, frequent updates: a few thousand steps exercise every part.
+config::RunConfig small_config() {
+  config::RunConfig c;
+  auto* td3 = c.mutable_td3();
+  td3->mutable_actor()->set_hidden_width(16);
+  td3->mutable_critic()->set_hidden_width(16);
+  td3->set_batch_size(32);
+  td3->set_critic_warmup_steps(300);
+  td3->set_actor_warmup_steps(500);
+  td3->set_critic_update_interval_steps(2);
+  td3->set_actor_update_interval_steps(4);
+  td3->set_replay_capacity(1500);  // wraps around within the run
+  return c;
+}
+
+TrainerOptions options(const config::RunConfig& config, int workers) {
+  TrainerOptions o;
+  o.config = config;
+  o.seed = 42;
+  o.workers = workers;
+  o.run_id = "trainer-test";
+  return o;
+}
+
+// Everything that must match, with the wall time (the only inexact field) cleared.
+std::string state_bytes(const Trainer& t) {
+  auto header = t.checkpoint_header();
+  header.mutable_trainer()->clear_wall_s();
+  std::string bytes = header.SerializeAsString();
+  t.replay().save([&](const void* data, std::size_t n) { bytes.append(static_cast<const char*>(data), n); });
+  return bytes;
+}
+
+class TrainerResume : public ::testing::TestWithParam<int> {};
+
+TEST_P(TrainerResume, NStepsThenResumeForMEqualsNPlusMStraight) {
+  const int workers = GetParam();
+  const std::uint64_t n = 1234, m = 1100;  // N is mid-episode and between update steps
+  Trainer straight(options(small_config(), workers));
+  straight.run_until(n + m, 0, nullptr);
+  ASSERT_GT(straight.td3().actor_updates(), 100u) << "the test must cover actor updates after the resume";
+
+  Trainer first(options(small_config(), workers));
+  first.run_until(n, 0, nullptr);
+  ASSERT_GT(first.environment().step_count(), 0u) << "the checkpoint should fall inside an episode";
+  const std::string path = temp_dir("resume_" + std::to_string(workers)) + "/checkpoint.pb";
+  first.write_checkpoint(path, true);
+  const auto resumed = Trainer::resume(path);
+  EXPECT_EQ(resumed->steps(), n);
+  EXPECT_EQ(state_bytes(*resumed), state_bytes(first)) << "the resumed trainer is the one that was saved";
+  resumed->run_until(n + m, 0, nullptr);
+  EXPECT_EQ(resumed->steps(), straight.steps());
+  EXPECT_EQ(resumed->td3().actor().parameters(), straight.td3().actor().parameters()) << "actor, bit for bit";
+  EXPECT_EQ(resumed->td3().critic(1).parameters(), straight.td3().critic(1).parameters());
+  EXPECT_EQ(resumed->td3().critic_updates(), straight.td3().critic_updates());
+  EXPECT_EQ(resumed->episodes_finished(), straight.episodes_finished());
+  EXPECT_TRUE(state_bytes(*resumed) == state_bytes(straight)) << "whole state (networks, Adam, RNGs, episode, replay)";
+}
+
+INSTANTIATE_TEST_SUITE_P(Workers, TrainerResume, ::testing::Values(1, 2));
+
+TEST(Trainer, ResumeWithoutReplayStartsFromAnEmptyBuffer) {
+  Trainer t(options(small_config(), 1));
+  t.run_until(700, 0, nullptr);
+  const std::string path = temp_dir("no_replay") + "/checkpoint.pb";
+  t.write_checkpoint(path, false);
+  const auto resumed = Trainer::resume(path);
+  EXPECT_EQ(resumed->replay().size(), 0u);
+  EXPECT_EQ(resumed->td3().actor().parameters(), t.td3().actor().parameters());
+  resumed->run_until(900, 0, nullptr);
+  EXPECT_EQ(resumed->steps(), 900u);
+}
+
+TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
+  const std::string dir = temp_dir("outputs");
+  Trainer t(options(small_config(), 2));
+  TrainOutputs out;
+  out.directory = dir;
+  out.total_steps = 2500;
+  out.curve_interval_steps = 500;
+  out.checkpoint_interval_steps = 1000;
+  out.checkpoints_kept = 1;
+  out.durable_checkpoints = false;
+  out.evaluation.episodes = 4;
+  const TrainResult result = train(t, out);
+  EXPECT_EQ(result.steps, 2500u);
+  ASSERT_TRUE(result.evaluation.has_value());
+  EXPECT_EQ(result.evaluation->episodes, 4);
+  const auto snapshot = policy::load_snapshot(dir + "/policy.pb");
+  EXPECT_EQ(snapshot.training_step(), 2500u);
+  EXPECT_EQ(snapshot.run_id(), "trainer-test");
+  EXPECT_GE(snapshot.policy_version(), 1u);
+  EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).trainer().environment_steps(), 2500u);
+  const auto periodic = list_periodic_checkpoints(dir + "/checkpoints");
+  ASSERT_EQ(periodic.size(), 1u) << "newest periodic checkpoint only";
+  EXPECT_NE(periodic[0].find("checkpoint-000000002000.pb"), std::string::npos) << periodic[0];
+  std::ifstream curve(dir + "/curve.jsonl");
+  std::string line;
+  std::vector<nlohmann::json> records;
+  while (std::getline(curve, line)) records.push_back(nlohmann::json::parse(line));
+  ASSERT_EQ(records.size(), 5u);
+  EXPECT_EQ(records[0]["step"], 500);
+  EXPECT_EQ(records[4]["step"], 2500);
+  EXPECT_GT(records[4]["critic_updates"].get<int>(), 0);
+  EXPECT_TRUE(records[0]["mean_episode_steps"].is_number());
+  EXPECT_TRUE(records[0].contains("wall_s"));
+}
+
+// The paper's method in miniature: with the constant reward, the episodes (ended only by
+// leaving the box) must grow clearly longer as the critic learns which states lead to
+// termination. Fixed seed; about 10 s on two cores.
+TEST(TrainerLearning, EpisodesGetClearlyLongerWithinAShortRun) {
+  config::RunConfig c;
+  auto* td3 = c.mutable_td3();
+  td3->set_critic_warmup_steps(5'000);
+  td3->set_actor_warmup_steps(10'000);
+  TrainerOptions o = options(c, 2);
+  o.seed = 1;
+  Trainer t(o);
+  std::vector<CurveRecord> curve;
+  t.run_until(80'000, 10'000, [&](const CurveRecord& r) { curve.push_back(r); });
+  ASSERT_EQ(curve.size(), 8u);
+  const double early = *curve[0].mean_episode_steps;
+  double late = 0;
+  std::string trace;
+  for (const auto& r : curve) trace += " " + std::to_string(static_cast<int>(r.mean_episode_steps.value_or(0)));
+  late = curve.back().mean_episode_steps.value_or(500);
+  EXPECT_GT(late, 2.0 * early) << "mean episode length per 10k steps:" << trace;
+}
+
+}  // namespace
+}  // namespace l2f::learner
