@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   app.add_option("--benchmark", benchmark, "hover (FACTS 9 rollouts) or tracking (figure eight, FACTS 5)")
       ->check(CLI::IsMember({"hover", "tracking"}))
       ->capture_default_str();
-  app.add_option("--episodes", options.episodes, "Hover: episodes")->check(CLI::Range(1, 1000000))->capture_default_str();
+  app.add_option("--episodes", options.episodes, "Hover: episodes")->check(CLI::Range(1, 10000))->capture_default_str();
   app.add_option("--seed", options.seed, "Fixed evaluation seed (independent of training)")->capture_default_str();
   app.add_option("--interval-s", options.interval_s, "Tracking: seconds per cycle (5.5 normal, 15 slow)")
       ->check(CLI::PositiveNumber)

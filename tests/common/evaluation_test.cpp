@@ -68,9 +68,10 @@ TEST(Evaluation, ExactHoverSurvivesEveryEpisodeAtTheOrigin) {
   EXPECT_DOUBLE_EQ(r.mean_episode_steps, 500.0);
   EXPECT_EQ(r.termination_counts.at("none"), 3);
   ASSERT_TRUE(r.final_position_error_m.has_value());
-  EXPECT_LT(*r.final_position_error_m, 1e-3) << "hover drifts only by float rounding";
-  EXPECT_LT(r.position_rmse_m, 1e-3);
-  EXPECT_LT(r.mean_speed_mps, 1e-3);
+  // In float the hover throttle's thrust is off by about 1e-5 g: about 1 mm of drift in 5 s.
+  EXPECT_LT(*r.final_position_error_m, 5e-3) << "hover drifts only by float rounding";
+  EXPECT_LT(r.position_rmse_m, 5e-3);
+  EXPECT_LT(r.mean_speed_mps, 2e-3);
   ASSERT_EQ(r.trajectories_m.size(), 3u);
   EXPECT_EQ(r.trajectories_m[0].size(), 500u);
 }
