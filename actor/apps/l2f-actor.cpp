@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
     options.environments = envs;
     options.seed = seed;
     options.exploration_noise_std = static_cast<float>(config.td3().exploration_noise_std());
+    options.first_episode_id = l2f::actor::actor_episode_base();
     l2f::actor::QuadrotorActor actor(parameters, options, adder);
 
     l2f::actor::DdsPolicySource policies(participant, parameters.actor_observation_size());

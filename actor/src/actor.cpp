@@ -1,6 +1,7 @@
 #include "l2f/actor/actor.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -23,8 +24,13 @@ QuadrotorActor::QuadrotorActor(const EnvironmentParameters<float>& parameters, c
   observations_.resize(parameters.actor_observation_size(), options.environments);
   actions_.resize(layout::kActionSize, options.environments);
   for (std::size_t i = 0; i < n; ++i) start_episode(i);
-  // The first episode of every environment has id 0.
-  std::fill(episode_ids_.begin(), episode_ids_.end(), 0);
+  std::fill(episode_ids_.begin(), episode_ids_.end(), options.first_episode_id);
+}
+
+std::uint64_t actor_episode_base() {
+  const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+      std::chrono::system_clock::now().time_since_epoch()).count();
+  return static_cast<std::uint64_t>(ns) / 64;
 }
 
 void QuadrotorActor::start_episode(std::size_t i) {

@@ -74,7 +74,15 @@ struct ActorOptions {
   std::uint64_t seed = 0;
   // Gaussian exploration noise on the policy's action, clamped to [-1, 1] (FACTS section 4).
   float exploration_noise_std = 0.3f;
+  // Id of every environment's first episode. The replay buffer needs episode ids that keep
+  // rising per (actor, environment), also across a restart of the actor process, so the
+  // process starts them from the clock (actor_episode_base()).
+  std::uint64_t first_episode_id = 0;
 };
+
+// A first episode id above every id an earlier process with the same actor id used, as long as
+// its environments finished fewer than one episode per 64 ns: the wall clock in units of 64 ns.
+std::uint64_t actor_episode_base();
 
 // Episode statistics since the last call to take_statistics().
 struct ActorStatistics {
