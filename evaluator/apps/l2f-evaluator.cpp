@@ -2,14 +2,17 @@
 // protocol of FACTS.md section 9, or the figure-eight tracking of FACTS section 5.
 #include <CLI/CLI.hpp>
 
+#include <atomic>
 #include <fstream>
 #include <iostream>
 
 #include "l2f/config.hpp"
 #include "l2f/evaluator/benchmark.hpp"
+#include "l2f/evaluator/follow.hpp"
 #include "l2f/evaluator/geometric_controller.hpp"
-#include "l2f/evaluator/snapshot_policy.hpp"
 #include "l2f/log.hpp"
+#include "l2f/shutdown.hpp"
+#include "l2f/policy.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"l2f-evaluator: hover and figure-eight tracking benchmarks of a policy snapshot"};
@@ -35,7 +38,39 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_path, "Write the result JSON here (default: stdout)");
   app.add_flag("--no-trajectories", no_trajectories, "Hover: leave the per-episode positions out of the JSON");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off")->capture_default_str();
+  bool follow = false;
+  l2f::evaluator::FollowOptions follow_options;
+  unsigned domain_id = 0;
+  auto* follow_flag = app.add_flag("--follow", follow,
+                                   "Evaluate new policy versions live from the policy topic (DDS); the environment "
+                                   "comes from the learner's run configuration");
+  follow_flag->excludes(policy_option);
+  app.add_option("--run-dir", follow_options.run_directory, "Follow: results are appended to RUN_DIR/evaluations.jsonl")
+      ->needs(follow_flag);
+  app.add_option("--every-steps", follow_options.every_steps,
+                 "Follow: at most one evaluation per this many training steps")
+      ->capture_default_str();
+  app.add_option("--domain-id", domain_id, "Follow: DDS domain id")->check(CLI::Range(0u, 232u));
   CLI11_PARSE(app, argc, argv);
+
+  if (follow) {
+    l2f::ShutdownSignal shutdown;
+    std::atomic<bool> stop{false};
+    shutdown.on_request([&stop] { stop = true; });
+    l2f::setup_logging("evaluator", "0", log_level);
+    try {
+      if (follow_options.run_directory.empty()) throw std::invalid_argument("--follow needs --run-dir");
+      follow_options.benchmark = options;
+      follow_options.benchmark.benchmark = l2f::evaluator::benchmark_from_name(benchmark);
+      const l2f::dds::Participant participant(domain_id);
+      const auto done = l2f::evaluator::follow(participant, follow_options, stop);
+      spdlog::info("stopped after {} evaluations", done);
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      return 1;
+    }
+    return 0;
+  }
 
   l2f::setup_logging("evaluator", "", log_level);
   try {
@@ -50,7 +85,7 @@ int main(int argc, char** argv) {
       spdlog::info("tracking benchmark of {}: {:.1f} s per cycle, {} cycles", what, options.interval_s, options.cycles);
     nlohmann::json result;
     if (!policy_path.empty()) {
-      const auto snapshot = l2f::evaluator::read_policy_snapshot(policy_path);
+      const auto snapshot = l2f::policy::load_snapshot(policy_path);
       result = l2f::evaluator::run_benchmark(snapshot, options);
       if (!result["policy"]["environment_hash_matches"].get<bool>())
         spdlog::warn("the policy was trained in another environment (environment_hash differs from --config)");

@@ -5,7 +5,7 @@
 #include <stdexcept>
 
 #include "l2f/config.hpp"
-#include "l2f/evaluator/snapshot_policy.hpp"
+#include "l2f/policy.hpp"
 #include "l2f/trajectory.hpp"
 
 namespace l2f::evaluator {
@@ -75,17 +75,18 @@ nlohmann::json run_benchmark(const policy::PolicySnapshot& snapshot, const Bench
   const int expected = evaluation_parameters<float>(options.environment).actor_observation_size();
   const int input = snapshot.layers_size() > 0 ? static_cast<int>(snapshot.layers(0).input_size()) : 0;
   if (input != expected)
-    throw SnapshotError("policy snapshot takes " + std::to_string(input) + " observations, the environment gives " +
+    throw policy::SnapshotError("policy snapshot takes " + std::to_string(input) + " observations, the environment gives " +
                         std::to_string(expected) + " (action_history_length " +
                         std::to_string(options.environment.action_history_length()) + ")");
-  nlohmann::json j = run(snapshot_policy(snapshot), options, snapshot.position_offset_clip_m(),
+  nlohmann::json j = run(policy::PolicyRunner(snapshot), options, snapshot.position_offset_clip_m(),
                          snapshot.velocity_offset_clip_mps());
   const std::uint64_t hash = config::environment_hash(options.environment);
   j["policy"] = {{"run_id", snapshot.run_id()},
                  {"policy_version", snapshot.policy_version()},
                  {"training_step", snapshot.training_step()},
                  {"environment_hash", snapshot.environment_hash()},
-                 {"environment_hash_matches", !snapshot.has_environment_hash() || snapshot.environment_hash() == hash}};
+                 // 0 or absent: the producer did not record one.
+                 {"environment_hash_matches", snapshot.environment_hash() == 0 || snapshot.environment_hash() == hash}};
   return j;
 }
 

@@ -115,7 +115,7 @@ TEST_F(Apps, BadInputEndsWithAClearError) {
     out << "\xff\xff\xff\xff not a snapshot";
   }
   EXPECT_EQ(run(bin("l2f-evaluator") + " --policy " + (dir_ / "bad.pb").string()), 1);
-  EXPECT_NE(log().find("does not parse"), std::string::npos) << log();
+  EXPECT_NE(log().find("is not a valid PolicySnapshot"), std::string::npos) << log();
   EXPECT_NE(run(bin("l2f-evaluator") + " --controller geometric --benchmark circle"), 0);
   {
     std::ofstream out(dir_ / "broken.json");

@@ -1,16 +1,12 @@
-// run_benchmark on functions and on policy snapshots, the xy histogram, and snapshot checks.
+// run_benchmark on functions and on policy snapshots, and the xy histogram.
 #include "l2f/evaluator/benchmark.hpp"
 
 #include <gtest/gtest.h>
 
-#include <cstdio>
-#include <filesystem>
-#include <fstream>
-#include <unistd.h>
 
 #include "l2f/config.hpp"
 #include "l2f/evaluator/geometric_controller.hpp"
-#include "l2f/evaluator/snapshot_policy.hpp"
+#include "l2f/policy.hpp"
 
 namespace l2f::evaluator {
 namespace {
@@ -19,18 +15,15 @@ const float kHoverAction = 2 * QuadrotorParameters<float>{}.hover_throttle() - 1
 
 // One IDENTITY layer 146 -> 4 with zero weights: the constant hover action whatever it sees.
 policy::PolicySnapshot hover_snapshot() {
-  policy::PolicySnapshot s;
-  s.set_run_id("test");
-  s.set_policy_version(3);
-  s.set_training_step(1000);
-  s.set_observation_size(layout::kActorObservationSize);
-  auto* layer = s.add_layers();
-  layer->set_input_size(layout::kActorObservationSize);
-  layer->set_output_size(4);
-  layer->set_activation(policy::IDENTITY);
-  for (int i = 0; i < 4 * layout::kActorObservationSize; ++i) layer->add_weights(0.0f);
-  for (int i = 0; i < 4; ++i) layer->add_biases(kHoverAction);
-  return s;
+  nn::Mlp<float> actor(layout::kActorObservationSize, {{4, nn::Activation::kIdentity}});
+  actor.weights(0).setZero();
+  actor.biases(0).setConstant(kHoverAction);
+  policy::SnapshotInfo info;
+  info.run_id = "test";
+  info.policy_version = 3;
+  info.training_step = 1000;
+  info.environment_hash = config::environment_hash(config::EnvironmentConfig{});
+  return policy::build_snapshot(actor, info);
 }
 
 TEST(BenchmarkName, ParsesAndRejects) {
@@ -109,86 +102,21 @@ TEST(RunBenchmark, SnapshotFliesLikeTheFunctionItEncodes) {
   EXPECT_DOUBLE_EQ(from_snapshot["position_rmse_m"].get<double>(), from_function["position_rmse_m"].get<double>());
   EXPECT_EQ(from_snapshot["policy"]["run_id"], "test");
   EXPECT_EQ(from_snapshot["policy"]["policy_version"], 3);
-  EXPECT_TRUE(from_snapshot["policy"]["environment_hash_matches"].get<bool>()) << "no hash recorded: no mismatch";
+  EXPECT_TRUE(from_snapshot["policy"]["environment_hash_matches"].get<bool>()) << "trained in the default environment";
   auto other = snapshot;
   other.set_environment_hash(config::environment_hash(options.environment) + 1);
   EXPECT_FALSE(run_benchmark(other, options)["policy"]["environment_hash_matches"].get<bool>());
 }
 
-TEST(SnapshotPolicy, RowMajorWeightsAndActivations) {
-  // 146 -> 2 (tanh) -> 4 (identity): W0 row 0 reads p_x, row 1 reads v_z; W1 mixes them.
-  policy::PolicySnapshot s;
-  auto* l0 = s.add_layers();
-  l0->set_input_size(layout::kActorObservationSize);
-  l0->set_output_size(2);
-  l0->set_activation(policy::TANH);
-  for (int r = 0; r < 2; ++r)
-    for (int c = 0; c < layout::kActorObservationSize; ++c)
-      l0->add_weights((r == 0 && c == 0) || (r == 1 && c == layout::kLinearVelocity + 2) ? 1.0f : 0.0f);
-  l0->add_biases(0.0f);
-  l0->add_biases(0.5f);
-  auto* l1 = s.add_layers();
-  l1->set_input_size(2);
-  l1->set_output_size(4);
-  l1->set_activation(policy::IDENTITY);
-  const float w1[8] = {1, 0, 0, 1, 1, 1, 2, -1};  // rows: (1, 0), (0, 1), (1, 1), (2, -1)
-  for (float w : w1) l1->add_weights(w);
-  for (int i = 0; i < 4; ++i) l1->add_biases(0.1f * static_cast<float>(i));
-  auto policy = snapshot_policy(s);
-  Eigen::MatrixXf obs = Eigen::MatrixXf::Zero(layout::kActorObservationSize, 2), actions;
-  obs(0, 0) = 0.3f;
-  obs(layout::kLinearVelocity + 2, 1) = -0.2f;
-  policy(obs, actions);
-  ASSERT_EQ(actions.rows(), 4);
-  ASSERT_EQ(actions.cols(), 2);
-  const float h0 = std::tanh(0.3f), h1 = std::tanh(0.5f);
-  EXPECT_NEAR(actions(0, 0), h0, 1e-6);
-  EXPECT_NEAR(actions(1, 0), h1 + 0.1f, 1e-6);
-  EXPECT_NEAR(actions(2, 0), h0 + h1 + 0.2f, 1e-6);
-  EXPECT_NEAR(actions(3, 0), 2 * h0 - h1 + 0.3f, 1e-6);
-  EXPECT_NEAR(actions(1, 1), std::tanh(0.3f) + 0.1f, 1e-6) << "second column: tanh(-0.2 + 0.5)";
-  // The same snapshot with a correct and a wrong test vector.
-  for (int i = 0; i < layout::kActorObservationSize; ++i) s.add_test_observation(obs(i, 0));
-  for (int i = 0; i < 4; ++i) s.add_test_action(actions(i, 0));
-  EXPECT_NO_THROW(snapshot_network(s));
-  s.set_test_action(2, actions(2, 0) + 0.01f);
-  EXPECT_THROW(snapshot_network(s), SnapshotError);
-}
-
-TEST(SnapshotPolicy, MalformedSnapshotsAreRejected) {
-  EXPECT_THROW(snapshot_network(policy::PolicySnapshot{}), SnapshotError) << "no layers";
-  auto s = hover_snapshot();
-  s.mutable_layers(0)->mutable_weights()->RemoveLast();
-  EXPECT_THROW(snapshot_network(s), SnapshotError) << "weight count";
-  s = hover_snapshot();
-  s.mutable_layers(0)->set_output_size(3);
-  EXPECT_THROW(snapshot_network(s), SnapshotError) << "sizes";
-  s = hover_snapshot();
-  s.mutable_layers(0)->set_weights(5, std::nanf(""));
-  EXPECT_THROW(snapshot_network(s), SnapshotError) << "NaN weight";
-  s = hover_snapshot();
-  s.set_observation_size(100);
-  EXPECT_THROW(snapshot_network(s), SnapshotError) << "observation size";
-  // A network for another action-history length than the environment's.
+TEST(RunBenchmark, SnapshotsThatFailVerificationOrDoNotFitAreRejected) {
   BenchmarkOptions options;
+  options.episodes = 2;
+  auto tampered = hover_snapshot();
+  tampered.mutable_layers(0)->set_biases(0, 0.5f);
+  EXPECT_THROW(run_benchmark(tampered, options), policy::SnapshotError) << "checksum and test vector";
+  // A network for another action-history length than the environment's.
   options.environment.set_action_history_length(16);
-  EXPECT_THROW(run_benchmark(hover_snapshot(), options), SnapshotError);
-}
-
-TEST(ReadPolicySnapshot, MissingAndCorruptFilesAreClearErrors) {
-  EXPECT_THROW(read_policy_snapshot("/nonexistent/policy.pb"), SnapshotError);
-  const auto path = std::filesystem::temp_directory_path() / ("l2f_benchmark_test_" + std::to_string(::getpid()) + ".pb");
-  {
-    std::ofstream out(path, std::ios::binary);
-    out << hover_snapshot().SerializeAsString();
-  }
-  EXPECT_EQ(read_policy_snapshot(path.string()).policy_version(), 3u);
-  {
-    std::ofstream out(path, std::ios::binary);
-    out << "\xff\xff\xff garbage";
-  }
-  EXPECT_THROW(read_policy_snapshot(path.string()), SnapshotError);
-  std::filesystem::remove(path);
+  EXPECT_THROW(run_benchmark(hover_snapshot(), options), policy::SnapshotError);
 }
 
 }  // namespace

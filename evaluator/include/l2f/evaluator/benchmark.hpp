@@ -48,10 +48,11 @@ XyHistogram xy_histogram(const std::vector<std::vector<std::array<float, 3>>>& t
 // to_json(TrackingResult) plus "seed". Throws std::invalid_argument on bad options.
 nlohmann::json run_benchmark(const BatchPolicy& policy, const BenchmarkOptions& options);
 
-// The same for a snapshot: its network as the policy (tracking uses the snapshot's offset clip
-// limits), plus a "policy" block (run_id, policy_version, training_step, environment_hash and
-// whether it matches options.environment). Throws SnapshotError when the snapshot cannot fly
-// in this environment (observation size).
+// The same for a snapshot (common/include/l2f/policy.hpp): verified, then its network as the
+// policy (tracking uses the snapshot's offset clip limits), plus a "policy" block (run_id,
+// policy_version, training_step, environment_hash and whether it matches options.environment).
+// Throws policy::SnapshotError when verification fails or the snapshot cannot fly in this
+// environment (observation size).
 nlohmann::json run_benchmark(const policy::PolicySnapshot& snapshot, const BenchmarkOptions& options);
 
 }  // namespace l2f::evaluator

@@ -1,0 +1,29 @@
+// The evaluator's live mode (l2f-evaluator --follow): evaluates new policy versions of a run as
+// they arrive on the policy topic (at most one evaluation in flight, newest version first, at
+// most one per `every_steps` training steps), publishes each result on the metrics topic and
+// appends it to <run_dir>/evaluations.jsonl.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "l2f/dds/entity.hpp"
+#include "l2f/evaluator/benchmark.hpp"
+
+namespace l2f::evaluator {
+
+struct FollowOptions {
+  std::string run_directory;
+  // Training steps between two evaluated versions (0: every version).
+  std::uint64_t every_steps = 100000;
+  // The benchmark run on each version; its environment comes from the learner's run
+  // configuration, not from the evaluator's own.
+  BenchmarkOptions benchmark;
+};
+
+// Runs until `stop`; returns the number of evaluations done.
+std::uint64_t follow(const dds::Participant& participant, const FollowOptions& options,
+                     const std::atomic<bool>& stop);
+
+}  // namespace l2f::evaluator

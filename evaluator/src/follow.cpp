@@ -1,0 +1,111 @@
+#include "l2f/evaluator/follow.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+
+#include "l2f/actor/dds_adapters.hpp"
+#include "l2f/idl/policy.hpp"
+#include "l2f/idl/reporter.hpp"
+#include "l2f/idl/topics.hpp"
+#include "l2f/policy.hpp"
+
+namespace l2f::evaluator {
+
+using namespace std::chrono_literals;
+
+namespace {
+
+// The JSON numbers of a result that go on the metrics topic (null becomes NaN there).
+std::vector<std::pair<std::string, double>> result_values(const nlohmann::json& result) {
+  std::vector<std::pair<std::string, double>> values;
+  for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m",
+                          "mean_speed_mps", "rmse_m", "rmse_xy_m", "max_error_m"}) {
+    if (!result.contains(key)) continue;
+    const auto& v = result[key];
+    values.emplace_back(key, v.is_number() ? v.get<double>() : std::nan(""));
+  }
+  if (result.contains("terminated") && result["terminated"].is_boolean())
+    values.emplace_back("terminated", result["terminated"].get<bool>() ? 1.0 : 0.0);
+  return values;
+}
+
+}  // namespace
+
+std::uint64_t follow(const dds::Participant& participant, const FollowOptions& options,
+                     const std::atomic<bool>& stop) {
+  idl::ProcessReporter reporter(participant, "evaluator", "0");
+  reporter.heartbeat("waiting_for_configuration", 0, 0, true);
+  const auto run = actor::wait_for_run_configuration(participant, stop, [&] {
+    reporter.heartbeat("waiting_for_configuration", 0, 0);
+  });
+  if (!run) return 0;
+  BenchmarkOptions benchmark = options.benchmark;
+  benchmark.environment = run->run_config.environment();
+  // Live results go on the metrics topic and into a JSON line each: no trajectories.
+  benchmark.record_trajectories = false;
+  spdlog::info("following run {}: {} benchmark every {} training steps", run->run_id,
+               benchmark_name(benchmark.benchmark), options.every_steps);
+
+  const auto topic = idl::policy_topic(participant);
+  const dds::Reader reader(participant, topic, idl::policy_qos());
+  const dds::ReadCondition ready(reader);
+  const dds::WaitSet waitset(participant);
+  waitset.attach(ready, 1);
+
+  std::filesystem::create_directories(options.run_directory);
+  std::ofstream log(options.run_directory + "/evaluations.jsonl", std::ios::app);
+  std::optional<policy::PolicySnapshot> newest;
+  std::uint64_t evaluated_version = 0, last_evaluated_step = 0, evaluations = 0, rejected = 0;
+  bool evaluated_any = false;
+  while (!stop) {
+    // Keep only the newest verified snapshot of this run; older ones that arrived meanwhile
+    // are skipped (newest first, one evaluation in flight).
+    reader.take_each<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire,
+                                                       const dds_sample_info_t&) {
+      policy::PolicySnapshot snapshot;
+      if (idl::from_wire(wire, snapshot) || snapshot.run_id() != run->run_id) {
+        ++rejected;
+        return;
+      }
+      try {
+        policy::verify_snapshot(snapshot);
+      } catch (const policy::SnapshotError& e) {
+        ++rejected;
+        spdlog::warn("policy version {} rejected: {}", snapshot.policy_version(), e.what());
+        return;
+      }
+      if (!newest || snapshot.policy_version() > newest->policy_version()) newest = std::move(snapshot);
+    });
+    const bool due = newest && newest->policy_version() > evaluated_version &&
+                     (!evaluated_any || newest->training_step() >= last_evaluated_step + options.every_steps);
+    if (!due) {
+      reporter.heartbeat("waiting_for_policy", evaluated_version, last_evaluated_step);
+      waitset.wait(200ms);
+      continue;
+    }
+    const policy::PolicySnapshot snapshot = *newest;
+    reporter.heartbeat("evaluating", snapshot.policy_version(), snapshot.training_step(), true);
+    nlohmann::json result = run_benchmark(snapshot, benchmark);
+    result["training_step"] = snapshot.training_step();
+    result["policy_version"] = snapshot.policy_version();
+    auto values = result_values(result);
+    values.emplace_back("policy_version", static_cast<double>(snapshot.policy_version()));
+    values.emplace_back("rejected_policies", static_cast<double>(rejected));
+    reporter.publish_metrics(snapshot.training_step(), values);
+    log << result.dump() << "\n" << std::flush;
+    spdlog::info("policy version {} at step {}: {}", snapshot.policy_version(), snapshot.training_step(),
+                 nlohmann::json(values).dump());
+    evaluated_any = true;
+    evaluated_version = snapshot.policy_version();
+    last_evaluated_step = snapshot.training_step();
+    ++evaluations;
+  }
+  reporter.heartbeat("stopped", evaluated_version, last_evaluated_step, true);
+  return evaluations;
+}
+
+}  // namespace l2f::evaluator
