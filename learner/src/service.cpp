@@ -194,6 +194,9 @@ void LearnerService::report(bool force) {
       {"wall_s", wall_before_s_ + seconds_since(started_)}};
   for (const auto& [reason, count] : validator_.rejections())
     values.emplace_back("rejected_batches_" + reason, static_cast<double>(count));
+  for (const auto& [actor, next] : validator_.next_sequence())
+    values.emplace_back("batches_from_actor_" + std::to_string(actor), static_cast<double>(next));
+  values.emplace_back("surplus_steps", static_cast<double>(surplus_steps_));
   for (const auto& [reason, count] : source_.wire_rejections())
     values.emplace_back("rejected_samples_" + reason, static_cast<double>(count));
   reporter_.metrics(inserted_, values);

@@ -1,0 +1,206 @@
+// The service as separate processes on loopback: learner, two actors, a late actor and the
+// evaluator, checked against what they really published on the DDS topics.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "../support/child_process.hpp"
+#include "l2f/dds/entity.hpp"
+#include "l2f/idl/metrics.hpp"
+#include "l2f/idl/policy.hpp"
+#include "l2f/idl/status.hpp"
+#include "l2f/idl/topics.hpp"
+#include "l2f/learner/service.hpp"
+
+namespace l2f {
+namespace {
+
+using namespace std::chrono_literals;
+// This test's own DDS domain (every test has one, so ctest -j runs never meet).
+constexpr int kDomain = 151;
+
+std::string bin(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
+
+// Everything the test hears on the status, metrics and policy topics.
+class Listener {
+ public:
+  Listener()
+      : participant_(kDomain),
+        status_topic_(idl::status_topic(participant_)),
+        metrics_topic_(idl::metrics_topic(participant_)),
+        policy_topic_(idl::policy_topic(participant_)),
+        status_reader_(participant_, status_topic_, idl::status_qos()),
+        metrics_reader_(participant_, metrics_topic_, idl::metrics_qos()),
+        policy_reader_(participant_, policy_topic_, idl::policy_qos()),
+        thread_([this] { loop(); }) {}
+  ~Listener() {
+    stop_ = true;
+    thread_.join();
+  }
+
+  std::map<std::string, double> metrics(const std::string& role, const std::string& id) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return metrics_[role + "/" + id];
+  }
+  double metric(const std::string& role, const std::string& id, const std::string& name, double missing = -1) {
+    const auto m = metrics(role, id);
+    const auto it = m.find(name);
+    return it == m.end() ? missing : it->second;
+  }
+  std::uint64_t status_policy_version(const std::string& role, const std::string& id) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return status_version_[role + "/" + id];
+  }
+  std::vector<std::uint64_t> policy_versions() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return policy_versions_;
+  }
+  bool wait_for(const std::function<bool()>& condition, std::chrono::seconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (!condition()) {
+      if (std::chrono::steady_clock::now() > deadline) return false;
+      std::this_thread::sleep_for(50ms);
+    }
+    return true;
+  }
+
+ private:
+  void loop() {
+    while (!stop_) {
+      std::this_thread::sleep_for(20ms);
+      std::lock_guard<std::mutex> lock(mutex_);
+      status_reader_.take_each<l2f_wire_Status>([&](const l2f_wire_Status& wire, const dds_sample_info_t&) {
+        idl::Status s;
+        if (!idl::from_wire(wire, s)) status_version_[s.role + "/" + s.id] = s.policy_version;
+      });
+      metrics_reader_.take_each<l2f_wire_Metrics>([&](const l2f_wire_Metrics& wire, const dds_sample_info_t&) {
+        idl::Metrics m;
+        if (idl::from_wire(wire, m)) return;
+        for (const auto& [name, value] : m.values) metrics_[m.source_role + "/" + m.source_id][name] = value;
+      });
+      policy_reader_.take_each<l2f_msg_dds__PolicySnapshot_>(
+          [&](const l2f_msg_dds__PolicySnapshot_& wire, const dds_sample_info_t&) {
+            policy::PolicySnapshot snapshot;
+            if (!idl::from_wire(wire, snapshot)) policy_versions_.push_back(snapshot.policy_version());
+          });
+    }
+  }
+
+  dds::Participant participant_;
+  dds::Topic status_topic_, metrics_topic_, policy_topic_;
+  dds::Reader status_reader_, metrics_reader_, policy_reader_;
+  std::mutex mutex_;
+  std::map<std::string, std::map<std::string, double>> metrics_;
+  std::map<std::string, std::uint64_t> status_version_;
+  std::vector<std::uint64_t> policy_versions_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+class NoTransitions final : public learner::TransitionSource {
+ public:
+  std::size_t take(std::vector<learner::IncomingBatch>& out, std::size_t) override {
+    out.clear();
+    return 0;
+  }
+  void wait(std::chrono::milliseconds) override {}
+};
+class NoPolicies final : public learner::PolicyPublisher {
+ public:
+  void publish(const policy::PolicySnapshot&) override {}
+};
+class NoReports final : public learner::LearnerReporter {
+ public:
+  void heartbeat(const std::string&, std::uint64_t, std::uint64_t) override {}
+  void metrics(std::uint64_t, const std::vector<std::pair<std::string, double>>&) override {}
+};
+
+TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
+  const std::string dir = "/tmp/l2f-service-test-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string run_dir = dir + "/run";
+  const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
+  const std::string domain = std::to_string(kDomain);
+
+  Listener listener;
+  test::ChildProcess learner({bin("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "1000000",
+                              "--domain-id", domain, "--workers", "1"},
+                             dir + "/learner.log");
+  test::ChildProcess actor0({bin("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
+                            dir + "/actor0.log");
+  test::ChildProcess actor1({bin("l2f-actor"), "--actor-id", "1", "--envs", "2", "--seed", "2", "--domain-id", domain},
+                            dir + "/actor1.log");
+  test::ChildProcess evaluator({bin("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "4000",
+                                "--episodes", "8", "--domain-id", domain},
+                               dir + "/evaluator.log");
+
+  // Both actors' transitions arrive and training runs past the warm-up.
+  ASSERT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "steps_ingested") >= 12000; }, 90s))
+      << "learner did not ingest 12000 steps; learner log:\n" << learner.log() << "\nactor 0 log:\n" << actor0.log();
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "batches_from_actor_0") > 0; }, 10s))
+      << "no batch from actor 0";
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "batches_from_actor_1") > 0; }, 10s))
+      << "no batch from actor 1";
+  EXPECT_GT(listener.metric("learner", "0", "critic_updates"), 0) << "no critic update after the warm-up";
+
+  // The policy version rises, and the actors act with versions above 0.
+  ASSERT_TRUE(listener.wait_for([&] { return listener.status_policy_version("actor", "0") > 1; }, 30s))
+      << "actor 0 never reported a policy version above 1";
+  EXPECT_TRUE(listener.wait_for([&] { return listener.status_policy_version("actor", "1") > 0; }, 10s))
+      << "actor 1 never reported acting with a policy";
+  const auto versions = listener.policy_versions();
+  ASSERT_GE(versions.size(), 2u) << "fewer than two policy versions published";
+  for (std::size_t i = 1; i < versions.size(); ++i)
+    EXPECT_GT(versions[i], versions[i - 1]) << "policy versions must rise: " << versions[i - 1] << " then "
+                                            << versions[i];
+
+  // A late actor gets the current weights at once (transient-local policy topic).
+  const std::uint64_t current = listener.policy_versions().back();
+  test::ChildProcess late({bin("l2f-actor"), "--actor-id", "7", "--envs", "1", "--seed", "3", "--domain-id", domain},
+                          dir + "/actor7.log");
+  EXPECT_TRUE(listener.wait_for([&] { return listener.status_policy_version("actor", "7") >= current; }, 10s))
+      << "late actor acts with version " << listener.status_policy_version("actor", "7") << ", current " << current
+      << "; its log:\n" << late.log();
+
+  // The evaluator publishes results.
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "0", "survival_rate", -1) >= 0; }, 60s))
+      << "no evaluation published; evaluator log:\n" << evaluator.log();
+
+  // SIGTERM ends every process with exit code 0; the learner leaves a checkpoint.
+  for (auto* child : {&late, &actor0, &actor1, &evaluator}) child->signal(SIGTERM);
+  for (auto* child : {&late, &actor0, &actor1, &evaluator}) {
+    const auto code = child->wait(20s);
+    ASSERT_TRUE(code.has_value()) << "process " << child->pid() << " did not stop within 20 s:\n" << child->log();
+    EXPECT_EQ(*code, 0) << "exit code of process " << child->pid() << ":\n" << child->log();
+  }
+  const double gaps = listener.metric("learner", "0", "sequence_gaps");
+  const double ingested = listener.metric("learner", "0", "steps_ingested");
+  learner.signal(SIGTERM);
+  const auto learner_code = learner.wait(60s);
+  ASSERT_TRUE(learner_code.has_value()) << "learner did not stop within 60 s:\n" << learner.log();
+  EXPECT_EQ(*learner_code, 0) << learner.log();
+  EXPECT_EQ(gaps, 0) << "sequence gaps in the transitions";
+  EXPECT_EQ(listener.metric("learner", "0", "rejected_steps"), 0) << "steps rejected by the learner";
+
+  ASSERT_TRUE(std::filesystem::exists(run_dir + "/checkpoint.pb")) << learner.log();
+  ASSERT_TRUE(std::filesystem::exists(run_dir + "/policy.pb")) << learner.log();
+  NoTransitions source;
+  NoPolicies publisher;
+  NoReports reporter;
+  const auto resumed = learner::LearnerService::resume(run_dir + "/checkpoint.pb", 0, source, publisher, reporter);
+  EXPECT_GE(static_cast<double>(resumed->inserted_steps()), ingested) << "resumed step count";
+  EXPECT_GE(resumed->policy_version(), versions.back()) << "resumed policy version";
+  EXPECT_EQ(resumed->replay().size(), std::min<std::size_t>(resumed->inserted_steps(), 100000))
+      << "replay buffer restored from the checkpoint";
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace l2f
