@@ -1,0 +1,193 @@
+// The learner service with in-process fakes of its transport: validation of incoming batches,
+// the update ratio, the policy cadence, and an exact resume of its counters.
+#include "l2f/learner/service.hpp"
+
+#include <gtest/gtest.h>
+
+#include <deque>
+#include <filesystem>
+
+#include "l2f/actor/actor.hpp"
+#include "l2f/config.hpp"
+#include "l2f/policy.hpp"
+
+namespace l2f::learner {
+namespace {
+
+config::RunConfig small_config() {
+  auto c = config::parse_text(R"(
+    td3 { actor { hidden_width: 8 } critic { hidden_width: 8 } batch_size: 32
+          critic_warmup_steps: 500 actor_warmup_steps: 1000 replay_capacity: 20000 }
+    service { policy_publish_interval_actor_updates: 10 checkpoint_interval_steps: 0 }
+    total_steps: 4000)");
+  config::validate(c);
+  return c;
+}
+
+// Batches queued by the test, handed out as the service asks.
+class FakeSource final : public TransitionSource {
+ public:
+  std::deque<IncomingBatch> queue;
+  std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) override {
+    out.clear();
+    while (!queue.empty() && out.size() < max_batches) {
+      out.push_back(std::move(queue.front()));
+      queue.pop_front();
+    }
+    return out.size();
+  }
+  void wait(std::chrono::milliseconds) override { ++waits; }
+  int waits = 0;
+};
+class FakePublisher final : public PolicyPublisher {
+ public:
+  std::vector<policy::PolicySnapshot> published;
+  void publish(const policy::PolicySnapshot& s) override { published.push_back(s); }
+};
+class FakeReporter final : public LearnerReporter {
+ public:
+  void heartbeat(const std::string&, std::uint64_t, std::uint64_t) override {}
+  void metrics(std::uint64_t, const std::vector<std::pair<std::string, double>>& v) override { last = v; }
+  std::vector<std::pair<std::string, double>> last;
+};
+
+// Steps from a real actor with a constant policy, cut into batches of `steps_per_batch`.
+std::vector<IncomingBatch> actor_batches(const std::string& run_id, std::uint64_t hash, std::uint32_t actor_id,
+                                         int steps, std::size_t steps_per_batch) {
+  actor::VectorAdder adder;
+  actor::ActorOptions options;
+  options.actor_id = actor_id;
+  options.seed = actor_id;
+  actor::QuadrotorActor a(environment_parameters<float>(config::EnvironmentConfig{}), options, adder);
+  auto p = std::make_shared<actor::VersionedPolicy>();
+  p->version = 1;
+  p->act = [](const Eigen::MatrixXf&, Eigen::MatrixXf& actions) { actions.setConstant(0.33f); };
+  a.set_policy(p);
+  for (int t = 0; t < steps; ++t) a.step();
+  std::vector<IncomingBatch> batches;
+  for (std::size_t k = 0; k < adder.steps.size(); k += steps_per_batch) {
+    IncomingBatch b;
+    b.header.run_id = run_id;
+    b.header.actor_id = actor_id;
+    b.header.environment_hash = hash;
+    b.header.policy_version = 1;
+    b.header.batch_sequence_number = batches.size();
+    b.steps.assign(adder.steps.begin() + static_cast<long>(k),
+                   adder.steps.begin() + static_cast<long>(std::min(adder.steps.size(), k + steps_per_batch)));
+    batches.push_back(std::move(b));
+  }
+  return batches;
+}
+
+TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
+  BatchValidator v("run-a", 42);
+  idl::TransitionBatchHeader h;
+  h.run_id = "run-a";
+  h.environment_hash = 42;
+  h.actor_id = 3;
+  h.batch_sequence_number = 0;
+  EXPECT_FALSE(v.check(h));
+  h.batch_sequence_number = 1;
+  EXPECT_FALSE(v.check(h));
+  h.batch_sequence_number = 4;  // 2 and 3 missing
+  EXPECT_FALSE(v.check(h));
+  EXPECT_EQ(v.sequence_gaps(), 2u);
+  h.batch_sequence_number = 3;
+  EXPECT_EQ(v.check(h).value_or(""), "out_of_order");
+  h.batch_sequence_number = 5;
+  h.run_id = "run-b";
+  EXPECT_EQ(v.check(h).value_or(""), "foreign_run");
+  h.run_id = "run-a";
+  h.environment_hash = 7;
+  EXPECT_EQ(v.check(h).value_or(""), "environment_mismatch");
+  EXPECT_EQ(v.next_sequence().at(3), 5u);
+}
+
+TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
+  const auto config = small_config();
+  FakeSource source;
+  FakePublisher publisher;
+  FakeReporter reporter;
+  LearnerOptions options;
+  options.config = config;
+  options.run_id = "test-run";
+  options.workers = 1;
+  LearnerService service(options, source, publisher, reporter);
+  const auto hash = config::environment_hash(config.environment());
+  for (auto& b : actor_batches("test-run", hash, 0, 2500, 50)) source.queue.push_back(std::move(b));
+  for (auto& b : actor_batches("test-run", hash, 1, 2500, 50)) source.queue.push_back(std::move(b));
+  std::atomic<bool> stop{false};
+  EXPECT_TRUE(service.run(stop)) << "the step target was not reached";
+  EXPECT_EQ(service.inserted_steps(), 4000u);
+  // Exactly the updates the paper's schedule gives for 4000 steps.
+  EXPECT_EQ(service.td3().critic_updates(), IntervalSchedule({500, 10}).due(4000));
+  EXPECT_EQ(service.td3().actor_updates(), IntervalSchedule({1000, 20}).due(4000));
+  EXPECT_EQ(service.validator().sequence_gaps(), 0u);
+  ASSERT_GE(publisher.published.size(), 2u);
+  for (std::size_t i = 1; i < publisher.published.size(); ++i)
+    EXPECT_EQ(publisher.published[i].policy_version(), publisher.published[i - 1].policy_version() + 1);
+  // One snapshot at the start, then one every 10 actor updates.
+  EXPECT_EQ(publisher.published.size(), 1 + service.td3().actor_updates() / 10);
+  EXPECT_NO_THROW(policy::verify_snapshot(publisher.published.back()));
+  EXPECT_EQ(publisher.published.back().run_id(), "test-run");
+}
+
+TEST(LearnerService, ForeignRunIsRejectedAndCounted) {
+  const auto config = small_config();
+  FakeSource source;
+  FakePublisher publisher;
+  FakeReporter reporter;
+  LearnerOptions options;
+  options.config = config;
+  options.run_id = "mine";
+  options.workers = 1;
+  options.total_steps = 100;
+  LearnerService service(options, source, publisher, reporter);
+  const auto hash = config::environment_hash(config.environment());
+  for (auto& b : actor_batches("theirs", hash, 0, 60, 20)) source.queue.push_back(std::move(b));
+  for (auto& b : actor_batches("mine", hash + 1, 1, 60, 20)) source.queue.push_back(std::move(b));
+  for (auto& b : actor_batches("mine", hash, 2, 100, 20)) source.queue.push_back(std::move(b));
+  std::atomic<bool> stop{false};
+  EXPECT_TRUE(service.run(stop));
+  EXPECT_EQ(service.rejected_steps(), 120u) << "steps of the foreign run and the foreign environment";
+  EXPECT_EQ(service.validator().rejections().at("foreign_run"), 3u);
+  EXPECT_EQ(service.validator().rejections().at("environment_mismatch"), 3u);
+  EXPECT_EQ(service.inserted_steps(), 100u);
+}
+
+TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
+  const auto config = small_config();
+  FakeSource source;
+  FakePublisher publisher;
+  FakeReporter reporter;
+  LearnerOptions options;
+  options.config = config;
+  options.run_id = "resume-run";
+  options.workers = 1;
+  options.total_steps = 2000;
+  LearnerService service(options, source, publisher, reporter);
+  const auto hash = config::environment_hash(config.environment());
+  for (auto& b : actor_batches("resume-run", hash, 0, 2000, 50)) source.queue.push_back(std::move(b));
+  std::atomic<bool> stop{false};
+  ASSERT_TRUE(service.run(stop));
+  const std::string path = "/tmp/l2f-service-test-" + std::to_string(::getpid()) + ".pb";
+  service.write_checkpoint(path);
+  FakeSource source2;
+  FakePublisher publisher2;
+  auto resumed = LearnerService::resume(path, 0, source2, publisher2, reporter);
+  std::filesystem::remove(path);
+  EXPECT_EQ(resumed->run_id(), "resume-run");
+  EXPECT_EQ(resumed->inserted_steps(), service.inserted_steps());
+  EXPECT_EQ(resumed->policy_version(), service.policy_version());
+  EXPECT_EQ(resumed->td3().critic_updates(), service.td3().critic_updates());
+  EXPECT_EQ(resumed->replay().size(), service.replay().size());
+  EXPECT_EQ(resumed->validator().next_sequence().at(0), 40u) << "batches of actor 0 seen";
+  // The next published version continues above the stored one (never reused).
+  EXPECT_EQ(resumed->publish_policy().policy_version(), service.policy_version() + 1);
+  for (int i = 0; i < resumed->td3().actor().layer_count(); ++i)
+    EXPECT_TRUE(resumed->td3().actor().weights(i).isApprox(service.td3().actor().weights(i), 0))
+        << "actor layer " << i << " after resume";
+}
+
+}  // namespace
+}  // namespace l2f::learner
