@@ -6,7 +6,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
 
 #include "l2f/environment.hpp"
 
@@ -264,6 +268,85 @@ TEST(Td3, ActMatchesTheActorForwardAndStaysInRange) {
     EXPECT_EQ(action[i], expected(i, 0));
     EXPECT_LE(std::abs(action[i]), 1.0f);
   }
+}
+
+// The paper's method in miniature on a task of our own: a point mass on a line, x'' = 2 a_0,
+// started at rest-ish near the centre, terminated when |x| > 1 (value grounded at zero),
+// truncated after 200 steps, reward 1 everywhere. Only the termination says what is bad; the
+// random initial policy leaves the interval within tens of steps, a learned one stays. Fixed
+// seed, a few seconds.
+TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
+  config::Td3Config td3;
+  td3.mutable_actor()->set_hidden_width(32);
+  td3.mutable_critic()->set_hidden_width(32);
+  td3.set_batch_size(64);
+  const int history = 0;  // no action history: the actor sees the 18 state values
+  Td3 agent(td3, layout::actor_observation_size(history), kCriticObs, 21, 2);
+  ReplayBuffer replay(50'000, history);
+  Rng rng(22);
+  const float dt = 0.05f;
+  float x = 0, v = 0;
+  std::uint32_t t = 0;
+  std::uint64_t episode = 0;
+  auto start = [&] {
+    x = static_cast<float>(rng.uniform(-0.5, 0.5));
+    v = static_cast<float>(rng.uniform(-0.5, 0.5));
+    t = 0;
+  };
+  start();
+  StepRecord r;
+  std::vector<float> obs(18, 0.0f);
+  std::vector<double> lengths;  // mean episode length per 2,000 steps
+  double length_sum = 0;
+  int episodes_in_block = 0;
+  for (int step = 1; step <= 16'000; ++step) {
+    obs[0] = x;
+    obs[1] = v;
+    float a[4];
+    agent.act(obs.data(), a);
+    const float action = std::clamp(a[0] + 0.3f * static_cast<float>(rng.normal()), -1.0f, 1.0f);
+    r.episode_id = episode;
+    r.step_in_episode = t;
+    r.actor_state.fill(0);
+    r.actor_state[0] = x;
+    r.actor_state[1] = v;
+    r.critic_observation.fill(0);
+    r.critic_observation[0] = x;
+    r.critic_observation[1] = v;
+    r.action = {action, 0, 0, 0};
+    v += 2 * action * dt;
+    x += v * dt;
+    ++t;
+    r.terminated = std::abs(x) > 1;
+    r.truncated = !r.terminated && t == 200;
+    r.next_actor_state.fill(0);
+    r.next_actor_state[0] = x;
+    r.next_actor_state[1] = v;
+    r.next_critic_observation.fill(0);
+    r.next_critic_observation[0] = x;
+    r.next_critic_observation[1] = v;
+    ASSERT_TRUE(replay.add(r));
+    if (step >= 1000) {
+      agent.update_critic(replay);
+      if (step % 2 == 0) agent.update_actor_on_critic_batch();
+    }
+    if (r.terminated || r.truncated) {
+      length_sum += t;
+      ++episodes_in_block;
+      ++episode;
+      start();
+    }
+    if (step % 2000 == 0) {
+      lengths.push_back(episodes_in_block > 0 ? length_sum / episodes_in_block : 200.0);
+      length_sum = 0;
+      episodes_in_block = 0;
+    }
+  }
+  std::string trace;
+  for (double l : lengths) trace += " " + std::to_string(static_cast<int>(l));
+  std::printf("balance task, mean episode length per 2,000 steps:%s\n", trace.c_str());
+  EXPECT_LT(lengths.front(), 60) << "the random policy leaves quickly; mean length per 2,000 steps:" << trace;
+  EXPECT_GT(lengths.back(), 150) << "the learned policy stays; mean length per 2,000 steps:" << trace;
 }
 
 }  // namespace

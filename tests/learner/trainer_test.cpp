@@ -1,7 +1,6 @@
 // The single-process trainer (learner/include/l2f/learner/trainer.hpp): N steps, checkpoint,
 // resume for M equals N + M straight, bit for bit (networks, optimizers, RNGs, episode, replay);
-// the outputs of train(); and a short learning run on the quadrotor whose episodes get clearly
-// longer.
+// the outputs of train(). (The learning test on a small task of its own is in td3_test.cpp.)
 #include "l2f/learner/trainer.hpp"
 
 #include <gtest/gtest.h>
@@ -132,28 +131,6 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   EXPECT_GT(records[4]["critic_updates"].get<int>(), 0);
   EXPECT_TRUE(records[0]["mean_episode_steps"].is_number());
   EXPECT_TRUE(records[0].contains("wall_s"));
-}
-
-// The paper's method in miniature: with the constant reward, the episodes (ended only by
-// leaving the box) must grow clearly longer as the critic learns which states lead to
-// termination. Fixed seed; about 10 s on two cores.
-TEST(TrainerLearning, EpisodesGetClearlyLongerWithinAShortRun) {
-  config::RunConfig c;
-  auto* td3 = c.mutable_td3();
-  td3->set_critic_warmup_steps(5'000);
-  td3->set_actor_warmup_steps(10'000);
-  TrainerOptions o = options(c, 2);
-  o.seed = 1;
-  Trainer t(o);
-  std::vector<CurveRecord> curve;
-  t.run_until(80'000, 10'000, [&](const CurveRecord& r) { curve.push_back(r); });
-  ASSERT_EQ(curve.size(), 8u);
-  const double early = *curve[0].mean_episode_steps;
-  double late = 0;
-  std::string trace;
-  for (const auto& r : curve) trace += " " + std::to_string(static_cast<int>(r.mean_episode_steps.value_or(0)));
-  late = curve.back().mean_episode_steps.value_or(500);
-  EXPECT_GT(late, 2.0 * early) << "mean episode length per 10k steps:" << trace;
 }
 
 }  // namespace
