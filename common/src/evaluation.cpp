@@ -111,8 +111,9 @@ EvaluationResult evaluate_policy(const EnvironmentParameters<float>& parameters,
   for (int i = 0; i < n; ++i) {
     rngs.push_back(Rng::derived(options.seed, static_cast<std::uint64_t>(i)));
     envs[static_cast<std::size_t>(i)].reset(rngs.back(), /*evaluation=*/true);
-    records[static_cast<std::size_t>(i)].position_m.reserve(limit);
-    records[static_cast<std::size_t>(i)].speed_mps.reserve(limit);
+    const std::size_t expected_steps = std::min<std::size_t>(limit, 10000);
+    records[static_cast<std::size_t>(i)].position_m.reserve(expected_steps);
+    records[static_cast<std::size_t>(i)].speed_mps.reserve(expected_steps);
     active.push_back(i);
   }
 
