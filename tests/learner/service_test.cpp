@@ -79,6 +79,33 @@ std::vector<IncomingBatch> actor_batches(const std::string& run_id, std::uint64_
   return batches;
 }
 
+// A service on small_config() with in-process fakes; `total_steps` 0 keeps the config's.
+struct ServiceUnderTest {
+  explicit ServiceUnderTest(const std::string& run_id, std::uint64_t total_steps = 0) {
+    LearnerOptions options;
+    options.config = small_config();
+    options.run_id = run_id;
+    options.workers = 1;
+    options.total_steps = total_steps;
+    hash = config::environment_hash(options.config.environment());
+    service = std::make_unique<LearnerService>(options, source, publisher, reporter);
+  }
+  void queue(const std::string& run_id, std::uint64_t environment_hash, std::uint32_t actor_id, int steps,
+             std::size_t steps_per_batch) {
+    for (auto& b : actor_batches(run_id, environment_hash, actor_id, steps, steps_per_batch))
+      source.queue.push_back(std::move(b));
+  }
+  bool run() {
+    std::atomic<bool> stop{false};
+    return service->run(stop);
+  }
+  FakeSource source;
+  FakePublisher publisher;
+  FakeReporter reporter;
+  std::uint64_t hash = 0;
+  std::unique_ptr<LearnerService> service;
+};
+
 TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
   BatchValidator v("run-a", 42);
   idl::TransitionBatchHeader h;
@@ -104,20 +131,12 @@ TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
 }
 
 TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
-  const auto config = small_config();
-  FakeSource source;
-  FakePublisher publisher;
-  FakeReporter reporter;
-  LearnerOptions options;
-  options.config = config;
-  options.run_id = "test-run";
-  options.workers = 1;
-  LearnerService service(options, source, publisher, reporter);
-  const auto hash = config::environment_hash(config.environment());
-  for (auto& b : actor_batches("test-run", hash, 0, 2500, 50)) source.queue.push_back(std::move(b));
-  for (auto& b : actor_batches("test-run", hash, 1, 2500, 50)) source.queue.push_back(std::move(b));
-  std::atomic<bool> stop{false};
-  EXPECT_TRUE(service.run(stop)) << "the step target was not reached";
+  ServiceUnderTest t("test-run");
+  t.queue("test-run", t.hash, 0, 2500, 50);
+  t.queue("test-run", t.hash, 1, 2500, 50);
+  const auto& service = *t.service;
+  const auto& publisher = t.publisher;
+  EXPECT_TRUE(t.run()) << "the step target was not reached";
   EXPECT_EQ(service.inserted_steps(), 4000u);
   // Exactly the updates the paper's schedule gives for 4000 steps.
   EXPECT_EQ(service.td3().critic_updates(), IntervalSchedule({500, 10}).due(4000));
@@ -133,22 +152,12 @@ TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
 }
 
 TEST(LearnerService, ForeignRunIsRejectedAndCounted) {
-  const auto config = small_config();
-  FakeSource source;
-  FakePublisher publisher;
-  FakeReporter reporter;
-  LearnerOptions options;
-  options.config = config;
-  options.run_id = "mine";
-  options.workers = 1;
-  options.total_steps = 100;
-  LearnerService service(options, source, publisher, reporter);
-  const auto hash = config::environment_hash(config.environment());
-  for (auto& b : actor_batches("theirs", hash, 0, 60, 20)) source.queue.push_back(std::move(b));
-  for (auto& b : actor_batches("mine", hash + 1, 1, 60, 20)) source.queue.push_back(std::move(b));
-  for (auto& b : actor_batches("mine", hash, 2, 100, 20)) source.queue.push_back(std::move(b));
-  std::atomic<bool> stop{false};
-  EXPECT_TRUE(service.run(stop));
+  ServiceUnderTest t("mine", 100);
+  t.queue("theirs", t.hash, 0, 60, 20);
+  t.queue("mine", t.hash + 1, 1, 60, 20);
+  t.queue("mine", t.hash, 2, 100, 20);
+  const auto& service = *t.service;
+  EXPECT_TRUE(t.run());
   EXPECT_EQ(service.rejected_steps(), 120u) << "steps of the foreign run and the foreign environment";
   EXPECT_EQ(service.validator().rejections().at("foreign_run"), 3u);
   EXPECT_EQ(service.validator().rejections().at("environment_mismatch"), 3u);
@@ -156,20 +165,11 @@ TEST(LearnerService, ForeignRunIsRejectedAndCounted) {
 }
 
 TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
-  const auto config = small_config();
-  FakeSource source;
-  FakePublisher publisher;
-  FakeReporter reporter;
-  LearnerOptions options;
-  options.config = config;
-  options.run_id = "resume-run";
-  options.workers = 1;
-  options.total_steps = 2000;
-  LearnerService service(options, source, publisher, reporter);
-  const auto hash = config::environment_hash(config.environment());
-  for (auto& b : actor_batches("resume-run", hash, 0, 2000, 50)) source.queue.push_back(std::move(b));
-  std::atomic<bool> stop{false};
-  ASSERT_TRUE(service.run(stop));
+  ServiceUnderTest t("resume-run", 2000);
+  t.queue("resume-run", t.hash, 0, 2000, 50);
+  const auto& service = *t.service;
+  auto& reporter = t.reporter;
+  ASSERT_TRUE(t.run());
   const std::string path = "/tmp/l2f-service-test-" + std::to_string(::getpid()) + ".pb";
   service.write_checkpoint(path);
   FakeSource source2;
