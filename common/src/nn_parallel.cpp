@@ -17,13 +17,12 @@ inline void cpu_relax() {
 #endif
 }
 
-// Waiting for a worker: spin (the partner is running on another core and answers within
-// microseconds), then yield (on a loaded machine the partner may need this core), then sleep on
-// the futex (long gaps: warm-up, checkpoints).
+// Waiting: spin (the other thread runs on another core and answers within microseconds), then
+// yield (on a loaded machine it may need this core), then sleep on the futex (long gaps such
+// as the warm-up or a checkpoint).
 constexpr auto kSpin = std::chrono::microseconds(30);
 constexpr auto kYield = std::chrono::microseconds(300);
 
-// Waits until done() holds, then returns; `sleep` blocks until the watched value changes.
 template <typename Done, typename Sleep>
 void wait_until(Done done, Sleep sleep) {
   if (done()) return;
@@ -42,9 +41,11 @@ void wait_until(Done done, Sleep sleep) {
 
 }  // namespace
 
-WorkerTeam::WorkerTeam(int workers) : workers_(workers) {
-  if (workers < 1) throw std::invalid_argument("WorkerTeam: workers < 1");
-  for (int w = 1; w < workers; ++w) threads_.emplace_back([this, w] { worker_loop(w); });
+WorkerTeam::WorkerTeam(int shares) : shares_(shares) {
+  if (shares < 1) throw std::invalid_argument("WorkerTeam: shares < 1");
+  // Nothing to claim until the first run().
+  next_share_.store(shares_);
+  for (int w = 1; w < shares; ++w) threads_.emplace_back([this] { helper_loop(); });
 }
 
 WorkerTeam::~WorkerTeam() {
@@ -54,50 +55,53 @@ WorkerTeam::~WorkerTeam() {
   for (auto& t : threads_) t.join();
 }
 
-void WorkerTeam::run(const std::function<void(int)>& task) {
-  if (workers_ == 1) {
-    task(0);
-    return;
-  }
-  task_ = &task;
-  pending_.store(workers_ - 1, std::memory_order_relaxed);
-  generation_.fetch_add(1, std::memory_order_acq_rel);
-  generation_.notify_all();
-  std::exception_ptr own_error;
-  try {
-    task(0);
-  } catch (...) {
-    own_error = std::current_exception();
-  }
-  wait_until([this] { return pending_.load(std::memory_order_acquire) == 0; },
-             [this] {
-               const int now = pending_.load(std::memory_order_acquire);
-               if (now != 0) pending_.wait(now, std::memory_order_acquire);
-             });
-  task_ = nullptr;
-  if (own_error) std::rethrow_exception(own_error);
-  if (has_error_.exchange(false)) {
-    auto e = error_;
-    error_ = nullptr;
-    std::rethrow_exception(e);
+void WorkerTeam::run_shares() {
+  for (;;) {
+    const int w = next_share_.fetch_add(1, std::memory_order_acq_rel);
+    if (w >= shares_) return;
+    const auto* task = task_.load(std::memory_order_acquire);
+    try {
+      (*task)(w);
+    } catch (...) {
+      const std::lock_guard<std::mutex> lock(error_mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    if (done_shares_.fetch_add(1, std::memory_order_acq_rel) + 1 == shares_) done_shares_.notify_all();
   }
 }
 
-void WorkerTeam::worker_loop(int worker) {
+void WorkerTeam::run(const std::function<void(int)>& task) {
+  task_.store(&task, std::memory_order_release);
+  done_shares_.store(0, std::memory_order_release);
+  // Opening the shares last publishes the task to every thread that claims one.
+  next_share_.store(0, std::memory_order_release);
+  if (!threads_.empty()) {
+    generation_.fetch_add(1, std::memory_order_acq_rel);
+    generation_.notify_all();
+  }
+  run_shares();
+  wait_until([this] { return done_shares_.load(std::memory_order_acquire) == shares_; },
+             [this] {
+               const int now = done_shares_.load(std::memory_order_acquire);
+               if (now != shares_) done_shares_.wait(now, std::memory_order_acquire);
+             });
+  std::exception_ptr error;
+  {
+    const std::lock_guard<std::mutex> lock(error_mutex_);
+    error = error_;
+    error_ = nullptr;
+  }
+  if (error) std::rethrow_exception(error);
+}
+
+void WorkerTeam::helper_loop() {
   std::uint64_t seen = 0;
   while (true) {
     wait_until([&] { return generation_.load(std::memory_order_acquire) != seen; },
                [&] { generation_.wait(seen, std::memory_order_acquire); });
     seen = generation_.load(std::memory_order_acquire);
     if (stop_.load(std::memory_order_acquire)) return;
-    try {
-      (*task_)(worker);
-    } catch (...) {
-      // Only the first error is kept; the others are the same failure seen by other workers.
-      bool expected = false;
-      if (has_error_.compare_exchange_strong(expected, true)) error_ = std::current_exception();
-    }
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) pending_.notify_all();
+    run_shares();
   }
 }
 

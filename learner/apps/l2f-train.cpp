@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
   std::string config_path, out_dir, resume_path, log_level = "info";
   std::uint64_t seed = 0, steps = 0, checkpoint_interval = 0;
   int workers = 2;
-  bool no_replay = false, no_eval = false, no_fsync = false, checkpoint_interval_set = false;
+  bool no_replay = false, no_eval = false, no_fsync = false, checkpoint_interval_set = false, fresh_actor_batch = false,
+       deploy_online_actor = false;
   app.add_option("--config", config_path, "run config (text proto, e.g. deploy/configs/paper.textproto)");
   app.add_option("--seed", seed, "training seed (networks, environment, exploration)");
   app.add_option("--steps", steps, "total environment steps (with --resume: the total, not the remainder); "
@@ -36,6 +37,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-replay-in-checkpoint", no_replay, "leave the replay buffer out of checkpoints");
   app.add_flag("--no-fsync", no_fsync, "do not fsync checkpoints (safe against killed processes, not power loss)");
   app.add_flag("--no-eval", no_eval, "skip the final evaluation");
+  app.add_flag("--fresh-actor-batch", fresh_actor_batch,
+               "sample a minibatch of its own for every actor update (default: reuse the critic update's)");
+  app.add_flag("--deploy-online-actor", deploy_online_actor,
+               "snapshot and evaluate the online actor (default: the Polyak-averaged actor target)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off");
   CLI11_PARSE(app, argc, argv);
   checkpoint_interval_set = interval->count() > 0;
@@ -61,6 +66,8 @@ int main(int argc, char** argv) {
       options.config = l2f::config::load_file(config_path);
       options.seed = seed;
       options.workers = workers;
+      options.reuse_critic_batch = !fresh_actor_batch;
+      options.deploy_actor_target = !deploy_online_actor;
       trainer = std::make_unique<l2f::learner::Trainer>(options);
     }
     const auto& config = trainer->config();

@@ -73,6 +73,7 @@ Trainer::Trainer(const TrainerOptions& options)
   replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters_.action_history_length);
   exploration_std_ = static_cast<float>(config_.td3().exploration_noise_std());
   reuse_critic_batch_ = options.reuse_critic_batch;
+  deploy_actor_target_ = options.deploy_actor_target;
   observation_.resize(static_cast<std::size_t>(parameters_.actor_observation_size()));
   next_observation_.resize(observation_.size());
   episode_actions_.reserve(4 * std::size_t{config_.environment().termination().episode_step_limit()});
@@ -100,6 +101,7 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
   replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters_.action_history_length);
   exploration_std_ = static_cast<float>(config_.td3().exploration_noise_std());
   reuse_critic_batch_ = t.reuse_critic_batch();
+  deploy_actor_target_ = t.deploy_actor_target();
   environment_rng_.set_state(restore_rng(t.environment_rng()));
   exploration_rng_.set_state(restore_rng(t.exploration_rng()));
   steps_ = t.environment_steps();
@@ -263,6 +265,7 @@ checkpoint::CheckpointHeader Trainer::checkpoint_header() const {
   t->set_episodes_finished(episodes_finished_);
   t->set_wall_s(wall_s());
   t->set_reuse_critic_batch(reuse_critic_batch_);
+  t->set_deploy_actor_target(deploy_actor_target_);
   auto* e = t->mutable_episode();
   e->set_episode_id(episode_id_);
   assign_floats(e->mutable_initial_state(), episode_start_.data(), episode_start_.data() + QuadrotorState<float>::kSize);
@@ -288,10 +291,14 @@ policy::PolicySnapshot Trainer::snapshot() {
   info.environment_hash = config::environment_hash(config_.environment());
   info.hover_throttle = static_cast<double>(parameters_.dynamics.hover_throttle());
   info.action_history_length = static_cast<std::uint32_t>(parameters_.action_history_length);
-  return policy::build_snapshot(td3_->actor(), info);
+  return policy::build_snapshot(deployed_actor(), info);
 }
 
-BatchPolicy Trainer::policy() const { return nn::MlpFunction(td3_->actor()); }
+const nn::Mlp<float>& Trainer::deployed_actor() const {
+  return deploy_actor_target_ ? td3_->actor_target() : td3_->actor();
+}
+
+BatchPolicy Trainer::policy() const { return nn::MlpFunction(deployed_actor()); }
 
 TrainResult train(Trainer& trainer, const TrainOutputs& out) {
   namespace fs = std::filesystem;

@@ -117,6 +117,9 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   EXPECT_EQ(snapshot.training_step(), 2500u);
   EXPECT_EQ(snapshot.run_id(), "trainer-test");
   EXPECT_GE(snapshot.policy_version(), 1u);
+  // The deployed network is the Polyak-averaged actor target (TrainerOptions default).
+  EXPECT_EQ(policy::network_from_snapshot(snapshot).parameters(), t.td3().actor_target().parameters());
+  EXPECT_NE(t.td3().actor_target().parameters(), t.td3().actor().parameters());
   EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).trainer().environment_steps(), 2500u);
   const auto periodic = list_periodic_checkpoints(dir + "/checkpoints");
   ASSERT_EQ(periodic.size(), 1u) << "newest periodic checkpoint only";

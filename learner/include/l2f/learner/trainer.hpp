@@ -31,6 +31,10 @@ struct TrainerOptions {
   // An actor update due in the same step as a critic update reuses the critic's minibatch
   // (Td3::update_actor_on_critic_batch); otherwise it samples its own.
   bool reuse_critic_batch = true;
+  // The network that snapshots (policy.pb) and the final evaluation use: the Polyak-averaged
+  // actor target (an average of the last few hundred actor iterates, steadier than the latest
+  // one) or the online actor.
+  bool deploy_actor_target = true;
 };
 
 // One curve.jsonl line: state at `step` and the episodes finished since the previous line.
@@ -77,10 +81,12 @@ class Trainer {
   // Everything that continues the run exactly (the replay buffer goes beside it in the file).
   checkpoint::CheckpointHeader checkpoint_header() const;
   void write_checkpoint(const std::string& path, bool include_replay) const;
-  // The current actor as a snapshot; each call takes the next policy version.
+  // The deployed actor (TrainerOptions::deploy_actor_target) as a snapshot; each call takes the
+  // next policy version.
   policy::PolicySnapshot snapshot();
-  // The deterministic actor as a BatchPolicy (a copy: later training does not change it).
+  // The deployed actor as a deterministic BatchPolicy (a copy: later training does not change it).
   BatchPolicy policy() const;
+  const nn::Mlp<float>& deployed_actor() const;
 
  private:
   Trainer(const checkpoint::CheckpointHeader& header, const std::string& path);
@@ -97,6 +103,7 @@ class Trainer {
   Rng environment_rng_, exploration_rng_;
   float exploration_std_ = 0;
   bool reuse_critic_batch_ = true;
+  bool deploy_actor_target_ = true;
 
   // The episode in progress: its start, the actions applied, the noisy observation to act on.
   std::uint64_t episode_id_ = 0;
