@@ -329,19 +329,30 @@ std::string mean_std_median(const json& st) {
   return s;
 }
 
+// The run whose rmse_m is the median of the completed runs (lower median); -1 when none.
+int median_run(const std::vector<LabelledResult>& runs) {
+  std::vector<std::pair<double, int>> completed;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const auto rmse = optional_number(runs[i], "rmse_m");
+    if (rmse && !field(runs[i], "terminated").get<bool>()) completed.push_back({*rmse, static_cast<int>(i)});
+  }
+  if (completed.empty()) return -1;
+  std::sort(completed.begin(), completed.end());
+  return completed[(completed.size() - 1) / 2].second;
+}
+
+// Reference, every run thin and faint, the median run and the baseline bold; the axes cover
+// the reference and everything flown.
 plot::Panel xy_panel(const std::string& title, const std::vector<LabelledResult>& runs,
                      const std::vector<LabelledResult>& baseline) {
   plot::Panel p;
   p.title = title;
   p.x_label = "x [m]";
   p.y_label = "y [m]";
-  p.x_min = -1.3;
-  p.x_max = 1.3;
-  p.y_min = -0.8;
-  p.y_max = 0.8;
   p.equal_aspect = true;
+  double x_lo = -1.1, x_hi = 1.1, y_lo = -0.6, y_hi = 0.6;
   bool reference_drawn = false;
-  auto add = [&](const LabelledResult& r, const std::string& color, const std::string& label) {
+  auto add = [&](const LabelledResult& r, const std::string& color, const std::string& label, bool bold) {
     const auto& flown = field(r, "flown_m");
     if (!reference_drawn) {
       const auto& ref = field(r, "reference_m");
@@ -349,7 +360,7 @@ plot::Panel xy_panel(const std::string& title, const std::vector<LabelledResult>
       l.label = "reference";
       l.color = "#000000";
       l.dashed = true;
-      l.width_px = 1.6;
+      l.width_px = 1.8;
       l.x = ref["x"].get<std::vector<double>>();
       l.y = ref["y"].get<std::vector<double>>();
       p.lines.push_back(l);
@@ -358,14 +369,25 @@ plot::Panel xy_panel(const std::string& title, const std::vector<LabelledResult>
     plot::Line l;
     l.label = label;
     l.color = color;
-    l.width_px = 1.2;
-    l.opacity = 0.85;
+    l.width_px = bold ? 2.0 : 1.0;
+    l.opacity = bold ? 1.0 : 0.45;
     l.x = flown["x"].get<std::vector<double>>();
     l.y = flown["y"].get<std::vector<double>>();
+    for (double x : l.x) x_lo = std::min(x_lo, x), x_hi = std::max(x_hi, x);
+    for (double y : l.y) y_lo = std::min(y_lo, y), y_hi = std::max(y_hi, y);
     p.lines.push_back(l);
   };
-  for (std::size_t i = 0; i < runs.size(); ++i) add(runs[i], plot::palette(i), runs[i].label);
-  for (const auto& b : baseline) add(b, "#777777", "baseline: " + b.label);
+  const int median = median_run(runs);
+  for (std::size_t i = 0; i < runs.size(); ++i)
+    if (static_cast<int>(i) != median) add(runs[i], plot::palette(i), runs[i].label, false);
+  if (median >= 0) add(runs[static_cast<std::size_t>(median)], plot::palette(static_cast<std::size_t>(median)),
+                       runs[static_cast<std::size_t>(median)].label + " (median e)", true);
+  for (const auto& b : baseline) add(b, "#555555", "baseline: " + b.label, true);
+  const double pad_x = 0.05 * (x_hi - x_lo), pad_y = 0.05 * (y_hi - y_lo);
+  p.x_min = x_lo - pad_x;
+  p.x_max = x_hi + pad_x;
+  p.y_min = y_lo - pad_y;
+  p.y_max = y_hi + pad_y;
   return p;
 }
 
@@ -405,7 +427,7 @@ plot::Panel error_panel(const std::string& title, const std::vector<LabelledResu
     p.lines.push_back(l);
   };
   for (std::size_t i = 0; i < runs.size(); ++i) add(runs[i], plot::palette(i), runs[i].label);
-  for (const auto& b : baseline) add(b, "#777777", "baseline: " + b.label);
+  for (const auto& b : baseline) add(b, "#555555", "baseline: " + b.label);
   plot::Line w;
   w.label = "RMSE window start";
   w.color = "#555555";

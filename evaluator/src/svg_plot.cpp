@@ -141,8 +141,8 @@ void render_panel(std::ostringstream& out, const Panel& panel, double x0, double
       << num(f.height) << "\" fill=\"#ffffff\" stroke=\"none\"/>\n";
 
   // Grid and ticks.
-  const auto xt = nice_ticks(f.x_min, f.x_max, std::max(3, static_cast<int>(f.width / 70)));
-  const auto yt = nice_ticks(f.y_min, f.y_max, std::max(3, static_cast<int>(f.height / 50)));
+  const auto xt = nice_ticks(f.x_min, f.x_max, std::max(3, static_cast<int>(f.width / 60)));
+  const auto yt = nice_ticks(f.y_min, f.y_max, std::max(3, static_cast<int>(f.height / 40)));
   const double x_step = xt.size() > 1 ? xt[1] - xt[0] : 1, y_step = yt.size() > 1 ? yt[1] - yt[0] : 1;
   out << "<g stroke=\"#e0e0e0\" stroke-width=\"1\">\n";
   for (double t : xt)
@@ -352,7 +352,7 @@ std::string render_svg(const Figure& figure) {
 
 const std::string& palette(std::size_t index) {
   static const std::array<std::string, 10> colors{"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
-                                                  "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"};
+                                                  "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#393b79"};
   return colors[index % colors.size()];
 }
 

@@ -160,6 +160,8 @@ TEST(Table1Outputs, MarkdownHasEveryPaperRowAndTheSvgParses) {
   EXPECT_TRUE(has_text("time [s]"));
   EXPECT_TRUE(has_text("position error ||p - p_ref|| [m]"));
   EXPECT_TRUE(has_text("baseline: geometric"));
+  EXPECT_TRUE(has_text("seed2 (median e)")) << "slow: 0.10, 0.20, 0.12";
+  EXPECT_TRUE(has_text("seed0 (median e)")) << "normal: the lower median of the two completed runs";
 }
 
 }  // namespace

@@ -76,7 +76,8 @@ Ellipse covariance_ellipse(double cx, double cy, double var_x, double cov_xy, do
 // std::invalid_argument on an empty axis range or a density whose value count is not nx * ny.
 std::string render_svg(const Figure& figure);
 
-// Distinguishable colours for up to 10 series (then they repeat).
+// Distinguishable colours for up to 10 series (then they repeat); none of them grey, which
+// the reports keep for baselines and guides.
 const std::string& palette(std::size_t index);
 
 }  // namespace l2f::evaluator::plot
