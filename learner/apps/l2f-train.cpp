@@ -30,7 +30,9 @@ int main(int argc, char** argv) {
                                    "default: the config's total_steps");
   app.add_option("--out", out_dir, "output directory")->required();
   app.add_option("--resume", resume_path, "continue from this checkpoint (its config, seed and workers)");
-  app.add_option("--workers", workers, "update worker threads (data-parallel TD3 updates)")->check(CLI::Range(1, 64));
+  app.add_option("--workers", workers,
+                 "data-parallel shares of each TD3 update, one thread each (the result depends on the count, "
+                 "never on thread timing; a resume keeps the stored count)")->check(CLI::Range(1, 64));
   auto* interval = app.add_option("--checkpoint-interval", checkpoint_interval,
                                   "periodic checkpoints every N steps into DIR/checkpoints (0: none); default: the "
                                   "config's service.checkpoint_interval_steps");

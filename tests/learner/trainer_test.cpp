@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "l2f/config.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
 
@@ -134,6 +135,25 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   EXPECT_GT(records[4]["critic_updates"].get<int>(), 0);
   EXPECT_TRUE(records[0]["mean_episode_steps"].is_number());
   EXPECT_TRUE(records[0].contains("wall_s"));
+}
+
+// deploy/configs/precise.textproto may differ from the paper's run only in the termination
+// settings and the initial-state distribution, and keeps the constant reward (issue 3).
+TEST(Configs, PreciseDiffersFromThePaperOnlyInTerminationAndInitialState) {
+  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto precise = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/precise.textproto");
+  EXPECT_EQ(precise.environment().reward().constant_reward(), 1.0);
+  EXPECT_FALSE(precise.environment().reward().zero_on_termination());
+  EXPECT_NE(config::environment_hash(precise.environment()), config::environment_hash(paper.environment()))
+      << "precise must change something";
+  for (auto* c : {&paper, &precise}) {
+    c->mutable_environment()->clear_termination();
+    c->mutable_environment()->clear_initial_state();
+  }
+  EXPECT_EQ(config::environment_hash(precise.environment()), config::environment_hash(paper.environment()))
+      << "environments differ outside termination and initial_state";
+  EXPECT_EQ(precise.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ";
+  EXPECT_EQ(precise.total_steps(), paper.total_steps());
 }
 
 }  // namespace
