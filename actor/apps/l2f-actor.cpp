@@ -53,6 +53,8 @@ int main(int argc, char** argv) {
     options.exploration_noise_std = static_cast<float>(config.td3().exploration_noise_std());
     options.first_episode_id = l2f::actor::actor_episode_base();
     l2f::actor::QuadrotorActor actor(parameters, options, adder);
+    std::uint64_t policy_in_use = 0, steps_done = 0;
+    adder.on_blocked([&] { reporter.heartbeat("blocked", policy_in_use, steps_done); });
 
     l2f::actor::DdsPolicySource policies(participant, parameters.actor_observation_size());
     policies.set_run_id(run->run_id);
@@ -77,6 +79,8 @@ int main(int argc, char** argv) {
       actor.step();
       ++step;
       const std::uint64_t total_steps = step * static_cast<std::uint64_t>(envs);
+      policy_in_use = policy->version;
+      steps_done = total_steps;
       reporter.heartbeat("running", policy->version, total_steps);
       const auto now = Clock::now();
       if (now - last_metrics >= metrics_period) {

@@ -44,10 +44,14 @@ void DdsTransitionAdder::flush() {
   idl::to_wire(header_, pending_, *sample_);
   const auto started = std::chrono::steady_clock::now();
   // No learner: wait for one (what is written to no reader of a volatile topic is gone).
-  while (writer_.matched_readers() == 0 && !stop_) writer_.wait_for_readers(1, 200ms);
+  while (writer_.matched_readers() == 0 && !stop_) {
+    writer_.wait_for_readers(1, 200ms);
+    if (on_blocked_) on_blocked_();
+  }
   // Back-pressure: the write times out while the learner's resources are full; retry.
   while (!writer_.try_write(sample_.get())) {
     if (stop_) break;
+    if (on_blocked_) on_blocked_();
   }
   blocked_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   if (stop_ && writer_.matched_readers() == 0) return;

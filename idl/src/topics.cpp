@@ -2,7 +2,10 @@
 
 namespace l2f::idl {
 
-dds::Qos transitions_qos() { return dds::back_pressure_stream_qos(kTransitionBatchesInFlight, std::chrono::seconds(1)); }
+// A blocked write returns within 200 ms so a blocked actor keeps heartbeating between retries.
+dds::Qos transitions_qos() {
+  return dds::back_pressure_stream_qos(kTransitionBatchesInFlight, std::chrono::milliseconds(200));
+}
 dds::Qos policy_qos() { return dds::latest_value_qos(); }
 dds::Qos metrics_qos() { return dds::events_qos(kEventsDepth, dds::Delivery::kReliable); }
 dds::Qos run_config_qos() { return dds::latest_value_qos(); }

@@ -2,6 +2,8 @@
 // policy; checkpoints periodically and on SIGINT/SIGTERM.
 #include <CLI/CLI.hpp>
 #include <atomic>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "l2f/config.hpp"
@@ -94,6 +96,15 @@ int main(int argc, char** argv) {
                  service->validator().sequence_gaps(), service->rejected_steps());
     reporter.process().heartbeat(finished ? "finished" : "stopped", service->policy_version(),
                                  service->inserted_steps(), true);
+    publisher.flush(std::chrono::seconds(2));
+    // Cyclone DDS 0.10.2 cannot delete a reader whose KEEP_ALL history is full while matched
+    // writers keep sending (its receive thread retries the delivery with the reader pinned, and
+    // dds_delete waits for it forever): actors still running when the step target is reached
+    // are exactly that case. Everything is written and acknowledged by now, so the process
+    // ends without tearing down its DDS entities; peers see it leave through its lease.
+    spdlog::shutdown();
+    std::fflush(nullptr);
+    std::_Exit(0);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

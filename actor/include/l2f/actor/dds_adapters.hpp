@@ -34,6 +34,9 @@ class DdsTransitionAdder final : public Adder {
   DdsTransitionAdder(const dds::Participant& participant, std::uint32_t actor_id, std::uint32_t steps_per_batch,
                      const std::atomic<bool>& stop);
   void set_run(const std::string& run_id, std::uint64_t environment_hash);
+  // Called about every 200 ms while a write waits for a learner or for back-pressure to ease
+  // (heartbeats keep the process visible as alive but blocked).
+  void on_blocked(std::function<void()> tick) { on_blocked_ = std::move(tick); }
   // Flushes what was acted with the previous version before the new one's steps start.
   void set_policy_version(std::uint64_t version);
   void add(const learner::StepRecord& step) override;
@@ -54,6 +57,7 @@ class DdsTransitionAdder final : public Adder {
   std::uint64_t sequence_ = 0;
   std::uint64_t steps_sent_ = 0;
   double blocked_s_ = 0;
+  std::function<void()> on_blocked_;
   dds::Topic topic_;
   dds::Writer writer_;
   dds::OwnedSample<l2f_wire_TransitionBatch> sample_;

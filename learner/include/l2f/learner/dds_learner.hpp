@@ -34,6 +34,8 @@ class DdsPolicyPublisher final : public PolicyPublisher {
  public:
   explicit DdsPolicyPublisher(const dds::Participant& participant);
   void publish(const policy::PolicySnapshot& snapshot) override;
+  // Waits until every matched reader acknowledged what was published; false on timeout.
+  bool flush(std::chrono::nanoseconds timeout) const { return writer_.wait_for_acknowledgments(timeout); }
 
  private:
   dds::Topic topic_;
