@@ -3,10 +3,10 @@
 // action. Clipped double-Q targets with target-policy smoothing, a delayed actor, Polyak
 // target networks. Pure: no I/O, every random number from explicit, checkpointable RNGs.
 //
-// Updates are data parallel over a WorkerTeam: each worker samples its share of the minibatch
-// from the replay buffer with its own RNG and computes the gradients of its share; the shares'
-// gradients are summed in worker order, so the result depends on the worker count but never on
-// thread timing (a resumed run continues bit for bit with the same worker count).
+// Updates are data parallel over a WorkerTeam of `workers` shares: share w samples its part of
+// the minibatch from the replay buffer with its own RNG and computes that part's gradients; the
+// parts are summed in share order, so the result depends on the share count but never on which
+// thread ran a share or when (a resumed run continues bit for bit with the same count).
 #pragma once
 
 #include <Eigen/Core>
@@ -64,7 +64,8 @@ class Td3 {
 
   // Actor actor_observation_size -> hidden -> 4 (tanh output), critics critic_observation_size
   // + 4 -> hidden -> 1 (linear output), sizes and activations from `td3`; networks initialized
-  // from `seed` (targets are copies), worker RNGs derived from it. workers >= 1.
+  // from `seed` (targets are copies), share RNGs derived from it. workers >= 1 shares, one thread
+  // each (the caller is one of them).
   Td3(const config::Td3Config& td3, int actor_observation_size, int critic_observation_size, std::uint64_t seed,
       int workers = 2);
   ~Td3();
