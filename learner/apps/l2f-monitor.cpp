@@ -8,18 +8,11 @@
 #include <iostream>
 
 #include "l2f/dds/entity.hpp"
+#include "l2f/idl/reporter.hpp"
 #include "l2f/idl/topics.hpp"
 #include "l2f/learner/monitor.hpp"
 #include "l2f/log.hpp"
 #include "l2f/shutdown.hpp"
-
-namespace {
-
-double now_s() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"l2f-monitor: live table of every l2f process (role, id, state, step, rates, policy version, "
@@ -58,12 +51,12 @@ int main(int argc, char** argv) {
 
     l2f::learner::ProcessTable table(missed);
     const bool terminal = !plain && ::isatty(STDOUT_FILENO);
-    const double started = now_s();
+    const double started = l2f::idl::wall_time_s();
     double next_render = started + period_s;
     std::uint64_t rejected = 0;
     while (!shutdown.requested()) {
       waitset.wait(std::chrono::milliseconds(100));
-      const double now = now_s();
+      const double now = l2f::idl::wall_time_s();
       status_reader.take_each<l2f_wire_Status>([&](const l2f_wire_Status& wire, const dds_sample_info_t&) {
         idl::Status status;
         if (idl::from_wire(wire, status)) {
