@@ -226,15 +226,18 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
     bool worked = false;
     // Due updates first, a bounded number per round so that ingest and metrics stay live.
     for (int k = 0; k < 32 && replay_->sampleable() > 0; ++k) {
-      bool updated = false;
+      bool updated = false, critic_updated = false;
       if (limiter_.can_update(inserted_, td3_->critic_updates())) {
         const auto stats = td3_->update_critic(*replay_);
         critic_loss_sum_ += 0.5 * (stats.loss[0] + stats.loss[1]);
         ++critic_loss_count_;
-        updated = true;
+        updated = critic_updated = true;
       }
       if (td3_->actor_updates() < actor_schedule_.due(inserted_)) {
-        actor_loss_sum_ += td3_->update_actor(*replay_).loss;
+        // As l2f-train: the delayed actor update reuses the critic update's minibatch
+        // (Fujimoto et al.'s TD3), which also trained better than a fresh batch there.
+        const auto stats = critic_updated ? td3_->update_actor_on_critic_batch() : td3_->update_actor(*replay_);
+        actor_loss_sum_ += stats.loss;
         ++actor_loss_count_;
         updated = true;
         if (td3_->actor_updates() - actor_updates_at_last_publish_ >= publish_interval) publish_policy();
