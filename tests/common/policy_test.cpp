@@ -1,6 +1,7 @@
 // Policy snapshots (common/include/l2f/policy.hpp): CRC-32 against the standard check value,
 // the canonical bytes, build / verify / save / load round trip, the inference helper, and
 // rejection of corrupt and truncated snapshots with a clear error.
+#include "../support/file_bytes.hpp"
 #include "l2f/policy.hpp"
 
 #include <gtest/gtest.h>
@@ -41,17 +42,8 @@ std::string temp_path(const std::string& name) {
   return (dir / name).string();
 }
 
-std::string read_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void write_bytes(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using test::read_bytes;
+using test::write_bytes;
 
 // The error message of `f`, or "" when it does not throw SnapshotError.
 template <typename F>

@@ -3,6 +3,8 @@
 // replacement, and rejection of corrupt and truncated files with a clear error.
 #include "l2f/learner/checkpoint.hpp"
 
+#include "../support/synthetic_replay.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -27,24 +29,7 @@ config::Td3Config small_config() {
 
 ReplayBuffer synthetic_replay(std::size_t capacity, std::size_t steps, Rng& rng) {
   ReplayBuffer replay(capacity);
-  StepRecord r;
-  std::uint64_t episode = 0;
-  std::uint32_t t = 0;
-  for (std::size_t i = 0; i < steps; ++i) {
-    r.episode_id = episode;
-    r.step_in_episode = t;
-    for (auto& v : r.actor_state) v = static_cast<float>(rng.uniform(-1, 1));
-    for (auto& v : r.critic_observation) v = static_cast<float>(rng.uniform(-1, 1));
-    for (auto& v : r.action) v = static_cast<float>(rng.uniform(-1, 1));
-    r.terminated = ++t == 37;
-    r.next_actor_state = r.actor_state;
-    r.next_critic_observation = r.critic_observation;
-    replay.add(r);
-    if (r.terminated) {
-      ++episode;
-      t = 0;
-    }
-  }
+  test::add_synthetic_episodes(replay, steps, 37, test::EpisodeEnd::kTerminated, rng);
   return replay;
 }
 
@@ -54,17 +39,8 @@ std::string temp_dir() {
   return dir.string();
 }
 
-std::string read_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void write_bytes(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using test::read_bytes;
+using test::write_bytes;
 
 template <typename F>
 std::string error_of(F&& f) {

@@ -2,6 +2,7 @@
 // double-Q targets on hand-built batches (terminal rows bootstrap nothing, truncated rows do,
 // the smaller target critic is used, target-policy noise is clipped and the action clamped),
 // Polyak steps of the targets, the direction of the actor update, and determinism.
+#include "../support/synthetic_replay.hpp"
 #include "l2f/learner/td3.hpp"
 
 #include <gtest/gtest.h>
@@ -55,24 +56,8 @@ void make_constant(nn::Mlp<float>& critic, float c) {
 // Synthetic 50-step episodes in a replay buffer (values in [-1, 1], the last step truncated).
 ReplayBuffer synthetic_replay(std::size_t steps, Rng& rng) {
   ReplayBuffer replay(steps);
-  StepRecord r;
-  std::uint64_t episode = 0;
-  std::uint32_t t = 0;
-  for (std::size_t i = 0; i < steps; ++i) {
-    r.episode_id = episode;
-    r.step_in_episode = t;
-    for (auto& v : r.actor_state) v = static_cast<float>(rng.uniform(-1, 1));
-    for (auto& v : r.critic_observation) v = static_cast<float>(rng.uniform(-1, 1));
-    for (auto& v : r.action) v = static_cast<float>(rng.uniform(-1, 1));
-    r.truncated = ++t == 50;
-    r.next_actor_state = r.actor_state;
-    r.next_critic_observation = r.critic_observation;
-    EXPECT_TRUE(replay.add(r));
-    if (r.truncated) {
-      ++episode;
-      t = 0;
-    }
-  }
+  EXPECT_EQ(test::add_synthetic_episodes(replay, steps, 50, test::EpisodeEnd::kTruncated, rng), steps)
+      << "synthetic steps the replay buffer accepted";
   return replay;
 }
 
