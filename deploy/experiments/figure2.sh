@@ -8,15 +8,21 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 seeds=10 steps=1000000 jobs="$(nproc 2>/dev/null || echo 2)" episodes=100 eval_seed=1000000
+ei_config="" ei_name=error_integral
 out="$L2F_ROOT/experiments/figure2"
 usage() {
   cat <<USAGE
-usage: deploy/experiments/figure2.sh [--seeds N] [--steps N] [--jobs N] [--episodes N] [--eval-seed S] [--out DIR]
+usage: deploy/experiments/figure2.sh [--seeds N] [--steps N] [--jobs N] [--episodes N] [--eval-seed S]
+                                     [--error-integral-config FILE --error-integral-name NAME] [--out DIR]
   --seeds N      policies per variant, seeds 0 .. N-1 (default $seeds; the reported figures use 10)
   --steps N      training steps per policy (default $steps)
   --jobs N       trainings at a time (default: the number of cores, $jobs)
   --episodes N   hover rollouts per policy (default $episodes)
   --eval-seed S  fixed evaluation seed, the same for every policy (default $eval_seed)
+  --error-integral-config FILE  the error-integral variant trains with this config instead of the
+                 paper's (e.g. deploy/configs/precise.textproto); the constant-reward variant stays the
+                 paper's config with error-integral termination off
+  --error-integral-name NAME    its policies live under experiments/runs/NAME (required with the config)
   --out DIR      report folder (default $out)
   Environment: L2F_BIN (binaries, default build/bin), L2F_RUNS (trained policies, default experiments/runs).
 USAGE
@@ -28,6 +34,8 @@ while (( $# > 0 )); do
     --jobs) jobs="$2"; shift 2 ;;
     --episodes) episodes="$2"; shift 2 ;;
     --eval-seed) eval_seed="$2"; shift 2 ;;
+    --error-integral-config) ei_config="$2"; shift 2 ;;
+    --error-integral-name) ei_name="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) usage >&2; exp_die "unknown argument $1" ;;
@@ -35,13 +43,22 @@ while (( $# > 0 )); do
 done
 [[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ ]] ||
   exp_die "--seeds, --steps and --jobs take positive integers"
+[[ -z "$ei_config" || "$ei_name" != error_integral ]] || exp_die "--error-integral-config needs an --error-integral-name of its own"
+[[ -z "$ei_config" || -r "$ei_config" ]] || exp_die "cannot read $ei_config"
+[[ "$ei_name" =~ ^[A-Za-z0-9_.-]+$ ]] || exp_die "--error-integral-name takes letters, digits, _ . -"
 exp_need_bins l2f-train l2f-evaluator l2f-report
 
 mkdir -p "$out"
 declare -A hover_files
-for variant in constant_reward error_integral; do
+for variant in constant_reward "$ei_name"; do
   config="$out/$variant.textproto"
-  exp_variant_config "$variant" "$config"
+  if [[ "$variant" == constant_reward || -z "$ei_config" ]]; then
+    exp_variant_config "$variant" "$config"
+  else
+    cp "$ei_config" "$config"
+    grep -q 'error_integral_termination: *true' "$config" ||
+      exp_die "$ei_config does not turn error-integral termination on"
+  fi
   echo "[$variant] training $seeds policies, $jobs at a time"
   # shellcheck disable=SC2046
   exp_train_variant "$variant" "$config" "$steps" "$jobs" $(exp_seq "$seeds")
@@ -58,5 +75,5 @@ done
 
 # shellcheck disable=SC2086
 "$L2F_BIN/l2f-report" figure2 --constant-reward ${hover_files[constant_reward]} \
-  --error-integral ${hover_files[error_integral]} --out "$out"
+  --error-integral ${hover_files[$ei_name]} --out "$out"
 echo "Figure 2: $out/report.md"
