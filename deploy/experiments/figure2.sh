@@ -73,7 +73,9 @@ for variant in constant_reward "$ei_name"; do
   hover_files[$variant]="${files[*]}"
 done
 
+ei_threshold="$(sed -n 's/^ *position_error_integral_threshold: *\([0-9.eE+-]*\).*/\1/p' "$out/$ei_name.textproto" | head -n 1)"
+ei_description="${ei_name/error_integral/paper} config, threshold ${ei_threshold:-0.6} m s"
 # shellcheck disable=SC2086
-"$L2F_BIN/l2f-report" figure2 --constant-reward ${hover_files[constant_reward]} \
+"$L2F_BIN/l2f-report" figure2 --error-integral-description "$ei_description" --constant-reward ${hover_files[constant_reward]} \
   --error-integral ${hover_files[$ei_name]} --out "$out"
 echo "Figure 2: $out/report.md"

@@ -60,6 +60,10 @@ int main(int argc, char** argv) {
       ->required();
   figure2->add_option("--error-integral", error_integral, "Hover results with error-integral termination")
       ->required();
+  std::string error_integral_description = l2f::evaluator::Figure2Input{}.error_integral_description;
+  figure2->add_option("--error-integral-description", error_integral_description,
+                      "Which error-integral setting trained the --error-integral policies")
+      ->capture_default_str();
   figure2->add_option("--out", out_dir, "Output folder")->required();
 
   std::vector<std::string> slow, normal, baseline_slow, baseline_normal;
@@ -78,7 +82,8 @@ int main(int argc, char** argv) {
     fs::create_directories(out_dir);
     const fs::path dir(out_dir);
     if (*figure2) {
-      l2f::evaluator::Figure2Input input{read_results(constant_reward), read_results(error_integral)};
+      l2f::evaluator::Figure2Input input{read_results(constant_reward), read_results(error_integral),
+                                         error_integral_description};
       spdlog::info("figure2: {} constant-reward and {} error-integral results", input.constant_reward.size(),
                    input.error_integral.size());
       const auto summary = l2f::evaluator::figure2_summary(input);

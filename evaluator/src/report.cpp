@@ -213,6 +213,7 @@ json figure2_summary(const Figure2Input& input) {
   json j;
   j["constant_reward"] = variant_summary(input.constant_reward);
   j["error_integral"] = variant_summary(input.error_integral);
+  j["error_integral"]["description"] = input.error_integral_description;
   const json& a = j["error_integral"]["mean_xy_std_m"];
   const json& b = j["constant_reward"]["mean_xy_std_m"];
   j["xy_std_ratio_error_integral_to_constant_reward"] =
@@ -238,7 +239,8 @@ std::string figure2_svg(const Figure2Input& input) {
   f.panel_width_px = 560;
   f.panel_height_px = 440;
   f.panels.push_back(hover_panel("Constant reward only", input.constant_reward));
-  f.panels.push_back(hover_panel("With error-integral termination", input.error_integral));
+  f.panels.push_back(
+      hover_panel("With error-integral termination (" + input.error_integral_description + ")", input.error_integral));
   return plot::render_svg(f);
 }
 
@@ -251,6 +253,9 @@ std::string figure2_report_md(const json& s, const std::string& figure_file) {
         "initial states, fixed evaluation seeds, observation noise and disturbances on, deterministic "
         "actions). Each dot is one policy's mean xy position, each ellipse its one-sigma spread; the grey "
         "density is the pooled state visitation.\n\n";
+  if (ei.contains("description"))
+    md << "The error-integral variant: " << ei["description"].get<std::string>()
+       << "; the constant-reward variant is the paper's config with error-integral termination off.\n\n";
   md << "![Figure 2: xy positions per policy](" << figure_file << ")\n\n";
   md << "## Averages over policies\n\n";
   md << "| | constant reward only | with error integral | ratio (with / without) | paper |\n|---|---|---|---|---|\n";
@@ -473,6 +478,17 @@ json table1_summary(const Table1Input& input) {
   return j;
 }
 
+namespace {
+
+// "0.026 m above" / "0.026 m below" (a gap is median minus the best row).
+std::string gap_to_best(const json& gap) {
+  if (!gap.is_number()) return "no median, so no comparison with";
+  const double g = gap.get<double>();
+  return fixed(json(std::abs(g))) + (g > 0 ? " m above" : " m below");
+}
+
+}  // namespace
+
 std::string table1_md(const json& s, const std::string& figure_file) {
   std::ostringstream md;
   md << "# Table 1: figure-eight tracking RMSE\n\n";
@@ -504,10 +520,10 @@ std::string table1_md(const json& s, const std::string& figure_file) {
   md << "\n## Against the bar\n\n";
   md << "- Slow: median e " << fixed(s["slow"]["rmse_m"]["median"]) << " m (bar <= " << fixed(bar["slow_median_rmse_max_m"], 2)
      << " m, the paper's real-flight figure): " << (bar["slow_met"].get<bool>() ? "met" : "NOT met")
-     << "; " << fixed(bar["slow_gap_to_best_m"]) << " m above the best row of Table 1 (0.06 m).\n";
+     << "; " << gap_to_best(bar["slow_gap_to_best_m"]) << " the best row of Table 1 (0.06 m, real flight).\n";
   md << "- Normal: median e " << fixed(s["normal"]["rmse_m"]["median"]) << " m (bar <= "
      << fixed(bar["normal_median_rmse_max_m"], 2) << " m): " << (bar["normal_met"].get<bool>() ? "met" : "NOT met")
-     << "; " << fixed(bar["normal_gap_to_best_m"]) << " m above the best row (0.16 m).\n\n";
+     << "; " << gap_to_best(bar["normal_gap_to_best_m"]) << " the best row (0.16 m, real flight).\n\n";
   md << "![Tracking: reference and flown paths, error over time](" << figure_file << ")\n\n";
   md << "## Runs\n\n| run | case | e [m] | e_xy [m] | max error [m] | terminated |\n|---|---|---|---|---|---|\n";
   for (const char* c : {"slow", "normal", "baseline_slow", "baseline_normal"}) {

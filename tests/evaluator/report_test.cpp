@@ -60,6 +60,16 @@ TEST(Figure2Summary, AveragesAndTheStdRatio) {
   EXPECT_EQ(json::parse(s.dump()), s);
 }
 
+TEST(Figure2Summary, NamesTheErrorIntegralSetting) {
+  auto in = figure2_input();
+  in.error_integral_description = "precise config, threshold 0.2 m s";
+  const auto s = figure2_summary(in);
+  EXPECT_EQ(s["error_integral"]["description"].get<std::string>(), in.error_integral_description);
+  const std::string md = figure2_report_md(s, "figure2.svg");
+  EXPECT_NE(md.find(in.error_integral_description), std::string::npos) << md;
+  EXPECT_NE(figure2_svg(in).find(in.error_integral_description), std::string::npos);
+}
+
 TEST(Figure2Summary, MissingFieldNamesTheResult) {
   auto in = figure2_input();
   in.error_integral[1].result.erase("xy_std");
@@ -82,7 +92,7 @@ TEST(Figure2Outputs, SvgIsWellFormedAndReportEmbedsIt) {
     return std::find(xml.texts.begin(), xml.texts.end(), t) != xml.texts.end();
   };
   EXPECT_TRUE(has_text("Constant reward only"));
-  EXPECT_TRUE(has_text("With error-integral termination"));
+  EXPECT_TRUE(has_text("With error-integral termination (paper config, threshold 0.6 m s)"));
   EXPECT_TRUE(has_text("x [m]"));
   EXPECT_TRUE(has_text("seed0 (mean, 1σ)"));
   const std::string md = figure2_report_md(figure2_summary(in), "figure2.svg");
@@ -151,6 +161,7 @@ TEST(Table1Outputs, MarkdownHasEveryPaperRowAndTheSvgParses) {
   EXPECT_NE(md.find("geometric controller (this project) | simulation"), std::string::npos);
   EXPECT_NE(md.find("0.14 ± 0.05 (median 0.12)"), std::string::npos) << md;
   EXPECT_NE(md.find("(tracking.svg)"), std::string::npos);
+  EXPECT_NE(md.find("0.060 m above the best row of Table 1"), std::string::npos) << "slow median 0.12 vs 0.06";
   const auto xml = l2f::test::check_xml(tracking_svg(in));
   ASSERT_EQ(xml.error, "");
   auto has_text = [&](const std::string& t) {

@@ -21,6 +21,9 @@ struct Figure2Input {
   // error-integral termination (FACTS section 6).
   std::vector<LabelledResult> constant_reward;
   std::vector<LabelledResult> error_integral;
+  // Which error-integral setting trained the second variant (config and position threshold; short,
+  // it titles a panel), shown in summary.json, the figure and report.md.
+  std::string error_integral_description = "paper config, threshold 0.6 m s";
 };
 
 // Per policy: survival_rate, xy_mean, xy_std, xy_cov, final_position_error_m, mean_speed_mps;
