@@ -23,20 +23,39 @@ l2f_start() {
   echo "started $name (pid $!), log $run_dir/logs/$name.log"
 }
 
-# l2f_stop_pid_file FILE [TIMEOUT_S]: SIGTERM, wait, then SIGKILL what is left.
-l2f_stop_pid_file() {
-  local pid_file="$1" timeout="${2:-30}"
-  [[ -f "$pid_file" ]] || return 0
-  local pid
-  pid="$(cat "$pid_file")"
-  if kill -0 "$pid" 2>/dev/null; then
-    kill -TERM "$pid" 2>/dev/null || true
-    local waited=0
-    while kill -0 "$pid" 2>/dev/null && (( waited < timeout * 10 )); do sleep 0.1; waited=$((waited + 1)); done
+# l2f_stop_pid_files TIMEOUT_S FILE...: SIGTERM to every process at once, wait for all of them
+# (each shuts down on its own, so the wait is the slowest one's, not the sum), then SIGKILL what
+# is left after TIMEOUT_S.
+l2f_stop_pid_files() {
+  local timeout="$1"; shift
+  local f pid pids=() files=()
+  for f in "$@"; do
+    [[ -f "$f" ]] || continue
+    pid="$(cat "$f")"
     if kill -0 "$pid" 2>/dev/null; then
-      echo "$(basename "$pid_file" .pid) did not stop in ${timeout} s: SIGKILL" >&2
-      kill -KILL "$pid" 2>/dev/null || true
+      kill -TERM "$pid" 2>/dev/null || true
+      pids+=("$pid")
+      files+=("$f")
+    else
+      rm -f "$f"
     fi
-  fi
-  rm -f "$pid_file"
+  done
+  local waited=0 alive i
+  while :; do
+    alive=0
+    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=$((alive + 1)); done
+    (( alive == 0 || waited >= timeout * 20 )) && break
+    sleep 0.05
+    waited=$((waited + 1))
+  done
+  for i in "${!pids[@]}"; do
+    if kill -0 "${pids[$i]}" 2>/dev/null; then
+      echo "$(basename "${files[$i]}" .pid) did not stop in ${timeout} s: SIGKILL" >&2
+      kill -KILL "${pids[$i]}" 2>/dev/null || true
+    fi
+    rm -f "${files[$i]}"
+  done
 }
+
+# l2f_stop_pid_file FILE [TIMEOUT_S]: one process.
+l2f_stop_pid_file() { l2f_stop_pid_files "${2:-30}" "$1"; }

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Stops what the start scripts started for a run (by their recorded process ids): actors and
-# evaluator first, the learner last so it checkpoints after the final data.
+# evaluator first (all at once), the learner last so it checkpoints after the final data.
 #   deploy/stop.sh --run-dir D [--timeout S]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
@@ -16,8 +16,6 @@ done
 [[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
 [[ -d "$run_dir/pids" ]] || { echo "nothing running for $run_dir"; exit 0; }
 shopt -s nullglob
-for f in "$run_dir"/pids/actor-*.pid "$run_dir"/pids/evaluator.pid "$run_dir"/pids/monitor*.pid; do
-  l2f_stop_pid_file "$f" "$timeout"
-done
+l2f_stop_pid_files "$timeout" "$run_dir"/pids/actor-*.pid "$run_dir"/pids/evaluator.pid "$run_dir"/pids/monitor*.pid
 l2f_stop_pid_file "$run_dir/pids/learner.pid" "$timeout"
 echo "stopped $run_dir"

@@ -6,6 +6,8 @@
 #   deploy/train.sh [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
 #                   [--every-steps K] [--no-evaluator] [--run-dir D]
 #   deploy/train.sh --resume runs/<run-id> [--steps S]
+# Environment: L2F_DOMAIN_ID (DDS domain, default one per run), L2F_BIN (binaries, default
+# build/bin), L2F_SKIP_SETUP=1 (no install/build step), CYCLONEDDS_URI (default loopback.xml).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/paper.textproto" resume="" every=250000
@@ -21,7 +23,7 @@ while [[ $# -gt 0 ]]; do
     --every-steps) every="$2"; shift 2 ;;
     --no-evaluator) evaluator=0; shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) l2f_die "unknown argument '$1' (see --help)" ;;
   esac
 done
@@ -31,7 +33,8 @@ done
 [[ -z "$steps" || "$steps" =~ ^[0-9]+$ ]] || l2f_die "--steps must be a positive integer, got '$steps'"
 (( actors >= 1 && envs >= 1 )) || l2f_die "--actors and --envs must be at least 1"
 
-"$L2F_ROOT/deploy/setup.sh" >/dev/null
+# L2F_SKIP_SETUP=1: use the build as it is (tests run this script from inside that build).
+[[ -n "${L2F_SKIP_SETUP:-}" ]] || "$L2F_ROOT/deploy/setup.sh" >/dev/null
 
 learner_args=()
 if [[ -n "$resume" ]]; then
@@ -81,16 +84,22 @@ wait "$learner_pid" || status=$?
 kill "$tail_pid" 2>/dev/null || true
 rm -f "$run_dir/pids/learner.pid"
 (( stopping )) && exit 130
-"$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
 if (( status != 0 )); then
+  "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
   echo "the learner failed (exit $status); see $run_dir/logs/learner.log" >&2
   tail -n 20 "$run_dir/logs/learner.log" >&2 || true
   exit "$status"
 fi
 
+# The final evaluation needs only policy.pb (no DDS), so it runs while the other processes stop.
 echo "final evaluation (FACTS section 9, 100 episodes) ..."
+"$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null &
+stop_pid=$!
+eval_status=0
 "$L2F_BIN/l2f-evaluator" --policy "$run_dir/policy.pb" --benchmark hover --episodes 100 --out "$run_dir/eval.json" \
-  >>"$run_dir/logs/final-evaluation.log" 2>&1 || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }
+  >>"$run_dir/logs/final-evaluation.log" 2>&1 || eval_status=$?
+wait "$stop_pid" || true
+(( eval_status == 0 )) || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }
 python3 - "$run_dir/eval.json" <<'PY' 2>/dev/null || cat "$run_dir/eval.json"
 import json, sys
 r = json.load(open(sys.argv[1]))

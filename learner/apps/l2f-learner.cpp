@@ -94,6 +94,9 @@ int main(int argc, char** argv) {
     spdlog::info("{} at {} steps (policy version {}, {} sequence gaps, {} rejected steps)",
                  finished ? "finished" : "stopped", service->inserted_steps(), service->policy_version(),
                  service->validator().sequence_gaps(), service->rejected_steps());
+    const auto& t = service->time_shares();
+    spdlog::info("time: {:.1f} s updates, {:.1f} s ingest, {:.1f} s waiting for data, {:.1f} s checkpoints",
+                 t.updates_s, t.ingest_s, t.waiting_s, t.checkpoints_s);
     reporter.process().heartbeat(finished ? "finished" : "stopped", service->policy_version(),
                                  service->inserted_steps(), true);
     publisher.flush(std::chrono::seconds(2));

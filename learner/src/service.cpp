@@ -195,7 +195,11 @@ void LearnerService::report(bool force) {
       {"policy_lag_versions", policy_lag_count_ ? policy_lag_sum_ / static_cast<double>(policy_lag_count_) : nan},
       {"sequence_gaps", static_cast<double>(validator_.sequence_gaps())},
       {"rejected_steps", static_cast<double>(rejected_steps_)},
-      {"wall_s", wall_before_s_ + seconds_since(started_)}};
+      {"wall_s", wall_before_s_ + seconds_since(started_)},
+      {"time_updates_s", time_.updates_s},
+      {"time_ingest_s", time_.ingest_s},
+      {"time_waiting_s", time_.waiting_s},
+      {"time_checkpoints_s", time_.checkpoints_s}};
   for (const auto& [reason, count] : validator_.rejections())
     values.emplace_back("rejected_batches_" + reason, static_cast<double>(count));
   for (const auto& [actor, next] : validator_.next_sequence())
@@ -222,6 +226,14 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
   const std::uint64_t publish_interval = config_.service().policy_publish_interval_actor_updates();
   std::vector<IncomingBatch> batches;
   bool finished = false;
+  using Clock = std::chrono::steady_clock;
+  auto lap = Clock::now();
+  // Adds the time since the last lap to `share` (one clock read per phase, not per update).
+  auto charge = [&lap](double& share) {
+    const auto now = Clock::now();
+    share += std::chrono::duration<double>(now - lap).count();
+    lap = now;
+  };
   while (!stop) {
     bool worked = false;
     // Due updates first, a bounded number per round so that ingest and metrics stay live.
@@ -245,6 +257,7 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
       if (!updated) break;
       worked = true;
     }
+    charge(time_.updates_s);
     if (inserted_ >= total_steps_ && updates_done()) {
       finished = true;
       break;
@@ -255,7 +268,11 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
         worked = true;
       }
     }
-    if (!worked) source_.wait(std::chrono::milliseconds(20));
+    charge(time_.ingest_s);
+    if (!worked) {
+      source_.wait(std::chrono::milliseconds(20));
+      charge(time_.waiting_s);
+    }
     report(false);
     if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && !run_directory_.empty()) {
       const auto path = write_periodic_checkpoint(run_directory_ + "/checkpoints", inserted_,
@@ -263,6 +280,7 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
                                                   config_.service().checkpoint_replay() ? replay_.get() : nullptr);
       spdlog::info("checkpoint {}", path);
       next_checkpoint_step_ += config_.service().checkpoint_interval_steps();
+      charge(time_.checkpoints_s);
     }
   }
   report(true);

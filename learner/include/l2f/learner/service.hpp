@@ -122,6 +122,14 @@ class LearnerService {
   std::uint64_t rejected_steps() const { return rejected_steps_; }
   const config::RunConfig& config() const { return config_; }
 
+  // Where the learner's wall time went in this process [s]: TD3 updates (with policy
+  // publishing), taking and validating transitions, waiting with nothing to do (data starved),
+  // and periodic checkpoints. Also in the metrics as time_*_s.
+  struct TimeShares {
+    double updates_s = 0, ingest_s = 0, waiting_s = 0, checkpoints_s = 0;
+  };
+  const TimeShares& time_shares() const { return time_; }
+
  private:
   struct Resumed {};
   LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path, std::uint64_t total_steps,
@@ -152,6 +160,7 @@ class LearnerService {
   std::uint64_t actor_updates_at_last_publish_ = 0;
   std::uint64_t next_checkpoint_step_ = 0;
   double wall_before_s_ = 0;
+  TimeShares time_;
   std::chrono::steady_clock::time_point started_;
   // Metrics over the last period.
   std::chrono::steady_clock::time_point last_report_;

@@ -1,0 +1,135 @@
+// deploy/train.sh, the main job, end to end on loopback with the CI-sized config: learner, two
+// actors, the evaluator and the monitors as processes; then --resume of the same run directory.
+// Asserts what the run really left behind (files, what the metrics topic carried, a policy that
+// verifies, a checkpoint at the step target) and that every started process is gone.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+
+#include "l2f/learner/checkpoint.hpp"
+#include "l2f/policy.hpp"
+#include "../support/child_process.hpp"
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+namespace {
+
+// This test's own DDS domain (every test has one, so ctest -j runs never meet).
+constexpr const char* kDomain = "152";
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Runs deploy/train.sh with `args`; on a hang it is interrupted (its trap stops every process).
+int run_train_script(const std::vector<std::string>& args, const fs::path& log) {
+  std::vector<std::string> argv{"/bin/bash", std::string(L2F_SOURCE_DIR) + "/deploy/train.sh"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  l2f::test::ChildProcess script(argv, log.string());
+  if (auto code = script.wait(240s)) return *code;
+  script.signal(SIGINT);
+  if (auto code = script.wait(60s)) return 1000 + *code;
+  return -1;
+}
+
+// The pids the start scripts recorded are removed by stop.sh; a leftover file is a process
+// that was not stopped (or a stale record).
+std::vector<std::string> leftover_pid_files(const fs::path& run_dir) {
+  std::vector<std::string> left;
+  if (!fs::exists(run_dir / "pids")) return left;
+  for (const auto& entry : fs::directory_iterator(run_dir / "pids")) left.push_back(entry.path().filename().string());
+  return left;
+}
+
+class TrainScript : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    run_dir_ = fs::temp_directory_path() / ("l2f-train-script-" + std::to_string(::getpid()));
+    fs::remove_all(run_dir_);
+    // The build is what ctest runs from; train.sh's setup step would rebuild it under our feet.
+    ::setenv("L2F_SKIP_SETUP", "1", 1);
+    ::setenv("L2F_BIN", L2F_BIN_DIR, 1);
+    ::setenv("L2F_DOMAIN_ID", kDomain, 1);
+    ::unsetenv("CYCLONEDDS_URI");  // the scripts must choose loopback.xml themselves
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(run_dir_);
+  }
+  fs::path run_dir_;
+};
+
+TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
+  const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
+  const int code = run_train_script({"--config", config, "--steps", "20000", "--actors", "2", "--envs", "2",
+                                     "--every-steps", "10000", "--run-dir", run_dir_.string()},
+                                    run_dir_.string() + ".log");
+  ASSERT_EQ(code, 0) << "train.sh exit code; its output:\n" << read_text(run_dir_.string() + ".log");
+
+  for (const char* file : {"config.textproto", "policy.pb", "checkpoint.pb", "eval.json", "metrics.jsonl",
+                           "logs/learner.log", "logs/actor-0.log", "logs/actor-1.log", "logs/evaluator.log"})
+    EXPECT_TRUE(fs::exists(run_dir_ / file)) << file << " missing in " << run_dir_;
+  EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << "a started process was not stopped: "
+                                                    << ::testing::PrintToString(leftover_pid_files(run_dir_));
+  EXPECT_EQ(read_text(run_dir_ / "config.textproto"), read_text(config)) << "the run keeps the config it used";
+
+  // What the metrics topic carried, as the JSON monitor wrote it: every line parses, and the
+  // learner's and both actors' samples are among them.
+  std::set<std::string> sources;
+  double learner_steps = 0;
+  std::ifstream metrics(run_dir_ / "metrics.jsonl");
+  std::string line;
+  int lines = 0;
+  while (std::getline(metrics, line)) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << "metrics.jsonl line " << lines + 1 << " is not JSON: " << line;
+    ++lines;
+    const auto role = j.value("role", std::string()), id = j.value("id", std::string());
+    sources.insert(role + "/" + id);
+    if (role == "learner" && j.contains("values") && j["values"].contains("steps_ingested"))
+      learner_steps = std::max(learner_steps, j["values"]["steps_ingested"].get<double>());
+  }
+  EXPECT_GT(lines, 0);
+  for (const char* source : {"learner/0", "actor/0", "actor/1"})
+    EXPECT_TRUE(sources.count(source)) << source << " never appeared in metrics.jsonl; seen "
+                                       << ::testing::PrintToString(sources);
+  EXPECT_EQ(learner_steps, 20000) << "steps ingested, as the learner's last metrics sample said";
+
+  const auto snapshot = l2f::policy::load_snapshot((run_dir_ / "policy.pb").string());
+  EXPECT_NO_THROW(l2f::policy::verify_snapshot(snapshot));
+  EXPECT_EQ(snapshot.training_step(), 20000u);
+  const auto header = l2f::learner::read_checkpoint((run_dir_ / "checkpoint.pb").string(), nullptr);
+  EXPECT_EQ(header.service().inserted_steps(), 20000u);
+  EXPECT_EQ(header.service().sequence_gaps(), 0u);
+
+  const auto eval = nlohmann::json::parse(read_text(run_dir_ / "eval.json"));
+  for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"})
+    EXPECT_TRUE(eval.contains(key)) << key << " missing in eval.json";
+  EXPECT_GE(eval["survival_rate"].get<double>(), 0.0);
+  EXPECT_LE(eval["survival_rate"].get<double>(), 1.0);
+  EXPECT_GT(eval["mean_episode_steps"].get<double>(), 0.0);
+
+  // --resume continues the same run to a larger target with the stored config.
+  const int resumed = run_train_script({"--resume", run_dir_.string(), "--steps", "30000", "--no-evaluator"},
+                                       run_dir_.string() + ".resume.log");
+  ASSERT_EQ(resumed, 0) << "train.sh --resume exit code; its output:\n"
+                        << read_text(run_dir_.string() + ".resume.log");
+  const auto after = l2f::learner::read_checkpoint((run_dir_ / "checkpoint.pb").string(), nullptr);
+  EXPECT_EQ(after.service().inserted_steps(), 30000u);
+  EXPECT_EQ(after.service().run_id(), header.service().run_id()) << "a resume continues the run, not a new one";
+  EXPECT_GT(after.service().policy_version(), header.service().policy_version()) << "versions never go back";
+  EXPECT_EQ(after.service().sequence_gaps(), 0u);
+  EXPECT_TRUE(leftover_pid_files(run_dir_).empty());
+}
+
+}  // namespace
