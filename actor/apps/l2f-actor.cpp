@@ -54,7 +54,17 @@ int main(int argc, char** argv) {
     options.first_episode_id = l2f::actor::actor_episode_base();
     l2f::actor::QuadrotorActor actor(parameters, options, adder);
     std::uint64_t policy_in_use = 0, steps_done = 0;
-    adder.on_blocked([&] { reporter.heartbeat("blocked", policy_in_use, steps_done); });
+    l2f::actor::LearnerWatch learner_watch(participant);
+    bool learner_finished = false;
+    // Called while a write is held back: the learner has stopped taking data either because it
+    // is busy or because the run is over.
+    adder.on_blocked([&] {
+      reporter.heartbeat("blocked", policy_in_use, steps_done);
+      if (learner_watch.learner_finished()) {
+        learner_finished = true;
+        stop = true;
+      }
+    });
 
     l2f::actor::DdsPolicySource policies(participant, parameters.actor_observation_size());
     policies.set_run_id(run->run_id);
@@ -70,6 +80,10 @@ int main(int argc, char** argv) {
     auto last_metrics = Clock::now();
     std::uint64_t steps_at_last_metrics = 0, step = 0;
     while (!stop && (max_steps == 0 || step < max_steps)) {
+      if (step % 64 == 0 && learner_watch.learner_finished()) {
+        learner_finished = true;
+        break;
+      }
       const auto newest = policies.latest();
       if (newest != policy) {
         policy = newest;
@@ -104,7 +118,10 @@ int main(int argc, char** argv) {
         steps_at_last_metrics = total_steps;
       }
     }
-    adder.flush();
+    if (learner_finished)
+      spdlog::info("the learner finished the run: stopping");
+    else
+      adder.flush();
     reporter.heartbeat("stopped", policy->version, step * static_cast<std::uint64_t>(envs), true);
     spdlog::info("stopped after {} steps ({} batches sent)", step * static_cast<std::uint64_t>(envs),
                  adder.batches_sent());

@@ -125,6 +125,19 @@ std::shared_ptr<const VersionedPolicy> DdsPolicySource::wait_for_policy(const st
   return nullptr;
 }
 
+LearnerWatch::LearnerWatch(const dds::Participant& participant)
+    : topic_(idl::status_topic(participant)), reader_(participant, topic_, idl::status_qos()) {}
+
+bool LearnerWatch::learner_finished() {
+  if (finished_) return true;
+  reader_.take_each<l2f_wire_Status>([&](const l2f_wire_Status& wire, const dds_sample_info_t&) {
+    idl::Status status;
+    if (idl::from_wire(wire, status)) return;  // malformed heartbeats are the monitor's to count
+    if (status.role == "learner" && status.state == "finished") finished_ = true;
+  });
+  return finished_;
+}
+
 std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Participant& participant,
                                                                 const std::atomic<bool>& stop,
                                                                 const std::function<void()>& tick) {

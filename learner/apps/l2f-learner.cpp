@@ -100,11 +100,19 @@ int main(int argc, char** argv) {
     reporter.process().heartbeat(finished ? "finished" : "stopped", service->policy_version(),
                                  service->inserted_steps(), true);
     publisher.flush(std::chrono::seconds(2));
-    // Cyclone DDS 0.10.2 cannot delete a reader whose KEEP_ALL history is full while matched
-    // writers keep sending (its receive thread retries the delivery with the reader pinned, and
-    // dds_delete waits for it forever): actors still running when the step target is reached
-    // are exactly that case. Everything is written and acknowledged by now, so the process
-    // ends without tearing down its DDS entities; peers see it leave through its lease.
+    // Actors stop on the "finished" heartbeat; once their writers are gone every DDS entity is
+    // deleted normally, and peers see the learner leave at once instead of after its lease.
+    if (source.drain_until_no_writers(std::chrono::seconds(3))) {
+      spdlog::info("no actor left: leaving DDS");
+      return 0;
+    }
+    // Writers still sending (actors not stopped): Cyclone DDS 0.10.2 cannot delete a reader
+    // whose KEEP_ALL history is full while matched writers keep sending (its receive thread
+    // retries the delivery with the reader pinned, and dds_delete waits for it forever).
+    // Everything is written and acknowledged by now, so the process ends without tearing down
+    // its DDS entities; peers see it leave through its lease.
+    spdlog::warn("{} transition writers still matched: exiting without DDS teardown",
+                 source.reader().matched_writers());
     spdlog::shutdown();
     std::fflush(nullptr);
     std::_Exit(0);

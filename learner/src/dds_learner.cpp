@@ -42,6 +42,18 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
 
 void DdsTransitionSource::wait(std::chrono::milliseconds timeout) { waitset_.wait(timeout); }
 
+bool DdsTransitionSource::drain_until_no_writers(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  std::vector<IncomingBatch> discarded;
+  for (;;) {
+    while (take(discarded, 256) > 0) {
+    }
+    if (reader_.matched_writers() == 0) return true;
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    wait(std::chrono::milliseconds(10));
+  }
+}
+
 DdsPolicyPublisher::DdsPolicyPublisher(const dds::Participant& participant)
     : topic_(idl::policy_topic(participant)),
       writer_(participant, topic_, idl::policy_qos()),

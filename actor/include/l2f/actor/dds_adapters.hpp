@@ -18,6 +18,7 @@
 #include "l2f/dds/sample.hpp"
 #include "l2f/idl/policy.hpp"
 #include "l2f/idl/run_config.hpp"
+#include "l2f/idl/status.hpp"
 #include "l2f/idl/topics.hpp"
 #include "l2f/idl/transitions.hpp"
 #include "l2f/policy.hpp"
@@ -92,6 +93,23 @@ class DdsPolicySource final : public VariableSource {
   std::map<std::string, std::uint64_t> rejections_;
   std::uint64_t accepted_ = 0;
   std::chrono::steady_clock::time_point accepted_at_{};
+};
+
+// Watches the status topic for the end of the run: a learner heartbeat in state "finished"
+// means the step target is reached and the final policy and checkpoint are written, so further
+// transitions would only be dropped as surplus. Actors stop then, which also lets the learner
+// leave DDS cleanly (it waits for the transition writers to go).
+class LearnerWatch {
+ public:
+  explicit LearnerWatch(const dds::Participant& participant);
+  // Takes what arrived since the last call (cheap when nothing did); true once a learner
+  // reported "finished".
+  bool learner_finished();
+
+ private:
+  dds::Topic topic_;
+  dds::Reader reader_;
+  bool finished_ = false;
 };
 
 // A VersionedPolicy that runs a verified snapshot (throws policy::SnapshotError otherwise).
