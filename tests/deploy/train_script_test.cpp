@@ -81,6 +81,11 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << "a started process was not stopped: "
                                                     << ::testing::PrintToString(leftover_pid_files(run_dir_));
   EXPECT_EQ(read_text(run_dir_ / "config.textproto"), read_text(config)) << "the run keeps the config it used";
+  // The end of run handshake: actors stop on the learner's "finished" heartbeat, and the learner
+  // then leaves DDS with a normal teardown.
+  for (const char* actor : {"logs/actor-0.log", "logs/actor-1.log"})
+    EXPECT_NE(read_text(run_dir_ / actor).find("the learner finished the run"), std::string::npos) << actor;
+  EXPECT_NE(read_text(run_dir_ / "logs/learner.log").find("no actor left: leaving DDS"), std::string::npos);
 
   // What the metrics topic carried, as the JSON monitor wrote it: every line parses, and the
   // learner's and both actors' samples are among them.
