@@ -1,6 +1,7 @@
 // Policy snapshots (common/include/l2f/policy.hpp): CRC-32 against the standard check value,
 // the canonical bytes, build / verify / save / load round trip, the inference helper, and
 // rejection of corrupt and truncated snapshots with a clear error.
+#include "../support/error_of.hpp"
 #include "../support/file_bytes.hpp"
 #include "l2f/policy.hpp"
 
@@ -45,15 +46,10 @@ std::string temp_path(const std::string& name) {
 using test::read_bytes;
 using test::write_bytes;
 
-// The error message of `f`, or "" when it does not throw SnapshotError.
+// The message of the SnapshotError `f` throws, or "".
 template <typename F>
 std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const SnapshotError& e) {
-    return e.what();
-  }
-  return "";
+  return test::error_of<SnapshotError>(std::forward<F>(f));
 }
 
 TEST(Crc32, StandardCheckValueAndContinuation) {

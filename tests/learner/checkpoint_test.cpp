@@ -3,6 +3,7 @@
 // replacement, and rejection of corrupt and truncated files with a clear error.
 #include "l2f/learner/checkpoint.hpp"
 
+#include "../support/error_of.hpp"
 #include "../support/synthetic_replay.hpp"
 
 #include <gtest/gtest.h>
@@ -42,14 +43,10 @@ std::string temp_dir() {
 using test::read_bytes;
 using test::write_bytes;
 
+// The message of the CheckpointError `f` throws, or "".
 template <typename F>
 std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const CheckpointError& e) {
-    return e.what();
-  }
-  return "";
+  return test::error_of<CheckpointError>(std::forward<F>(f));
 }
 
 // A header with a trained TD3 in it.
