@@ -50,6 +50,10 @@ int main(int argc, char** argv) {
   app.add_option("--every-steps", follow_options.every_steps,
                  "Follow: at most one evaluation per this many training steps")
       ->capture_default_str();
+  app.add_option("--evaluator-id", follow_options.evaluator_id,
+                 "Follow: this evaluator's id on the status and metrics topics (one per live benchmark)")
+      ->needs(follow_flag)
+      ->capture_default_str();
   app.add_option("--domain-id", domain_id, "Follow: DDS domain id")->check(CLI::Range(0u, 232u));
   CLI11_PARSE(app, argc, argv);
 

@@ -37,7 +37,7 @@ std::vector<std::pair<std::string, double>> result_values(const nlohmann::json& 
 
 std::uint64_t follow(const dds::Participant& participant, const FollowOptions& options,
                      const std::atomic<bool>& stop) {
-  idl::ProcessReporter reporter(participant, "evaluator", "0");
+  idl::ProcessReporter reporter(participant, "evaluator", options.evaluator_id);
   reporter.heartbeat("waiting_for_configuration", 0, 0, true);
   const auto run = actor::wait_for_run_configuration(participant, stop, [&] {
     reporter.heartbeat("waiting_for_configuration", 0, 0);
@@ -92,6 +92,7 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
     nlohmann::json result = run_benchmark(snapshot, benchmark);
     result["training_step"] = snapshot.training_step();
     result["policy_version"] = snapshot.policy_version();
+    result["evaluator_id"] = options.evaluator_id;
     auto values = result_values(result);
     values.emplace_back("policy_version", static_cast<double>(snapshot.policy_version()));
     values.emplace_back("rejected_policies", static_cast<double>(rejected));

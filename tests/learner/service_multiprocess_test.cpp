@@ -5,10 +5,12 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
 #include <thread>
+#include <nlohmann/json.hpp>
 
 #include "../support/child_process.hpp"
 #include "l2f/dds/entity.hpp"
@@ -140,6 +142,11 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   test::ChildProcess evaluator({bin("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "4000",
                                 "--episodes", "8", "--domain-id", domain},
                                dir + "/evaluator.log");
+  // A second evaluator flies the figure eight live on the same run (FACTS section 5).
+  test::ChildProcess tracker({bin("l2f-evaluator"), "--follow", "--evaluator-id", "1", "--run-dir", run_dir,
+                              "--every-steps", "4000", "--benchmark", "tracking", "--interval-s", "5.5", "--cycles",
+                              "1", "--domain-id", domain},
+                             dir + "/tracker.log");
 
   // Both actors' transitions arrive and training runs past the warm-up.
   ASSERT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "steps_ingested") >= 12000; }, 90s))
@@ -172,10 +179,12 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   // The evaluator publishes results.
   EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "0", "survival_rate", -1) >= 0; }, 60s))
       << "no evaluation published; evaluator log:\n" << evaluator.log();
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "1", "rmse_m", -1) > 0; }, 60s))
+      << "no live tracking result published; its log:\n" << tracker.log();
 
   // SIGTERM ends every process with exit code 0; the learner leaves a checkpoint.
-  for (auto* child : {&late, &actor0, &actor1, &evaluator}) child->signal(SIGTERM);
-  for (auto* child : {&late, &actor0, &actor1, &evaluator}) {
+  for (auto* child : {&late, &actor0, &actor1, &evaluator, &tracker}) child->signal(SIGTERM);
+  for (auto* child : {&late, &actor0, &actor1, &evaluator, &tracker}) {
     const auto code = child->wait(20s);
     ASSERT_TRUE(code.has_value()) << "process " << child->pid() << " did not stop within 20 s:\n" << child->log();
     EXPECT_EQ(*code, 0) << "exit code of process " << child->pid() << ":\n" << child->log();
@@ -199,6 +208,19 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   EXPECT_GE(resumed->policy_version(), versions.back()) << "resumed policy version";
   EXPECT_EQ(resumed->replay().size(), std::min<std::size_t>(resumed->inserted_steps(), 100000))
       << "replay buffer restored from the checkpoint";
+
+  // Both evaluators appended their results to the run's evaluations.jsonl, each line naming
+  // its evaluator and benchmark.
+  std::map<std::string, int> lines_by_evaluator;
+  std::ifstream evaluations(run_dir + "/evaluations.jsonl");
+  for (std::string line; std::getline(evaluations, line);) {
+    const auto j = nlohmann::json::parse(line, nullptr, false);
+    ASSERT_FALSE(j.is_discarded()) << "evaluations.jsonl line is not JSON: " << line;
+    const std::string id = j.value("evaluator_id", std::string("?"));
+    ++lines_by_evaluator[id + ":" + j.value("benchmark", std::string("?"))];
+  }
+  EXPECT_GT(lines_by_evaluator["0:hover"], 0) << ::testing::PrintToString(lines_by_evaluator);
+  EXPECT_GT(lines_by_evaluator["1:tracking"], 0) << ::testing::PrintToString(lines_by_evaluator);
   std::filesystem::remove_all(dir);
 }
 

@@ -15,6 +15,9 @@ namespace l2f::evaluator {
 
 struct FollowOptions {
   std::string run_directory;
+  // This evaluator's id in the status and metrics topics (several may follow one run, e.g. a
+  // hover and a tracking benchmark); every line of evaluations.jsonl names it.
+  std::string evaluator_id = "0";
   // Training steps between two evaluated versions (0: every version).
   std::uint64_t every_steps = 100000;
   // The benchmark run on each version; its environment comes from the learner's run
