@@ -1,10 +1,13 @@
 #include "l2f/evaluator/follow.hpp"
 
+#include <fcntl.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
-#include <fstream>
+#include <cerrno>
+#include <cstring>
 #include <optional>
 
 #include "l2f/actor/dds_adapters.hpp"
@@ -33,6 +36,28 @@ std::vector<std::pair<std::string, double>> result_values(const nlohmann::json& 
   return values;
 }
 
+// An append-only JSON-lines file that several evaluators of one run may share: each line goes
+// out in one write() on an O_APPEND descriptor, so lines of different processes never
+// interleave (a buffered stream may split a long line into several writes).
+class JsonLines {
+ public:
+  explicit JsonLines(const std::string& path) : fd_(::open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644)) {
+    if (fd_ < 0) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
+  }
+  ~JsonLines() { ::close(fd_); }
+  JsonLines(const JsonLines&) = delete;
+  JsonLines& operator=(const JsonLines&) = delete;
+  void append(const nlohmann::json& j) {
+    const std::string line = j.dump() + "\n";
+    const ssize_t n = ::write(fd_, line.data(), line.size());
+    if (n != static_cast<ssize_t>(line.size()))
+      spdlog::error("evaluations.jsonl: short write ({} of {} bytes): {}", n, line.size(), std::strerror(errno));
+  }
+
+ private:
+  int fd_;
+};
+
 }  // namespace
 
 std::uint64_t follow(const dds::Participant& participant, const FollowOptions& options,
@@ -57,7 +82,7 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
   waitset.attach(ready, 1);
 
   std::filesystem::create_directories(options.run_directory);
-  std::ofstream log(options.run_directory + "/evaluations.jsonl", std::ios::app);
+  JsonLines log(options.run_directory + "/evaluations.jsonl");
   std::optional<policy::PolicySnapshot> newest;
   std::uint64_t evaluated_version = 0, last_evaluated_step = 0, evaluations = 0, rejected = 0;
   bool evaluated_any = false;
@@ -97,7 +122,7 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
     values.emplace_back("policy_version", static_cast<double>(snapshot.policy_version()));
     values.emplace_back("rejected_policies", static_cast<double>(rejected));
     reporter.publish_metrics(snapshot.training_step(), values);
-    log << result.dump() << "\n" << std::flush;
+    log.append(result);
     spdlog::info("policy version {} at step {}: {}", snapshot.policy_version(), snapshot.training_step(),
                  nlohmann::json(values).dump());
     evaluated_any = true;
