@@ -378,4 +378,49 @@ std::string write_periodic_checkpoint(const std::string& directory, std::uint64_
   return path;
 }
 
+std::string policy_version_reservation_path(const std::string& run_directory) {
+  return run_directory + "/policy_version.reserved";
+}
+
+void write_policy_version_reservation(const std::string& run_directory, const std::string& run_id,
+                                      std::uint64_t reserved_up_to) {
+  const std::string path = policy_version_reservation_path(run_directory);
+  const std::string temporary = path + ".tmp";
+  {
+    File file(temporary, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC);
+    if (!file.ok()) throw CheckpointError("cannot create " + temporary + ": " + errno_text());
+    const std::string text = run_id + " " + std::to_string(reserved_up_to) + "\n";
+    file.write_all(text.data(), text.size());
+    if (::fsync(file.fd()) != 0) throw CheckpointError("cannot fsync " + temporary + ": " + errno_text());
+    file.close_checked();
+  }
+  if (std::rename(temporary.c_str(), path.c_str()) != 0)
+    throw CheckpointError("cannot rename " + temporary + " to " + path + ": " + errno_text());
+  sync_directory(path);
+}
+
+std::optional<std::uint64_t> read_policy_version_reservation(const std::string& run_directory,
+                                                             const std::string& run_id) {
+  const std::string path = policy_version_reservation_path(run_directory);
+  File file(path, O_RDONLY | O_CLOEXEC);
+  if (!file.ok()) {
+    if (errno == ENOENT) return std::nullopt;
+    throw CheckpointError("cannot open " + path + ": " + errno_text());
+  }
+  char buffer[512] = {};
+  const std::string text(buffer, file.read_some(buffer, sizeof buffer));
+  const auto damaged = [&] {
+    return CheckpointError(path + " is not a policy version reservation (\"<run id> <version>\"); if it is "
+                           "damaged, delete it and resume only when no consumer has seen versions above the "
+                           "checkpoint's");
+  };
+  const auto space = text.find(' ');
+  if (space == std::string::npos || space == 0 || text.empty() || text.back() != '\n') throw damaged();
+  const std::string digits = text.substr(space + 1, text.size() - space - 2);
+  if (digits.empty() || digits.size() > 19 || digits.find_first_not_of("0123456789") != std::string::npos)
+    throw damaged();
+  if (text.compare(0, space, run_id) != 0) return std::nullopt;
+  return std::stoull(digits);
+}
+
 }  // namespace l2f::learner

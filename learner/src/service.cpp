@@ -96,6 +96,23 @@ LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const
   actor_updates_at_last_publish_ = td3_->actor_updates();
   const std::uint64_t interval = config_.service().checkpoint_interval_steps();
   next_checkpoint_step_ = interval ? (inserted_ / interval + 1) * interval : 0;
+  resumed_ = true;
+  continue_above_reserved_versions();
+}
+
+void LearnerService::set_run_directory(const std::string& directory) {
+  run_directory_ = directory;
+  if (resumed_) continue_above_reserved_versions();
+}
+
+void LearnerService::continue_above_reserved_versions() {
+  if (run_directory_.empty()) return;
+  const auto reserved = read_policy_version_reservation(run_directory_, run_id_);
+  if (!reserved || *reserved <= policy_version_) return;
+  spdlog::warn("versions up to {} may have been published after the checkpoint (version {}): continuing above them",
+               *reserved, policy_version_);
+  policy_version_ = *reserved;
+  versions_reserved_ = *reserved;
 }
 
 std::unique_ptr<LearnerService> LearnerService::resume(const std::string& checkpoint_path, std::uint64_t total_steps,
@@ -123,6 +140,11 @@ policy::PolicySnapshot LearnerService::publish_policy() {
   policy::SnapshotInfo info;
   info.run_id = run_id_;
   info.policy_version = ++policy_version_;
+  if (!run_directory_.empty() && policy_version_ > versions_reserved_) {
+    versions_reserved_ = policy_version_ + kPolicyVersionBlock - 1;
+    std::filesystem::create_directories(run_directory_);
+    write_policy_version_reservation(run_directory_, run_id_, versions_reserved_);
+  }
   info.training_step = inserted_;
   info.environment_hash = environment_hash_;
   info.hover_throttle = environment_parameters<double>(config_.environment()).dynamics.hover_throttle();
@@ -319,6 +341,9 @@ void LearnerService::write_final_files() {
   const auto snapshot = publish_policy();
   policy::save_snapshot(snapshot, run_directory_ + "/policy.pb");
   write_checkpoint(run_directory_ + "/checkpoint.pb");
+  // The checkpoint knows every version published: a resume continues right above it.
+  versions_reserved_ = policy_version_;
+  write_policy_version_reservation(run_directory_, run_id_, versions_reserved_);
   spdlog::info("wrote {}/policy.pb (version {}) and checkpoint.pb", run_directory_, snapshot.policy_version());
 }
 

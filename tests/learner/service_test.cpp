@@ -6,9 +6,11 @@
 
 #include <deque>
 #include <filesystem>
+#include <fstream>
 
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
+#include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
 
 namespace l2f::learner {
@@ -170,12 +172,15 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   const auto& service = *t.service;
   auto& reporter = t.reporter;
   ASSERT_TRUE(t.run());
-  const std::string path = "/tmp/l2f-service-test-" + std::to_string(::getpid()) + ".pb";
+  // A run directory of its own: a resumed learner keeps its policy-version reservation there.
+  const std::string dir = "/tmp/l2f-service-test-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/checkpoint.pb";
   service.write_checkpoint(path);
   FakeSource source2;
   FakePublisher publisher2;
   auto resumed = LearnerService::resume(path, 0, source2, publisher2, reporter);
-  std::filesystem::remove(path);
   EXPECT_EQ(resumed->run_id(), "resume-run");
   EXPECT_EQ(resumed->inserted_steps(), service.inserted_steps());
   EXPECT_EQ(resumed->policy_version(), service.policy_version());
@@ -187,6 +192,80 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   for (int i = 0; i < resumed->td3().actor().layer_count(); ++i)
     EXPECT_TRUE(resumed->td3().actor().weights(i).isApprox(service.td3().actor().weights(i), 0))
         << "actor layer " << i << " after resume";
+  std::filesystem::remove_all(dir);
+}
+
+// A learner that dies between checkpoints has published versions its last checkpoint does not
+// know; the resumed one must still publish above them (consumers reject versions that go back).
+TEST(LearnerService, VersionsNeverGoBackAfterACrashBetweenCheckpoints) {
+  const std::string dir = "/tmp/l2f-service-versions-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  ServiceUnderTest t("crash-run", 2000);
+  t.service->set_run_directory(dir);
+  t.service->publish_policy();
+  t.service->publish_policy();
+  std::filesystem::create_directories(dir + "/checkpoints");
+  const std::string checkpoint = dir + "/checkpoints/checkpoint-000000000002.pb";
+  t.service->write_checkpoint(checkpoint);  // knows versions up to 2
+  for (int i = 0; i < 3; ++i) t.service->publish_policy();
+  const std::uint64_t last_published = t.publisher.published.back().policy_version();
+  ASSERT_EQ(last_published, 5u);
+  // The process dies here: no final files.
+  FakeSource source2;
+  FakePublisher publisher2;
+  auto resumed = LearnerService::resume(checkpoint, 0, source2, publisher2, t.reporter);
+  resumed->set_run_directory(dir);
+  const std::uint64_t next = resumed->publish_policy().policy_version();
+  EXPECT_GT(next, last_published) << "first version after the restart, last one published before the crash";
+  std::filesystem::remove_all(dir);
+}
+
+TEST(LearnerService, CleanResumeContinuesRightAboveTheFinalVersion) {
+  const std::string dir = "/tmp/l2f-service-final-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  ServiceUnderTest t("final-run", 2000);
+  t.service->set_run_directory(dir);
+  for (int i = 0; i < 3; ++i) t.service->publish_policy();
+  t.service->write_final_files();  // publishes version 4, then policy.pb and checkpoint.pb
+  ASSERT_EQ(t.service->policy_version(), 4u);
+  FakeSource source2;
+  FakePublisher publisher2;
+  auto resumed = LearnerService::resume(dir + "/checkpoint.pb", 0, source2, publisher2, t.reporter);
+  resumed->set_run_directory(dir);
+  EXPECT_EQ(resumed->publish_policy().policy_version(), 5u) << "no block of versions skipped after a clean stop";
+  std::filesystem::remove_all(dir);
+}
+
+TEST(LearnerService, ReservationOfAnotherRunIsIgnored) {
+  const std::string dir = "/tmp/l2f-service-other-run-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  ServiceUnderTest t("this-run", 2000);
+  t.service->set_run_directory(dir);
+  t.service->write_final_files();  // version 1
+  write_policy_version_reservation(dir, "another-run", 5000);
+  FakeSource source2;
+  FakePublisher publisher2;
+  auto resumed = LearnerService::resume(dir + "/checkpoint.pb", 0, source2, publisher2, t.reporter);
+  EXPECT_EQ(resumed->publish_policy().policy_version(), 2u);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(LearnerService, DamagedVersionReservationIsAClearError) {
+  const std::string dir = "/tmp/l2f-service-reservation-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  ServiceUnderTest t("damaged-run", 2000);
+  t.service->set_run_directory(dir);
+  t.service->write_final_files();
+  std::ofstream(policy_version_reservation_path(dir)) << "damaged-run 12x\n";
+  FakeSource source2;
+  FakePublisher publisher2;
+  try {
+    LearnerService::resume(dir + "/checkpoint.pb", 0, source2, publisher2, t.reporter);
+    FAIL() << "a damaged reservation file was accepted";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("policy_version.reserved"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <stdexcept>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -66,5 +67,18 @@ std::string write_periodic_checkpoint(const std::string& directory, std::uint64_
                                       const CheckpointWriteOptions& options = {});
 // The periodic checkpoints in `directory`, oldest first.
 std::vector<std::string> list_periodic_checkpoints(const std::string& directory);
+
+// Policy versions never go backwards, also when a learner dies between checkpoints (it may have
+// published versions its last checkpoint does not know): before publishing beyond the reserved
+// version the learner durably reserves a block of versions in `run_directory`/
+// policy_version.reserved, and a resumed learner continues above what was reserved.
+std::string policy_version_reservation_path(const std::string& run_directory);
+// The file holds "<run id> <version>". Atomic (write, fsync, rename); throws CheckpointError.
+void write_policy_version_reservation(const std::string& run_directory, const std::string& run_id,
+                                      std::uint64_t reserved_up_to);
+// The version reserved for `run_id`; nullopt when there is no file or it belongs to another run.
+// Throws CheckpointError naming the file when it is damaged.
+std::optional<std::uint64_t> read_policy_version_reservation(const std::string& run_directory,
+                                                             const std::string& run_id);
 
 }  // namespace l2f::learner

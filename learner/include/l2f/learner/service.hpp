@@ -111,8 +111,11 @@ class LearnerService {
   // run_directory/policy.pb and run_directory/checkpoint.pb.
   void write_final_files();
 
-  // Where periodic checkpoints and the final files go (a resumed learner keeps its run directory).
-  void set_run_directory(const std::string& directory) { run_directory_ = directory; }
+  // Where periodic checkpoints, the final files and the policy-version reservation go (a
+  // resumed learner keeps its run directory, and continues above the versions reserved there).
+  void set_run_directory(const std::string& directory);
+  // Versions are reserved this many at a time (one small fsync'ed file per block).
+  static constexpr std::uint64_t kPolicyVersionBlock = 1000;
   const std::string& run_id() const { return run_id_; }
   std::uint64_t inserted_steps() const { return inserted_; }
   std::uint64_t policy_version() const { return policy_version_; }
@@ -161,6 +164,9 @@ class LearnerService {
   std::uint64_t next_checkpoint_step_ = 0;
   double wall_before_s_ = 0;
   TimeShares time_;
+  bool resumed_ = false;
+  std::uint64_t versions_reserved_ = 0;
+  void continue_above_reserved_versions();
   std::chrono::steady_clock::time_point started_;
   // Metrics over the last period.
   std::chrono::steady_clock::time_point last_report_;
