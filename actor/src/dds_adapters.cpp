@@ -17,6 +17,9 @@ DdsTransitionAdder::DdsTransitionAdder(const dds::Participant& participant, std:
       writer_(participant, topic_, idl::transitions_qos()),
       sample_(l2f_wire_TransitionBatch_desc) {
   header_.actor_id = actor_id;
+  header_.actor_incarnation = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count());
   pending_.reserve(steps_per_batch_);
 }
 

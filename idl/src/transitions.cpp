@@ -72,6 +72,7 @@ void to_wire(const TransitionBatchHeader& header, std::span<const learner::StepR
   wire.batch_sequence_number = header.batch_sequence_number;
   wire.policy_version = header.policy_version;
   wire.environment_hash = header.environment_hash;
+  wire.actor_incarnation = header.actor_incarnation;
   auto* out = dds::resize_sequence(wire.steps, static_cast<std::uint32_t>(steps.size()));
   for (std::size_t i = 0; i < steps.size(); ++i) {
     const auto& step = steps[i];
@@ -111,6 +112,7 @@ RejectionOr from_wire(const l2f_wire_TransitionBatch& wire, TransitionBatchHeade
   header.batch_sequence_number = wire.batch_sequence_number;
   header.policy_version = wire.policy_version;
   header.environment_hash = wire.environment_hash;
+  header.actor_incarnation = wire.actor_incarnation;
   steps.resize(wire.steps._length);
   for (std::size_t i = 0; i < steps.size(); ++i) {
     const auto& w = wire.steps._buffer[i];

@@ -19,12 +19,20 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
   };
   if (header.run_id != run_id_) return reject("foreign_run");
   if (header.environment_hash != environment_hash_) return reject("environment_mismatch");
-  auto [it, first] = next_sequence_.try_emplace(header.actor_id, header.batch_sequence_number);
+  auto [it, first] = streams_.try_emplace(header.actor_id,
+                                          Stream{header.actor_incarnation, header.batch_sequence_number});
+  Stream& stream = it->second;
   if (!first) {
-    if (header.batch_sequence_number < it->second) return reject("out_of_order");
-    sequence_gaps_ += header.batch_sequence_number - it->second;
+    if (header.actor_incarnation < stream.incarnation) return reject("stale_incarnation");
+    if (header.actor_incarnation > stream.incarnation) {
+      // The actor process was restarted: its numbering starts again at 0.
+      ++actor_restarts_;
+      stream = Stream{header.actor_incarnation, 0};
+    }
+    if (header.batch_sequence_number < stream.next_sequence) return reject("out_of_order");
+    sequence_gaps_ += header.batch_sequence_number - stream.next_sequence;
   }
-  it->second = header.batch_sequence_number + 1;
+  stream.next_sequence = header.batch_sequence_number + 1;
   return std::nullopt;
 }
 
@@ -90,9 +98,10 @@ LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const
   inserted_ = s.inserted_steps();
   policy_version_ = s.policy_version();
   wall_before_s_ = s.wall_s();
-  std::map<std::uint32_t, std::uint64_t> next;
-  for (const auto& stream : s.actor_streams()) next[stream.actor_id()] = stream.next_batch_sequence_number();
-  validator_.restore(next, s.sequence_gaps());
+  std::map<std::uint32_t, BatchValidator::Stream> streams;
+  for (const auto& stream : s.actor_streams())
+    streams[stream.actor_id()] = BatchValidator::Stream{stream.incarnation(), stream.next_batch_sequence_number()};
+  validator_.restore(streams, s.sequence_gaps());
   actor_updates_at_last_publish_ = td3_->actor_updates();
   const std::uint64_t interval = config_.service().checkpoint_interval_steps();
   next_checkpoint_step_ = interval ? (inserted_ / interval + 1) * interval : 0;
@@ -224,8 +233,9 @@ void LearnerService::report(bool force) {
       {"time_checkpoints_s", time_.checkpoints_s}};
   for (const auto& [reason, count] : validator_.rejections())
     values.emplace_back("rejected_batches_" + reason, static_cast<double>(count));
-  for (const auto& [actor, next] : validator_.next_sequence())
-    values.emplace_back("batches_from_actor_" + std::to_string(actor), static_cast<double>(next));
+  for (const auto& [actor, stream] : validator_.streams())
+    values.emplace_back("batches_from_actor_" + std::to_string(actor), static_cast<double>(stream.next_sequence));
+  values.emplace_back("actor_restarts", static_cast<double>(validator_.actor_restarts()));
   values.emplace_back("surplus_steps", static_cast<double>(surplus_steps_));
   for (const auto& [reason, count] : source_.wire_rejections())
     values.emplace_back("rejected_samples_" + reason, static_cast<double>(count));
@@ -321,10 +331,11 @@ checkpoint::CheckpointHeader LearnerService::checkpoint_header() const {
   s->set_workers(static_cast<std::uint32_t>(workers_));
   s->set_inserted_steps(inserted_);
   s->set_policy_version(policy_version_);
-  for (const auto& [actor, next] : validator_.next_sequence()) {
-    auto* stream = s->add_actor_streams();
-    stream->set_actor_id(actor);
-    stream->set_next_batch_sequence_number(next);
+  for (const auto& [actor, stream] : validator_.streams()) {
+    auto* stored = s->add_actor_streams();
+    stored->set_actor_id(actor);
+    stored->set_incarnation(stream.incarnation);
+    stored->set_next_batch_sequence_number(stream.next_sequence);
   }
   s->set_sequence_gaps(validator_.sequence_gaps());
   s->set_wall_s(wall_before_s_ + seconds_since(started_));

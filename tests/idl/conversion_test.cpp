@@ -191,7 +191,7 @@ std::string step_difference(const StepRecord& a, const StepRecord& b) {
 }
 
 TransitionBatchHeader sample_header() {
-  return TransitionBatchHeader{"run-x", 7, 99, 12, 0xFEEDFACECAFEBEEFull};
+  return TransitionBatchHeader{"run-x", 7, 99, 12, 0xFEEDFACECAFEBEEFull, 1765600000123456789ull};
 }
 
 TEST(TransitionConversion, BatchIsLosslessAcrossBufferReuse) {
@@ -210,6 +210,7 @@ TEST(TransitionConversion, BatchIsLosslessAcrossBufferReuse) {
     EXPECT_EQ(header_back.batch_sequence_number, header.batch_sequence_number);
     EXPECT_EQ(header_back.policy_version, header.policy_version);
     EXPECT_EQ(header_back.environment_hash, header.environment_hash);
+    EXPECT_EQ(header_back.actor_incarnation, header.actor_incarnation);
     ASSERT_EQ(back.size(), steps.size()) << "steps of a batch of " << count;
     for (std::size_t i = 0; i < steps.size(); ++i)
       ASSERT_EQ(step_difference(steps[i], back[i]), "") << "step " << i << " of a batch of " << count;

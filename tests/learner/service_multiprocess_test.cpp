@@ -176,6 +176,19 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
       << "late actor acts with version " << listener.status_policy_version("actor", "7") << ", current " << current
       << "; its log:\n" << late.log();
 
+  // An actor killed with SIGKILL and started again with the same id is a new stream of the same
+  // actor: its batches are taken (not rejected as out of order) and the restart is counted.
+  actor0.signal(SIGKILL);
+  ASSERT_TRUE(actor0.wait(10s).has_value());
+  const double batches_before_restart = listener.metric("learner", "0", "batches_from_actor_0");
+  test::ChildProcess actor0b({bin("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "4", "--domain-id", domain},
+                             dir + "/actor0b.log");
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "actor_restarts") >= 1; }, 30s))
+      << "the restarted actor 0 was not seen as a restart; its log:\n" << actor0b.log();
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "batches_from_actor_0") >= 3; }, 30s))
+      << "batches of the restarted actor 0 do not arrive";
+  EXPECT_GT(batches_before_restart, 0);
+
   // The evaluator publishes results.
   EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "0", "survival_rate", -1) >= 0; }, 60s))
       << "no evaluation published; evaluator log:\n" << evaluator.log();
@@ -183,8 +196,8 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
       << "no live tracking result published; its log:\n" << tracker.log();
 
   // SIGTERM ends every process with exit code 0; the learner leaves a checkpoint.
-  for (auto* child : {&late, &actor0, &actor1, &evaluator, &tracker}) child->signal(SIGTERM);
-  for (auto* child : {&late, &actor0, &actor1, &evaluator, &tracker}) {
+  for (auto* child : {&late, &actor0b, &actor1, &evaluator, &tracker}) child->signal(SIGTERM);
+  for (auto* child : {&late, &actor0b, &actor1, &evaluator, &tracker}) {
     const auto code = child->wait(20s);
     ASSERT_TRUE(code.has_value()) << "process " << child->pid() << " did not stop within 20 s:\n" << child->log();
     EXPECT_EQ(*code, 0) << "exit code of process " << child->pid() << ":\n" << child->log();

@@ -74,6 +74,7 @@ std::vector<IncomingBatch> actor_batches(const std::string& run_id, std::uint64_
     b.header.environment_hash = hash;
     b.header.policy_version = 1;
     b.header.batch_sequence_number = batches.size();
+    b.header.actor_incarnation = 77;
     b.steps.assign(adder.steps.begin() + static_cast<long>(k),
                    adder.steps.begin() + static_cast<long>(std::min(adder.steps.size(), k + steps_per_batch)));
     batches.push_back(std::move(b));
@@ -129,7 +130,40 @@ TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
   h.run_id = "run-a";
   h.environment_hash = 7;
   EXPECT_EQ(v.check(h).value_or(""), "environment_mismatch");
-  EXPECT_EQ(v.next_sequence().at(3), 5u);
+  EXPECT_EQ(v.streams().at(3).next_sequence, 5u);
+}
+
+TEST(BatchValidator, RestartedActorStartsANewStream) {
+  BatchValidator v("run-a", 42);
+  idl::TransitionBatchHeader h;
+  h.run_id = "run-a";
+  h.environment_hash = 42;
+  h.actor_id = 3;
+  h.actor_incarnation = 1000;
+  for (std::uint64_t k = 0; k < 10; ++k) {
+    h.batch_sequence_number = k;
+    ASSERT_FALSE(v.check(h));
+  }
+  // Killed and started again with the same id: numbering restarts at 0 in a new incarnation.
+  h.actor_incarnation = 2000;
+  h.batch_sequence_number = 0;
+  EXPECT_FALSE(v.check(h)) << "first batch of the restarted actor";
+  h.batch_sequence_number = 1;
+  EXPECT_FALSE(v.check(h));
+  EXPECT_EQ(v.sequence_gaps(), 0u);
+  EXPECT_EQ(v.actor_restarts(), 1u);
+  EXPECT_EQ(v.streams().at(3).incarnation, 2000u);
+  EXPECT_EQ(v.streams().at(3).next_sequence, 2u);
+  // A late batch of the dead incarnation is rejected, not mixed into the new stream.
+  h.actor_incarnation = 1000;
+  h.batch_sequence_number = 10;
+  EXPECT_EQ(v.check(h).value_or(""), "stale_incarnation");
+  // A restart whose first batches were lost counts them as gaps.
+  h.actor_incarnation = 3000;
+  h.batch_sequence_number = 3;
+  EXPECT_FALSE(v.check(h));
+  EXPECT_EQ(v.sequence_gaps(), 3u) << "batches 0, 1, 2 of the third incarnation";
+  EXPECT_EQ(v.rejections().at("stale_incarnation"), 1u);
 }
 
 TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
@@ -186,7 +220,8 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   EXPECT_EQ(resumed->policy_version(), service.policy_version());
   EXPECT_EQ(resumed->td3().critic_updates(), service.td3().critic_updates());
   EXPECT_EQ(resumed->replay().size(), service.replay().size());
-  EXPECT_EQ(resumed->validator().next_sequence().at(0), 40u) << "batches of actor 0 seen";
+  EXPECT_EQ(resumed->validator().streams().at(0).next_sequence, 40u) << "batches of actor 0 seen";
+  EXPECT_EQ(resumed->validator().streams().at(0).incarnation, 77u) << "actor incarnation of that stream";
   // The next published version continues above the stored one (never reused).
   EXPECT_EQ(resumed->publish_policy().policy_version(), service.policy_version() + 1);
   for (int i = 0; i < resumed->td3().actor().layer_count(); ++i)

@@ -19,6 +19,9 @@ struct TransitionBatchHeader {
   std::uint64_t batch_sequence_number = 0;  // 0, 1, 2, ... per actor
   std::uint64_t policy_version = 0;         // policy that chose the actions
   std::uint64_t environment_hash = 0;       // l2f::config::environment_hash
+  // Start time of the actor process [ns since the Unix epoch]; sequence numbers count within
+  // one incarnation, so a restarted actor with the same id starts a new stream.
+  std::uint64_t actor_incarnation = 0;
 };
 
 // Largest batch a receiver accepts (an actor sends 64 steps per batch by default).

@@ -53,28 +53,36 @@ class LearnerReporter {
   virtual void metrics(std::uint64_t step, const std::vector<std::pair<std::string, double>>& values) = 0;
 };
 
-// Accepts the batches of this run, in order per actor: a foreign run id, another environment
-// (hash) or a batch older than one already taken is rejected and counted; a batch past the
-// expected one is taken and the missing ones are counted as sequence gaps.
+// Accepts the batches of this run, in order per actor stream: a foreign run id, another
+// environment (hash), a batch older than one already taken ("out_of_order") or from an
+// incarnation of the actor older than the newest one seen ("stale_incarnation") is rejected and
+// counted; a batch past the expected one is taken and the missing ones are counted as sequence
+// gaps. A newer incarnation (the actor process was restarted) starts a new stream at 0.
 class BatchValidator {
  public:
+  struct Stream {
+    std::uint64_t incarnation = 0;
+    std::uint64_t next_sequence = 0;
+  };
   BatchValidator(std::string run_id, std::uint64_t environment_hash)
       : run_id_(std::move(run_id)), environment_hash_(environment_hash) {}
   // Empty when accepted; otherwise the reason.
   std::optional<std::string> check(const idl::TransitionBatchHeader& header);
   std::uint64_t sequence_gaps() const { return sequence_gaps_; }
+  std::uint64_t actor_restarts() const { return actor_restarts_; }
   const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
-  const std::map<std::uint32_t, std::uint64_t>& next_sequence() const { return next_sequence_; }
-  void restore(const std::map<std::uint32_t, std::uint64_t>& next_sequence, std::uint64_t gaps) {
-    next_sequence_ = next_sequence;
+  const std::map<std::uint32_t, Stream>& streams() const { return streams_; }
+  void restore(const std::map<std::uint32_t, Stream>& streams, std::uint64_t gaps) {
+    streams_ = streams;
     sequence_gaps_ = gaps;
   }
 
  private:
   std::string run_id_;
   std::uint64_t environment_hash_;
-  std::map<std::uint32_t, std::uint64_t> next_sequence_;
+  std::map<std::uint32_t, Stream> streams_;
   std::uint64_t sequence_gaps_ = 0;
+  std::uint64_t actor_restarts_ = 0;
   std::map<std::string, std::uint64_t> rejections_;
 };
 
