@@ -109,12 +109,18 @@ struct ServiceUnderTest {
   std::unique_ptr<LearnerService> service;
 };
 
-TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
-  BatchValidator v("run-a", 42);
+// A batch header of actor 3 in run "run-a", environment hash 42.
+idl::TransitionBatchHeader header_of_actor_3() {
   idl::TransitionBatchHeader h;
   h.run_id = "run-a";
   h.environment_hash = 42;
   h.actor_id = 3;
+  return h;
+}
+
+TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
+  BatchValidator v("run-a", 42);
+  auto h = header_of_actor_3();
   h.batch_sequence_number = 0;
   EXPECT_FALSE(v.check(h));
   h.batch_sequence_number = 1;
@@ -135,10 +141,7 @@ TEST(BatchValidator, RejectsForeignRunsEnvironmentsAndOldBatchesCountsGaps) {
 
 TEST(BatchValidator, RestartedActorStartsANewStream) {
   BatchValidator v("run-a", 42);
-  idl::TransitionBatchHeader h;
-  h.run_id = "run-a";
-  h.environment_hash = 42;
-  h.actor_id = 3;
+  auto h = header_of_actor_3();
   h.actor_incarnation = 1000;
   for (std::uint64_t k = 0; k < 10; ++k) {
     h.batch_sequence_number = k;
