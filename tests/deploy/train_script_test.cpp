@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
+#include <thread>
 
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
@@ -135,6 +136,42 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   EXPECT_GT(after.service().policy_version(), header.service().policy_version()) << "versions never go back";
   EXPECT_EQ(after.service().sequence_gaps(), 0u);
   EXPECT_TRUE(leftover_pid_files(run_dir_).empty());
+}
+
+// Ctrl-C: the script stops every process, the learner leaves a checkpoint, and --resume goes on.
+TEST_F(TrainScript, InterruptLeavesAResumableCheckpoint) {
+  const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
+  const std::string log = run_dir_.string() + ".log";
+  std::vector<std::string> argv{"/bin/bash", std::string(L2F_SOURCE_DIR) + "/deploy/train.sh", "--config", config,
+                                "--steps", "5000000", "--no-evaluator", "--run-dir", run_dir_.string()};
+  l2f::test::ChildProcess script(argv, log);
+  // Wait for training to be under way: the first periodic checkpoint (every 10,000 steps).
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
+  while (read_text(run_dir_ / "logs/learner.log").find("checkpoint ") == std::string::npos) {
+    ASSERT_LT(std::chrono::steady_clock::now(), deadline) << "no progress; output:\n" << read_text(log);
+    ASSERT_TRUE(script.running()) << "train.sh ended early:\n" << read_text(log);
+    std::this_thread::sleep_for(100ms);
+  }
+  script.signal(SIGINT);
+  const auto code = script.wait(90s);
+  ASSERT_TRUE(code.has_value()) << "train.sh did not stop after SIGINT:\n" << read_text(log);
+  EXPECT_EQ(*code, 130) << read_text(log);
+  EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << ::testing::PrintToString(leftover_pid_files(run_dir_));
+  ASSERT_TRUE(fs::exists(run_dir_ / "checkpoint.pb")) << "no checkpoint after Ctrl-C:\n" << read_text(log);
+  const auto header = l2f::learner::read_checkpoint((run_dir_ / "checkpoint.pb").string(), nullptr);
+  const std::uint64_t stopped_at = header.service().inserted_steps();
+  EXPECT_GE(stopped_at, 10000u);
+  EXPECT_LT(stopped_at, 5000000u);
+  EXPECT_NE(read_text(log).find("resume with: deploy/train.sh --resume"), std::string::npos) << read_text(log);
+
+  const std::uint64_t target = stopped_at + 5000;
+  const int resumed = run_train_script({"--resume", run_dir_.string(), "--steps", std::to_string(target),
+                                        "--no-evaluator"},
+                                       run_dir_.string() + ".resume.log");
+  ASSERT_EQ(resumed, 0) << read_text(run_dir_.string() + ".resume.log");
+  const auto after = l2f::learner::read_checkpoint((run_dir_ / "checkpoint.pb").string(), nullptr);
+  EXPECT_EQ(after.service().inserted_steps(), target);
+  EXPECT_EQ(after.service().sequence_gaps(), 0u);
 }
 
 }  // namespace
