@@ -56,11 +56,12 @@ fi
 domain="${L2F_DOMAIN_ID:-$(( ($$ % 180) + 40 ))}"
 echo "run directory: $run_dir (DDS domain $domain, $CYCLONEDDS_URI)"
 
-stopping=0
+stopping=0 tail_pid=""
 stop_all() {
   stopping=1
   echo "stopping (the learner writes a checkpoint) ..."
   "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
+  [[ -z "$tail_pid" ]] || kill "$tail_pid" 2>/dev/null || true
   echo "resume with: deploy/train.sh --resume $run_dir"
   exit 130
 }

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -52,6 +53,20 @@ std::vector<std::string> leftover_pid_files(const fs::path& run_dir) {
   return left;
 }
 
+// Processes whose command line names `run_dir` (every process the scripts start does): none
+// may outlive the script.
+std::vector<std::string> processes_of(const fs::path& run_dir) {
+  std::vector<std::string> found;
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string pid = entry.path().filename().string();
+    if (pid.find_first_not_of("0123456789") != std::string::npos || pid == std::to_string(::getpid())) continue;
+    std::string cmdline = read_text(entry.path() / "cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find(run_dir.string()) != std::string::npos) found.push_back(pid + ": " + cmdline);
+  }
+  return found;
+}
+
 class TrainScript : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -81,6 +96,7 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
     EXPECT_TRUE(fs::exists(run_dir_ / file)) << file << " missing in " << run_dir_;
   EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << "a started process was not stopped: "
                                                     << ::testing::PrintToString(leftover_pid_files(run_dir_));
+  EXPECT_TRUE(processes_of(run_dir_).empty()) << ::testing::PrintToString(processes_of(run_dir_));
   EXPECT_EQ(read_text(run_dir_ / "config.textproto"), read_text(config)) << "the run keeps the config it used";
   // The end of run handshake: actors stop on the learner's "finished" heartbeat, and the learner
   // then leaves DDS with a normal teardown.
@@ -157,6 +173,8 @@ TEST_F(TrainScript, InterruptLeavesAResumableCheckpoint) {
   ASSERT_TRUE(code.has_value()) << "train.sh did not stop after SIGINT:\n" << read_text(log);
   EXPECT_EQ(*code, 130) << read_text(log);
   EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << ::testing::PrintToString(leftover_pid_files(run_dir_));
+  EXPECT_TRUE(processes_of(run_dir_).empty()) << "left running after Ctrl-C: "
+                                              << ::testing::PrintToString(processes_of(run_dir_));
   ASSERT_TRUE(fs::exists(run_dir_ / "checkpoint.pb")) << "no checkpoint after Ctrl-C:\n" << read_text(log);
   const auto header = l2f::learner::read_checkpoint((run_dir_ / "checkpoint.pb").string(), nullptr);
   const std::uint64_t stopped_at = header.service().inserted_steps();
@@ -172,6 +190,7 @@ TEST_F(TrainScript, InterruptLeavesAResumableCheckpoint) {
   const auto after = l2f::learner::read_checkpoint((run_dir_ / "checkpoint.pb").string(), nullptr);
   EXPECT_EQ(after.service().inserted_steps(), target);
   EXPECT_EQ(after.service().sequence_gaps(), 0u);
+  EXPECT_TRUE(processes_of(run_dir_).empty()) << ::testing::PrintToString(processes_of(run_dir_));
 }
 
 }  // namespace
