@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "../support/child_process.hpp"
+#include "../support/dds_listener.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/idl/metrics.hpp"
 #include "l2f/idl/policy.hpp"
@@ -28,82 +29,6 @@ using namespace std::chrono_literals;
 constexpr int kDomain = 151;
 
 std::string bin(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
-
-// Everything the test hears on the status, metrics and policy topics.
-class Listener {
- public:
-  Listener()
-      : participant_(kDomain),
-        status_topic_(idl::status_topic(participant_)),
-        metrics_topic_(idl::metrics_topic(participant_)),
-        policy_topic_(idl::policy_topic(participant_)),
-        status_reader_(participant_, status_topic_, idl::status_qos()),
-        metrics_reader_(participant_, metrics_topic_, idl::metrics_qos()),
-        policy_reader_(participant_, policy_topic_, idl::policy_qos()),
-        thread_([this] { loop(); }) {}
-  ~Listener() {
-    stop_ = true;
-    thread_.join();
-  }
-
-  std::map<std::string, double> metrics(const std::string& role, const std::string& id) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return metrics_[role + "/" + id];
-  }
-  double metric(const std::string& role, const std::string& id, const std::string& name, double missing = -1) {
-    const auto m = metrics(role, id);
-    const auto it = m.find(name);
-    return it == m.end() ? missing : it->second;
-  }
-  std::uint64_t status_policy_version(const std::string& role, const std::string& id) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return status_version_[role + "/" + id];
-  }
-  std::vector<std::uint64_t> policy_versions() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return policy_versions_;
-  }
-  bool wait_for(const std::function<bool()>& condition, std::chrono::seconds timeout) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (!condition()) {
-      if (std::chrono::steady_clock::now() > deadline) return false;
-      std::this_thread::sleep_for(50ms);
-    }
-    return true;
-  }
-
- private:
-  void loop() {
-    while (!stop_) {
-      std::this_thread::sleep_for(20ms);
-      std::lock_guard<std::mutex> lock(mutex_);
-      status_reader_.take_each<l2f_wire_Status>([&](const l2f_wire_Status& wire, const dds_sample_info_t&) {
-        idl::Status s;
-        if (!idl::from_wire(wire, s)) status_version_[s.role + "/" + s.id] = s.policy_version;
-      });
-      metrics_reader_.take_each<l2f_wire_Metrics>([&](const l2f_wire_Metrics& wire, const dds_sample_info_t&) {
-        idl::Metrics m;
-        if (idl::from_wire(wire, m)) return;
-        for (const auto& [name, value] : m.values) metrics_[m.source_role + "/" + m.source_id][name] = value;
-      });
-      policy_reader_.take_each<l2f_msg_dds__PolicySnapshot_>(
-          [&](const l2f_msg_dds__PolicySnapshot_& wire, const dds_sample_info_t&) {
-            policy::PolicySnapshot snapshot;
-            if (!idl::from_wire(wire, snapshot)) policy_versions_.push_back(snapshot.policy_version());
-          });
-    }
-  }
-
-  dds::Participant participant_;
-  dds::Topic status_topic_, metrics_topic_, policy_topic_;
-  dds::Reader status_reader_, metrics_reader_, policy_reader_;
-  std::mutex mutex_;
-  std::map<std::string, std::map<std::string, double>> metrics_;
-  std::map<std::string, std::uint64_t> status_version_;
-  std::vector<std::uint64_t> policy_versions_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
-};
 
 class NoTransitions final : public learner::TransitionSource {
  public:
@@ -131,7 +56,7 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);
 
-  Listener listener;
+  test::DdsListener listener(kDomain);
   test::ChildProcess learner({bin("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "1000000",
                               "--domain-id", domain, "--workers", "1"},
                              dir + "/learner.log");
