@@ -12,7 +12,7 @@ while [[ $# -gt 0 ]]; do
     --portable) native=OFF; shift ;;
     --build-type) build_type="$2"; shift 2 ;;
     --sanitize) sanitize="$2"; shift 2 ;;
-    -h|--help) sed -n '2,5p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
     *) echo "setup.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

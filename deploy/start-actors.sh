@@ -15,7 +15,7 @@ while [[ $# -gt 0 ]]; do
     --first-id) first_id="$2"; shift 2 ;;
     --nice) niceness="$2"; shift 2 ;;
     --domain-id) args+=("$1" "$2"); shift 2 ;;
-    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
     *) l2f_die "unknown argument '$1' (see --help)" ;;
   esac
 done

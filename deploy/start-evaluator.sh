@@ -11,7 +11,7 @@ while [[ $# -gt 0 ]]; do
     --every-steps) every="$2"; shift 2 ;;
     --nice) niceness="$2"; shift 2 ;;
     --domain-id) args+=("$1" "$2"); shift 2 ;;
-    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
     *) l2f_die "unknown argument '$1' (see --help)" ;;
   esac
 done

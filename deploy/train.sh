@@ -23,7 +23,7 @@ while [[ $# -gt 0 ]]; do
     --every-steps) every="$2"; shift 2 ;;
     --no-evaluator) evaluator=0; shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
     *) l2f_die "unknown argument '$1' (see --help)" ;;
   esac
 done
