@@ -20,22 +20,18 @@ using namespace std::chrono_literals;
 // This test's own DDS domain (every test has one, so ctest -j runs never meet).
 constexpr int kDomain = 153;
 
-std::string bin(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
-
 TEST(LearnerRestart, VersionsContinueAboveWhatTheKilledLearnerPublished) {
-  const std::string dir = "/tmp/l2f-learner-restart-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::string dir = test::fresh_test_directory("l2f-learner-restart");
   const std::string run_dir = dir + "/run";
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);
 
   test::DdsListener listener(kDomain);
   auto learner = std::make_unique<test::ChildProcess>(
-      std::vector<std::string>{bin("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "10000000",
+      std::vector<std::string>{test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "10000000",
                                "--domain-id", domain, "--workers", "1"},
       dir + "/learner.log");
-  test::ChildProcess actor({bin("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
+  test::ChildProcess actor({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
                            dir + "/actor.log");
 
   // Past the first periodic checkpoint (every 10,000 steps in the small config) and on, so that
@@ -56,7 +52,7 @@ TEST(LearnerRestart, VersionsContinueAboveWhatTheKilledLearnerPublished) {
       << "the scenario needs versions published after the newest checkpoint";
 
   learner = std::make_unique<test::ChildProcess>(
-      std::vector<std::string>{bin("l2f-learner"), "--run-dir", run_dir, "--resume", "--steps", "10000000",
+      std::vector<std::string>{test::binary("l2f-learner"), "--run-dir", run_dir, "--resume", "--steps", "10000000",
                                "--domain-id", domain, "--workers", "1"},
       dir + "/learner-resumed.log");
   // The actor (never restarted) acts with the resumed learner's versions: they are above the

@@ -28,8 +28,6 @@ using namespace std::chrono_literals;
 // This test's own DDS domain (every test has one, so ctest -j runs never meet).
 constexpr int kDomain = 151;
 
-std::string bin(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
-
 class NoTransitions final : public learner::TransitionSource {
  public:
   std::size_t take(std::vector<learner::IncomingBatch>& out, std::size_t) override {
@@ -49,26 +47,24 @@ class NoReports final : public learner::LearnerReporter {
 };
 
 TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
-  const std::string dir = "/tmp/l2f-service-test-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::string dir = test::fresh_test_directory("l2f-service-test");
   const std::string run_dir = dir + "/run";
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);
 
   test::DdsListener listener(kDomain);
-  test::ChildProcess learner({bin("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "1000000",
+  test::ChildProcess learner({test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "1000000",
                               "--domain-id", domain, "--workers", "1"},
                              dir + "/learner.log");
-  test::ChildProcess actor0({bin("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
+  test::ChildProcess actor0({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
                             dir + "/actor0.log");
-  test::ChildProcess actor1({bin("l2f-actor"), "--actor-id", "1", "--envs", "2", "--seed", "2", "--domain-id", domain},
+  test::ChildProcess actor1({test::binary("l2f-actor"), "--actor-id", "1", "--envs", "2", "--seed", "2", "--domain-id", domain},
                             dir + "/actor1.log");
-  test::ChildProcess evaluator({bin("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "4000",
+  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "4000",
                                 "--episodes", "8", "--domain-id", domain},
                                dir + "/evaluator.log");
   // A second evaluator flies the figure eight live on the same run (FACTS section 5).
-  test::ChildProcess tracker({bin("l2f-evaluator"), "--follow", "--evaluator-id", "1", "--run-dir", run_dir,
+  test::ChildProcess tracker({test::binary("l2f-evaluator"), "--follow", "--evaluator-id", "1", "--run-dir", run_dir,
                               "--every-steps", "4000", "--benchmark", "tracking", "--interval-s", "5.5", "--cycles",
                               "1", "--domain-id", domain},
                              dir + "/tracker.log");
@@ -95,7 +91,7 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
 
   // A late actor gets the current weights at once (transient-local policy topic).
   const std::uint64_t current = listener.policy_versions().back();
-  test::ChildProcess late({bin("l2f-actor"), "--actor-id", "7", "--envs", "1", "--seed", "3", "--domain-id", domain},
+  test::ChildProcess late({test::binary("l2f-actor"), "--actor-id", "7", "--envs", "1", "--seed", "3", "--domain-id", domain},
                           dir + "/actor7.log");
   EXPECT_TRUE(listener.wait_for([&] { return listener.status_policy_version("actor", "7") >= current; }, 10s))
       << "late actor acts with version " << listener.status_policy_version("actor", "7") << ", current " << current
@@ -106,7 +102,7 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   actor0.signal(SIGKILL);
   ASSERT_TRUE(actor0.wait(10s).has_value());
   const double batches_before_restart = listener.metric("learner", "0", "batches_from_actor_0");
-  test::ChildProcess actor0b({bin("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "4", "--domain-id", domain},
+  test::ChildProcess actor0b({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "4", "--domain-id", domain},
                              dir + "/actor0b.log");
   EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "actor_restarts") >= 1; }, 30s))
       << "the restarted actor 0 was not seen as a restart; its log:\n" << actor0b.log();

@@ -233,77 +233,74 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   std::filesystem::remove_all(dir);
 }
 
+// Policy-version reservations, each test in a run directory of its own.
+class VersionReservation : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = std::string("/tmp/l2f-service-") + ::testing::UnitTest::GetInstance()->current_test_info()->name() + "-" +
+           std::to_string(::getpid());
+    std::filesystem::remove_all(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  // A service of run `run_id` whose run directory is dir_.
+  LearnerService& start(const std::string& run_id) {
+    run_ = std::make_unique<ServiceUnderTest>(run_id, 2000);
+    run_->service->set_run_directory(dir_);
+    return *run_->service;
+  }
+  // The learner started again from `checkpoint` in dir_ (throws what resuming throws).
+  std::unique_ptr<LearnerService> restart(const std::string& checkpoint) {
+    auto resumed = LearnerService::resume(checkpoint, 0, source_, publisher_, run_->reporter);
+    resumed->set_run_directory(dir_);
+    return resumed;
+  }
+  std::string dir_;
+  std::unique_ptr<ServiceUnderTest> run_;
+  FakeSource source_;
+  FakePublisher publisher_;
+};
+
 // A learner that dies between checkpoints has published versions its last checkpoint does not
 // know; the resumed one must still publish above them (consumers reject versions that go back).
-TEST(LearnerService, VersionsNeverGoBackAfterACrashBetweenCheckpoints) {
-  const std::string dir = "/tmp/l2f-service-versions-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  ServiceUnderTest t("crash-run", 2000);
-  t.service->set_run_directory(dir);
-  t.service->publish_policy();
-  t.service->publish_policy();
-  std::filesystem::create_directories(dir + "/checkpoints");
-  const std::string checkpoint = dir + "/checkpoints/checkpoint-000000000002.pb";
-  t.service->write_checkpoint(checkpoint);  // knows versions up to 2
-  for (int i = 0; i < 3; ++i) t.service->publish_policy();
-  const std::uint64_t last_published = t.publisher.published.back().policy_version();
+TEST_F(VersionReservation, VersionsNeverGoBackAfterACrashBetweenCheckpoints) {
+  auto& service = start("crash-run");
+  service.publish_policy();
+  service.publish_policy();
+  std::filesystem::create_directories(dir_ + "/checkpoints");
+  const std::string checkpoint = dir_ + "/checkpoints/checkpoint-000000000002.pb";
+  service.write_checkpoint(checkpoint);  // knows versions up to 2
+  for (int i = 0; i < 3; ++i) service.publish_policy();
+  const std::uint64_t last_published = run_->publisher.published.back().policy_version();
   ASSERT_EQ(last_published, 5u);
   // The process dies here: no final files.
-  FakeSource source2;
-  FakePublisher publisher2;
-  auto resumed = LearnerService::resume(checkpoint, 0, source2, publisher2, t.reporter);
-  resumed->set_run_directory(dir);
-  const std::uint64_t next = resumed->publish_policy().policy_version();
+  const std::uint64_t next = restart(checkpoint)->publish_policy().policy_version();
   EXPECT_GT(next, last_published) << "first version after the restart, last one published before the crash";
-  std::filesystem::remove_all(dir);
 }
 
-TEST(LearnerService, CleanResumeContinuesRightAboveTheFinalVersion) {
-  const std::string dir = "/tmp/l2f-service-final-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  ServiceUnderTest t("final-run", 2000);
-  t.service->set_run_directory(dir);
-  for (int i = 0; i < 3; ++i) t.service->publish_policy();
-  t.service->write_final_files();  // publishes version 4, then policy.pb and checkpoint.pb
-  ASSERT_EQ(t.service->policy_version(), 4u);
-  FakeSource source2;
-  FakePublisher publisher2;
-  auto resumed = LearnerService::resume(dir + "/checkpoint.pb", 0, source2, publisher2, t.reporter);
-  resumed->set_run_directory(dir);
-  EXPECT_EQ(resumed->publish_policy().policy_version(), 5u) << "no block of versions skipped after a clean stop";
-  std::filesystem::remove_all(dir);
+TEST_F(VersionReservation, CleanResumeContinuesRightAboveTheFinalVersion) {
+  auto& service = start("final-run");
+  for (int i = 0; i < 3; ++i) service.publish_policy();
+  service.write_final_files();  // publishes version 4, then policy.pb and checkpoint.pb
+  ASSERT_EQ(service.policy_version(), 4u);
+  EXPECT_EQ(restart(dir_ + "/checkpoint.pb")->publish_policy().policy_version(), 5u)
+      << "no block of versions skipped after a clean stop";
 }
 
-TEST(LearnerService, ReservationOfAnotherRunIsIgnored) {
-  const std::string dir = "/tmp/l2f-service-other-run-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  ServiceUnderTest t("this-run", 2000);
-  t.service->set_run_directory(dir);
-  t.service->write_final_files();  // version 1
-  write_policy_version_reservation(dir, "another-run", 5000);
-  FakeSource source2;
-  FakePublisher publisher2;
-  auto resumed = LearnerService::resume(dir + "/checkpoint.pb", 0, source2, publisher2, t.reporter);
-  EXPECT_EQ(resumed->publish_policy().policy_version(), 2u);
-  std::filesystem::remove_all(dir);
+TEST_F(VersionReservation, ReservationOfAnotherRunIsIgnored) {
+  start("this-run").write_final_files();  // version 1
+  write_policy_version_reservation(dir_, "another-run", 5000);
+  EXPECT_EQ(restart(dir_ + "/checkpoint.pb")->publish_policy().policy_version(), 2u);
 }
 
-TEST(LearnerService, DamagedVersionReservationIsAClearError) {
-  const std::string dir = "/tmp/l2f-service-reservation-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  ServiceUnderTest t("damaged-run", 2000);
-  t.service->set_run_directory(dir);
-  t.service->write_final_files();
-  std::ofstream(policy_version_reservation_path(dir)) << "damaged-run 12x\n";
-  FakeSource source2;
-  FakePublisher publisher2;
+TEST_F(VersionReservation, DamagedReservationIsAClearError) {
+  start("damaged-run").write_final_files();
+  std::ofstream(policy_version_reservation_path(dir_)) << "damaged-run 12x\n";
   try {
-    LearnerService::resume(dir + "/checkpoint.pb", 0, source2, publisher2, t.reporter);
+    restart(dir_ + "/checkpoint.pb");
     FAIL() << "a damaged reservation file was accepted";
   } catch (const CheckpointError& e) {
     EXPECT_NE(std::string(e.what()).find("policy_version.reserved"), std::string::npos) << e.what();
   }
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <optional>
 #include <sstream>
@@ -20,6 +21,17 @@
 extern char** environ;
 
 namespace l2f::test {
+
+// A program of this build (build/bin).
+inline std::string binary(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
+
+// An empty /tmp/<prefix>-<pid> for one multi-process test's logs and run directory.
+inline std::string fresh_test_directory(const std::string& prefix) {
+  const std::string dir = "/tmp/" + prefix + "-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
 
 class ChildProcess {
  public:
