@@ -101,15 +101,7 @@ int main(int argc, char** argv) {
                                  service->inserted_steps(), true);
     // Actors stop on the "finished" heartbeat; once their writers are gone every DDS entity is
     // deleted normally, and peers see the learner leave at once instead of after its lease.
-    // Draining goes on while the final policy is acknowledged, so that no actor's last batches
-    // wait unacknowledged (its writer would linger on them when it is deleted).
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
-    bool policy_acknowledged = false, no_writers = false;
-    while (!(policy_acknowledged && no_writers) && std::chrono::steady_clock::now() < deadline) {
-      no_writers = source.drain_until_no_writers(std::chrono::milliseconds(10));
-      if (!policy_acknowledged) policy_acknowledged = publisher.flush(std::chrono::milliseconds(10));
-    }
-    if (!policy_acknowledged) spdlog::warn("the final policy was not acknowledged by every reader");
+    const bool no_writers = l2f::learner::drain_until_actors_left(source, publisher, std::chrono::seconds(3));
     if (no_writers) {
       spdlog::info("no actor left: leaving DDS");
       return 0;

@@ -64,6 +64,18 @@ void DdsPolicyPublisher::publish(const policy::PolicySnapshot& snapshot) {
   writer_.write(sample_.get());
 }
 
+bool drain_until_actors_left(DdsTransitionSource& source, const DdsPolicyPublisher& publisher,
+                             std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  bool policy_acknowledged = false, no_writers = false;
+  while (!(policy_acknowledged && no_writers) && std::chrono::steady_clock::now() < deadline) {
+    no_writers = source.drain_until_no_writers(std::chrono::milliseconds(10));
+    if (!policy_acknowledged) policy_acknowledged = publisher.flush(std::chrono::milliseconds(10));
+  }
+  if (!policy_acknowledged) spdlog::warn("the final policy was not acknowledged by every reader");
+  return no_writers;
+}
+
 RunConfigPublisher::RunConfigPublisher(const dds::Participant& participant, const std::string& run_id,
                                        const config::RunConfig& config)
     : topic_(idl::run_config_topic(participant)), writer_(participant, topic_, idl::run_config_qos()) {

@@ -64,6 +64,13 @@ class DdsLearnerReporter final : public LearnerReporter {
   idl::ProcessReporter reporter_;
 };
 
+// The end of a run: drains the transitions reader until no actor's writer is matched while the
+// final policy is acknowledged (so no actor's last batches wait unacknowledged, on which its
+// writer would linger when deleted); returns whether every writer left within `timeout`. Logs
+// a warning when the final policy was not acknowledged by every reader.
+bool drain_until_actors_left(DdsTransitionSource& source, const DdsPolicyPublisher& publisher,
+                             std::chrono::milliseconds timeout);
+
 // Publishes the run configuration once (latest value: late joiners get it); keep it alive for
 // the learner's lifetime.
 class RunConfigPublisher {
