@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
     l2f::ShutdownSignal shutdown;
     std::atomic<bool> stop{false};
     shutdown.on_request([&stop] { stop = true; });
-    l2f::setup_logging("evaluator", "0", log_level);
+    l2f::setup_logging("evaluator", follow_options.evaluator_id, log_level);
     try {
       if (follow_options.run_directory.empty()) throw std::invalid_argument("--follow needs --run-dir");
       follow_options.benchmark = options;

@@ -113,7 +113,9 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   // The evaluator publishes results.
   EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "0", "survival_rate", -1) >= 0; }, 60s))
       << "no evaluation published; evaluator log:\n" << evaluator.log();
-  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "1", "rmse_m", -1) > 0; }, 60s))
+  // Every tracking result carries `terminated`; its RMSE is NaN while the policy still leaves the
+  // box before the end of the 2 s ramp.
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("evaluator", "1", "terminated", -1) >= 0; }, 60s))
       << "no live tracking result published; its log:\n" << tracker.log();
 
   // SIGTERM ends every process with exit code 0; the learner leaves a checkpoint.
