@@ -56,6 +56,3 @@ l2f_stop_pid_files() {
     rm -f "${files[$i]}"
   done
 }
-
-# l2f_stop_pid_file FILE [TIMEOUT_S]: one process.
-l2f_stop_pid_file() { l2f_stop_pid_files "${2:-30}" "$1"; }

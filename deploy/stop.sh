@@ -17,5 +17,5 @@ done
 [[ -d "$run_dir/pids" ]] || { echo "nothing running for $run_dir"; exit 0; }
 shopt -s nullglob
 l2f_stop_pid_files "$timeout" "$run_dir"/pids/actor-*.pid "$run_dir"/pids/evaluator.pid "$run_dir"/pids/monitor*.pid
-l2f_stop_pid_file "$run_dir/pids/learner.pid" "$timeout"
+l2f_stop_pid_files "$timeout" "$run_dir/pids/learner.pid"
 echo "stopped $run_dir"

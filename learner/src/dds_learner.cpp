@@ -42,16 +42,11 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
 
 void DdsTransitionSource::wait(std::chrono::milliseconds timeout) { waitset_.wait(timeout); }
 
-bool DdsTransitionSource::drain_until_no_writers(std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+bool DdsTransitionSource::drain() {
   std::vector<IncomingBatch> discarded;
-  for (;;) {
-    while (take(discarded, 256) > 0) {
-    }
-    if (reader_.matched_writers() == 0) return true;
-    if (std::chrono::steady_clock::now() >= deadline) return false;
-    wait(std::chrono::milliseconds(10));
+  while (take(discarded, 256) > 0) {
   }
+  return reader_.matched_writers() == 0;
 }
 
 DdsPolicyPublisher::DdsPolicyPublisher(const dds::Participant& participant)
@@ -69,8 +64,9 @@ bool drain_until_actors_left(DdsTransitionSource& source, const DdsPolicyPublish
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   bool policy_acknowledged = false, no_writers = false;
   while (!(policy_acknowledged && no_writers) && std::chrono::steady_clock::now() < deadline) {
-    no_writers = source.drain_until_no_writers(std::chrono::milliseconds(10));
+    no_writers = source.drain();
     if (!policy_acknowledged) policy_acknowledged = publisher.flush(std::chrono::milliseconds(10));
+    if (!no_writers) source.wait(std::chrono::milliseconds(10));
   }
   if (!policy_acknowledged) spdlog::warn("the final policy was not acknowledged by every reader");
   return no_writers;

@@ -280,6 +280,12 @@ TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
   };
   start();
   StepRecord r;
+  // The task's state (x, v) in the first two slots of an observation, zeros elsewhere.
+  auto put_state = [](auto& observation, float x, float v) {
+    observation.fill(0);
+    observation[0] = x;
+    observation[1] = v;
+  };
   std::vector<float> obs(18, 0.0f);
   std::vector<double> lengths;  // mean episode length per 2,000 steps
   double length_sum = 0;
@@ -292,24 +298,16 @@ TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
     const float action = std::clamp(a[0] + 0.3f * static_cast<float>(rng.normal()), -1.0f, 1.0f);
     r.episode_id = episode;
     r.step_in_episode = t;
-    r.actor_state.fill(0);
-    r.actor_state[0] = x;
-    r.actor_state[1] = v;
-    r.critic_observation.fill(0);
-    r.critic_observation[0] = x;
-    r.critic_observation[1] = v;
+    put_state(r.actor_state, x, v);
+    put_state(r.critic_observation, x, v);
     r.action = {action, 0, 0, 0};
     v += 2 * action * dt;
     x += v * dt;
     ++t;
     r.terminated = std::abs(x) > 1;
     r.truncated = !r.terminated && t == 200;
-    r.next_actor_state.fill(0);
-    r.next_actor_state[0] = x;
-    r.next_actor_state[1] = v;
-    r.next_critic_observation.fill(0);
-    r.next_critic_observation[0] = x;
-    r.next_critic_observation[1] = v;
+    put_state(r.next_actor_state, x, v);
+    put_state(r.next_critic_observation, x, v);
     ASSERT_TRUE(replay.add(r));
     if (step >= 1000) {
       agent.update_critic(replay);

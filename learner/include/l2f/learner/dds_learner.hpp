@@ -20,11 +20,11 @@ class DdsTransitionSource final : public TransitionSource {
   void wait(std::chrono::milliseconds timeout) override;
   std::map<std::string, std::uint64_t> wire_rejections() const override { return rejections_; }
   const dds::Reader& reader() const { return reader_; }
-  // After the run: takes and discards whatever still arrives until no actor's writer is matched
-  // (they stop on the learner's "finished" heartbeat, or are stopped by the scripts) or the
-  // timeout passes; returns whether none is left. Cyclone DDS 0.10.2 can hang deleting a full
-  // KEEP_ALL reader that writers keep sending to, so the reader is deleted only after this.
-  bool drain_until_no_writers(std::chrono::milliseconds timeout);
+  // After the run: takes and discards whatever has arrived; returns whether no actor's writer is
+  // matched any more (they stop on the learner's "finished" heartbeat, or are stopped by the
+  // scripts). Cyclone DDS 0.10.2 can hang deleting a full KEEP_ALL reader that writers keep
+  // sending to, so the reader is deleted only once this holds.
+  bool drain();
 
  private:
   dds::Topic topic_;
