@@ -1,17 +1,22 @@
 #!/usr/bin/env bash
 # The main job: installs and builds (deploy/setup.sh), then trains with the learner, actors and
 # evaluator as separate processes over DDS on loopback, shows progress, and leaves
-# runs/<run-id>/ with config.textproto, logs/, metrics.jsonl, policy.pb, checkpoint.pb and
-# eval.json. Ctrl-C stops every process cleanly and leaves a resumable checkpoint.
+# runs/<run-id>/ with config.textproto, logs/, metrics.jsonl, policy.pb (the last policy),
+# best_policy.pb (the best on the evaluator's validation starts), checkpoint.pb, eval.json (the
+# delivered policy on the FACTS section 9 test starts) and eval-final-policy.json (the last
+# policy on them); see evaluator/include/l2f/evaluator/selection.hpp. Ctrl-C stops every
+# process cleanly and leaves a resumable checkpoint.
 #   deploy/train.sh [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
-#                   [--every-steps K] [--no-evaluator] [--run-dir D]
+#                   [--every-steps K] [--no-evaluator] [--final-policy-only] [--run-dir D]
+# --every-steps: the live (validation) evaluation cadence in training steps, default 20000;
+# --final-policy-only: deliver policy.pb whatever the validation says.
 #   deploy/train.sh --resume runs/<run-id> [--steps S]
 # Environment: L2F_DOMAIN_ID (DDS domain, default one per run), L2F_BIN (binaries, default
 # build/bin), L2F_SKIP_SETUP=1 (no install/build step), CYCLONEDDS_URI (default loopback.xml).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/paper.textproto" resume="" every=250000
-evaluator=1 run_dir=""
+actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/paper.textproto" resume="" every=20000
+evaluator=1 run_dir="" finish_args=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
@@ -22,6 +27,7 @@ while [[ $# -gt 0 ]]; do
     --resume) resume="$2"; shift 2 ;;
     --every-steps) every="$2"; shift 2 ;;
     --no-evaluator) evaluator=0; shift ;;
+    --final-policy-only) finish_args+=(--final-policy-only); shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
     -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
     *) l2f_die "unknown argument '$1' (see --help)" ;;
@@ -92,12 +98,13 @@ if (( status != 0 )); then
   exit "$status"
 fi
 
-# The final evaluation needs only policy.pb (no DDS), so it runs while the other processes stop.
-echo "final evaluation (FACTS section 9, 100 episodes) ..."
+# The final evaluation needs only the run directory (no DDS), so it runs while the other
+# processes stop: it validates policy.pb, picks the delivered policy and tests it.
+echo "final evaluation (FACTS section 9, 100 test episodes) ..."
 "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null &
 stop_pid=$!
 eval_status=0
-"$L2F_BIN/l2f-evaluator" --policy "$run_dir/policy.pb" --benchmark hover --episodes 100 --out "$run_dir/eval.json" \
+"$L2F_BIN/l2f-evaluator" --finish-run "$run_dir" "${finish_args[@]}" \
   >>"$run_dir/logs/final-evaluation.log" 2>&1 || eval_status=$?
 wait "$stop_pid" || true
 (( eval_status == 0 )) || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }
@@ -105,6 +112,10 @@ python3 - "$run_dir/eval.json" <<'PY' 2>/dev/null || cat "$run_dir/eval.json"
 import json, sys
 r = json.load(open(sys.argv[1]))
 keys = ["survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"]
-print(json.dumps({k: r.get(k) for k in keys}))
+s = r["selection"]
+print("last policy (version %s):" % s["final_policy"]["policy_version"],
+      json.dumps({k: s["final_policy"].get(k) for k in keys}))
+print("delivered %s (version %s at step %s):" % (s["policy_file"], r["policy"]["policy_version"],
+      r["policy"]["training_step"]), json.dumps({k: r.get(k) for k in keys}))
 PY
 echo "done: $run_dir"

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "l2f/atomic_file.hpp"
 #include "l2f/environment.hpp"
 #include "l2f/quadrotor.hpp"
 
@@ -235,15 +236,11 @@ void verify_snapshot(const PolicySnapshot& s) {
 void save_snapshot(const PolicySnapshot& snapshot, const std::string& path) {
   std::string bytes;
   if (!snapshot.SerializeToString(&bytes)) throw SnapshotError("cannot serialize the policy snapshot for " + path);
-  const std::string temporary = path + ".tmp";
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) throw SnapshotError("cannot write policy snapshot " + temporary + ": " + std::strerror(errno));
+  try {
+    write_file_atomically(path, bytes);
+  } catch (const AtomicWriteError& e) {
+    throw SnapshotError(std::string("cannot save the policy snapshot: ") + e.what());
   }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0)
-    throw SnapshotError("cannot rename " + temporary + " to " + path + ": " + std::strerror(errno));
 }
 
 PolicySnapshot load_snapshot(const std::string& path) {

@@ -10,6 +10,7 @@
 #include "l2f/evaluator/benchmark.hpp"
 #include "l2f/evaluator/follow.hpp"
 #include "l2f/evaluator/geometric_controller.hpp"
+#include "l2f/evaluator/selection.hpp"
 #include "l2f/log.hpp"
 #include "l2f/shutdown.hpp"
 #include "l2f/policy.hpp"
@@ -27,7 +28,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"hover", "tracking"}))
       ->capture_default_str();
   app.add_option("--episodes", options.episodes, "Hover: episodes")->check(CLI::Range(1, 10000))->capture_default_str();
-  app.add_option("--seed", options.seed, "Fixed evaluation seed (independent of training)")->capture_default_str();
+  app.add_option("--seed", options.seed, "Fixed evaluation seed of the test starts (independent of training)")
+      ->capture_default_str();
+  std::uint64_t validation_seed = l2f::evaluator::kValidationSeed;
+  app.add_option("--validation-seed", validation_seed,
+                 "Seed of the validation starts that --follow evaluates on and that choose best_policy.pb "
+                 "(must differ from --seed)")
+      ->capture_default_str();
   app.add_option("--interval-s", options.interval_s, "Tracking: seconds per cycle (5.5 normal, 15 slow)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -55,7 +62,48 @@ int main(int argc, char** argv) {
       ->needs(follow_flag)
       ->capture_default_str();
   app.add_option("--domain-id", domain_id, "Follow: DDS domain id")->check(CLI::Range(0u, 232u));
+  bool no_keep_best = false;
+  app.add_flag("--no-keep-best", no_keep_best, "Follow: do not keep RUN_DIR/best_policy.pb (hover)")->needs(follow_flag);
+  std::string finish_run_directory;
+  bool final_policy_only = false;
+  auto* finish_option =
+      app.add_option("--finish-run", finish_run_directory,
+                     "Validate the run's final policy RUN_DIR/policy.pb, deliver the best validated policy "
+                     "(best_policy.pb) and write its test evaluation to RUN_DIR/eval.json and the final policy's to "
+                     "RUN_DIR/eval-final-policy.json")
+          ->excludes(policy_option)
+          ->excludes(follow_flag);
+  app.add_flag("--final-policy-only", final_policy_only, "Finish: deliver policy.pb whatever the validation says")
+      ->needs(finish_option);
   CLI11_PARSE(app, argc, argv);
+  if (validation_seed == options.seed) {
+    std::cerr << "--validation-seed must differ from --seed (the test starts must not choose the policy)\n";
+    return 2;
+  }
+
+  if (!finish_run_directory.empty()) {
+    l2f::setup_logging("evaluator", "", log_level);
+    try {
+      l2f::evaluator::RunResultOptions run_options;
+      run_options.select_best = !final_policy_only;
+      run_options.validation_seed = validation_seed;
+      run_options.test_seed = options.seed;
+      run_options.episodes = options.episodes;
+      const auto result = l2f::evaluator::finish_run(finish_run_directory, run_options);
+      const auto& selection = result["selection"];
+      spdlog::info("final policy (version {}): test survival_rate {}, final_position_error_m {}",
+                   selection["final_policy"]["policy_version"].dump(), selection["final_policy"]["survival_rate"].dump(),
+                   selection["final_policy"]["final_position_error_m"].dump());
+      spdlog::info("delivered {} (version {}; {}): test survival_rate {}, final_position_error_m {}",
+                   selection["policy_file"].get<std::string>(), result["policy"]["policy_version"].dump(),
+                   selection["rule"].get<std::string>(), result["survival_rate"].dump(),
+                   result["final_position_error_m"].dump());
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      return 1;
+    }
+    return 0;
+  }
 
   if (follow) {
     l2f::ShutdownSignal shutdown;
@@ -66,6 +114,8 @@ int main(int argc, char** argv) {
       if (follow_options.run_directory.empty()) throw std::invalid_argument("--follow needs --run-dir");
       follow_options.benchmark = options;
       follow_options.benchmark.benchmark = l2f::evaluator::benchmark_from_name(benchmark);
+      follow_options.benchmark.seed = validation_seed;
+      follow_options.keep_best = !no_keep_best;
       const l2f::dds::Participant participant(domain_id);
       const auto done = l2f::evaluator::follow(participant, follow_options, stop);
       spdlog::info("stopped after {} evaluations", done);

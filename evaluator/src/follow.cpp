@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "l2f/actor/dds_adapters.hpp"
+#include "l2f/evaluator/selection.hpp"
 #include "l2f/idl/policy.hpp"
 #include "l2f/idl/reporter.hpp"
 #include "l2f/idl/topics.hpp"
@@ -83,6 +84,8 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
 
   std::filesystem::create_directories(options.run_directory);
   JsonLines log(options.run_directory + "/evaluations.jsonl");
+  std::optional<BestPolicyKeeper> keeper;
+  if (options.keep_best && benchmark.benchmark == Benchmark::kHover) keeper.emplace(options.run_directory, run->run_id);
   std::optional<policy::PolicySnapshot> newest;
   std::uint64_t evaluated_version = 0, last_evaluated_step = 0, evaluations = 0, rejected = 0;
   bool evaluated_any = false;
@@ -121,6 +124,20 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
     auto values = result_values(result);
     values.emplace_back("policy_version", static_cast<double>(snapshot.policy_version()));
     values.emplace_back("rejected_policies", static_cast<double>(rejected));
+    if (keeper) {
+      try {
+        if (keeper->offer(snapshot, result))
+          spdlog::info("policy version {} is the best validated so far: {}", snapshot.policy_version(),
+                       keeper->policy_path());
+      } catch (const std::exception& e) {
+        // The evaluations go on; the kept files are the previous best (atomic writes).
+        spdlog::error("cannot keep policy version {} as the best: {}", snapshot.policy_version(), e.what());
+      }
+      if (const auto& best = keeper->best()) {
+        values.emplace_back("best_policy_version", static_cast<double>((*best)["policy_version"].get<std::uint64_t>()));
+        values.emplace_back("best_survival_rate", (*best)["validation"]["survival_rate"].get<double>());
+      }
+    }
     reporter.publish_metrics(snapshot.training_step(), values);
     log.append(result);
     spdlog::info("policy version {} at step {}: {}", snapshot.policy_version(), snapshot.training_step(),

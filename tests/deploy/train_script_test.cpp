@@ -140,6 +140,30 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   EXPECT_GE(eval["survival_rate"].get<double>(), 0.0);
   EXPECT_LE(eval["survival_rate"].get<double>(), 1.0);
   EXPECT_GT(eval["mean_episode_steps"].get<double>(), 0.0);
+  EXPECT_EQ(eval["seed"].get<int>(), 0) << "eval.json is not on the FACTS section 9 test starts";
+
+  // The delivered policy is the best the live evaluator validated (seed 1, never the test
+  // starts), the final policy included; eval-final-policy.json tests the final one.
+  for (const char* file : {"best_policy.pb", "best_policy.json", "eval-final-policy.json", "evaluations.jsonl"})
+    ASSERT_TRUE(fs::exists(run_dir_ / file)) << file << " missing in " << run_dir_;
+  const auto best = nlohmann::json::parse(read_text(run_dir_ / "best_policy.json"));
+  const auto best_snapshot = l2f::policy::load_snapshot((run_dir_ / "best_policy.pb").string());
+  EXPECT_EQ(best_snapshot.policy_version(), best["policy_version"].get<std::uint64_t>());
+  EXPECT_EQ(best_snapshot.run_id(), snapshot.run_id());
+  EXPECT_EQ(eval["policy"]["policy_version"].get<std::uint64_t>(), best_snapshot.policy_version());
+  EXPECT_EQ(eval["selection"]["policy_file"].get<std::string>(), "best_policy.pb");
+  const auto final_eval = nlohmann::json::parse(read_text(run_dir_ / "eval-final-policy.json"));
+  EXPECT_EQ(final_eval["policy"]["policy_version"].get<std::uint64_t>(), snapshot.policy_version());
+  std::ifstream evaluations(run_dir_ / "evaluations.jsonl");
+  int live = 0;
+  while (std::getline(evaluations, line)) {
+    const auto j = nlohmann::json::parse(line);
+    ++live;
+    EXPECT_EQ(j["seed"].get<int>(), 1) << "a live evaluation on other than the validation starts: " << line;
+    EXPECT_GE(best["validation"]["survival_rate"].get<double>(), j["survival_rate"].get<double>())
+        << "best_policy.json is not the best validated: " << line;
+  }
+  EXPECT_GT(live, 0) << "the live evaluator evaluated nothing";
 
   // --resume continues the same run to a larger target with the stored config.
   const int resumed = run_train_script({"--resume", run_dir_.string(), "--steps", "30000", "--no-evaluator"},

@@ -1,7 +1,8 @@
 // The evaluator's live mode (l2f-evaluator --follow): evaluates new policy versions of a run as
 // they arrive on the policy topic (at most one evaluation in flight, newest version first, at
 // most one per `every_steps` training steps), publishes each result on the metrics topic and
-// appends it to <run_dir>/evaluations.jsonl.
+// appends it to <run_dir>/evaluations.jsonl; a hover evaluator also keeps the run's best
+// validated policy (l2f/evaluator/selection.hpp).
 #pragma once
 
 #include <atomic>
@@ -21,8 +22,11 @@ struct FollowOptions {
   // Training steps between two evaluated versions (0: every version).
   std::uint64_t every_steps = 100000;
   // The benchmark run on each version; its environment comes from the learner's run
-  // configuration, not from the evaluator's own.
+  // configuration, not from the evaluator's own. Its seed should be the validation seed
+  // (selection.hpp) when the evaluator keeps the best policy.
   BenchmarkOptions benchmark;
+  // Hover only: keep <run_dir>/best_policy.pb, the best version evaluated (selection.hpp).
+  bool keep_best = true;
 };
 
 // Runs until `stop`; returns the number of evaluations done.

@@ -1,0 +1,76 @@
+// Which policy a run delivers. TD3 on the constant reward does not improve monotonically: a
+// run's hover survival can swing between 0 and 1 within 50,000 steps (measured with the live
+// evaluator every 10,000 steps, see the issue-4 note), so the last policy is a lottery among
+// the states the training passes through. Like an evaluation callback that keeps the best
+// model, the run therefore keeps the policy that did best on *validation* starts, and its
+// reported evaluation (eval.json) is a FACTS.md section 9 evaluation on the *test* starts, which
+// played no part in the choice:
+//   - validation: the hover protocol with seed kValidationSeed (1): 100 other starts;
+//   - test: the hover protocol with the FACTS section 9 seed 0.
+// Files in the run directory:
+//   best_policy.pb    the best validated policy snapshot so far (l2f/atomic_file.hpp writes);
+//   best_policy.json  what chose it: run id, version, training step and its validation result;
+//   eval.json         the test evaluation of the delivered policy, with a "selection" block;
+//   eval-final-policy.json  the test evaluation of the learner's last policy (policy.pb).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "l2f/evaluator/benchmark.hpp"
+#include "policy.pb.h"
+
+namespace l2f::evaluator {
+
+// Seed of the validation starts; Rng::derived(1, i) never meets Rng::derived(0, j) (the test
+// starts), so the chosen policy's test evaluation is on starts it was not chosen on.
+inline constexpr std::uint64_t kValidationSeed = 1;
+
+// True when hover result `candidate` is strictly better than `incumbent`: higher
+// survival_rate, then higher mean_episode_steps, then lower position_rmse_m (a missing or
+// non-finite value counts as worst).
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent);
+
+// Keeps best_policy.pb / best_policy.json of one run directory. A keeper built on a directory
+// that already holds them for the same run id continues from them (a resumed run, a restarted
+// evaluator); files of another run, unreadable files, or a best_policy.pb that is not the
+// version best_policy.json names are reported (log warning) and replaced by the next offer.
+class BestPolicyKeeper {
+ public:
+  BestPolicyKeeper(std::string run_directory, std::string run_id);
+
+  // Offers a verified snapshot of this run with its hover validation result (run_benchmark
+  // JSON). Saves it when it beats the kept one (better_validation) and returns true.
+  // Throws std::invalid_argument for a snapshot of another run or a result that is not a hover
+  // result; I/O errors throw (l2f::AtomicWriteError, policy::SnapshotError), the old files stay.
+  bool offer(const policy::PolicySnapshot& snapshot, const nlohmann::json& validation);
+
+  // The content of best_policy.json, if a policy is kept.
+  const std::optional<nlohmann::json>& best() const { return best_; }
+  std::string policy_path() const;
+  std::string record_path() const;
+
+ private:
+  std::string run_directory_, run_id_;
+  std::optional<nlohmann::json> best_;
+};
+
+struct RunResultOptions {
+  // false: deliver the final policy (policy.pb) whatever the validation says.
+  bool select_best = true;
+  std::uint64_t validation_seed = kValidationSeed;
+  std::uint64_t test_seed = 0;
+  int episodes = 100;
+};
+
+// The last step of a run (deploy/train.sh): validates <run_dir>/policy.pb and offers it to the
+// keeper, evaluates the delivered policy and the final policy on the test starts, writes
+// eval.json and eval-final-policy.json, and returns eval.json's content. The environment is the
+// run's (<run_dir>/config.textproto). Throws with the file and the reason when policy.pb or the
+// configuration is missing or corrupt.
+nlohmann::json finish_run(const std::string& run_directory, const RunResultOptions& options);
+
+}  // namespace l2f::evaluator

@@ -1,0 +1,158 @@
+// The policy a run delivers (evaluator/include/l2f/evaluator/selection.hpp).
+#include "l2f/evaluator/selection.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "l2f/atomic_file.hpp"
+#include "l2f/config.hpp"
+#include "l2f/policy.hpp"
+
+namespace l2f::evaluator {
+
+namespace {
+
+double number_or(const nlohmann::json& j, const char* key, double fallback) {
+  if (!j.is_object() || !j.contains(key) || !j[key].is_number()) return fallback;
+  const double v = j[key].get<double>();
+  return std::isfinite(v) ? v : fallback;
+}
+
+bool is_hover_result(const nlohmann::json& j) {
+  return j.is_object() && j.value("benchmark", "") == "hover" && j.contains("survival_rate") &&
+         j["survival_rate"].is_number();
+}
+
+// The numbers of a hover result that a reader of the selection needs.
+nlohmann::json summary(const nlohmann::json& result) {
+  nlohmann::json s;
+  for (const char* key : {"benchmark", "seed", "episodes", "survival_rate", "mean_episode_steps", "position_rmse_m",
+                          "final_position_error_m"})
+    if (result.contains(key)) s[key] = result[key];
+  return s;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot open " + path);
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+void write_json(const std::string& path, const nlohmann::json& j) { write_file_atomically(path, j.dump() + "\n"); }
+
+}  // namespace
+
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
+  const double worst = -std::numeric_limits<double>::infinity();
+  const double s_new = number_or(candidate, "survival_rate", worst), s_old = number_or(incumbent, "survival_rate", worst);
+  if (s_new != s_old) return s_new > s_old;
+  // Among equal survival, the longer flights (a policy that falls at once has a small RMSE).
+  const double l_new = number_or(candidate, "mean_episode_steps", worst),
+               l_old = number_or(incumbent, "mean_episode_steps", worst);
+  if (l_new != l_old) return l_new > l_old;
+  const double inf = std::numeric_limits<double>::infinity();
+  return number_or(candidate, "position_rmse_m", inf) < number_or(incumbent, "position_rmse_m", inf);
+}
+
+BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id)
+    : run_directory_(std::move(run_directory)), run_id_(std::move(run_id)) {
+  if (!std::filesystem::exists(record_path())) return;
+  try {
+    nlohmann::json record = nlohmann::json::parse(read_text(record_path()));
+    const std::string recorded_run = record.value("run_id", "");
+    if (recorded_run != run_id_)
+      throw std::runtime_error("it belongs to run '" + recorded_run + "', not '" + run_id_ + "'");
+    if (!record.contains("validation") || !is_hover_result(record["validation"]))
+      throw std::runtime_error("it has no hover validation result");
+    const auto snapshot = policy::load_snapshot(policy_path());
+    if (snapshot.policy_version() != record.value("policy_version", std::uint64_t{0}) || snapshot.run_id() != run_id_)
+      throw std::runtime_error("best_policy.pb is version " + std::to_string(snapshot.policy_version()) +
+                               " of run '" + snapshot.run_id() + "'");
+    best_ = std::move(record);
+    spdlog::info("continuing from the kept best policy: version {} at step {}, validation survival_rate {}",
+                 (*best_)["policy_version"].get<std::uint64_t>(), (*best_)["training_step"].get<std::uint64_t>(),
+                 (*best_)["validation"]["survival_rate"].dump());
+  } catch (const std::exception& e) {
+    spdlog::warn("{} is not used ({}); the next validated policy replaces it", record_path(), e.what());
+  }
+}
+
+std::string BestPolicyKeeper::policy_path() const { return run_directory_ + "/best_policy.pb"; }
+std::string BestPolicyKeeper::record_path() const { return run_directory_ + "/best_policy.json"; }
+
+bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohmann::json& validation) {
+  if (snapshot.run_id() != run_id_)
+    throw std::invalid_argument("BestPolicyKeeper: snapshot of run '" + snapshot.run_id() + "' offered to run '" +
+                                run_id_ + "'");
+  if (!is_hover_result(validation))
+    throw std::invalid_argument("BestPolicyKeeper: the validation result is not a hover benchmark result");
+  if (best_ && !better_validation(validation, (*best_)["validation"])) return false;
+  nlohmann::json record = {{"run_id", run_id_},
+                           {"policy_version", snapshot.policy_version()},
+                           {"training_step", snapshot.training_step()},
+                           {"rule", "highest validation survival_rate, then mean_episode_steps, then lowest position_rmse_m"},
+                           {"validation", summary(validation)}};
+  // The snapshot first: a crash between the two writes leaves a record naming another version,
+  // which the next keeper notices (constructor) instead of trusting a wrong pair.
+  policy::save_snapshot(snapshot, policy_path());
+  write_json(record_path(), record);
+  best_ = std::move(record);
+  return true;
+}
+
+nlohmann::json finish_run(const std::string& run_directory, const RunResultOptions& options) {
+  const std::string config_path = run_directory + "/config.textproto";
+  const auto run_config = config::load_file(config_path);
+  const auto final_policy = policy::load_snapshot(run_directory + "/policy.pb");
+
+  BenchmarkOptions benchmark;
+  benchmark.benchmark = Benchmark::kHover;
+  benchmark.episodes = options.episodes;
+  benchmark.environment = run_config.environment();
+  benchmark.record_trajectories = false;
+
+  BenchmarkOptions validation = benchmark;
+  validation.seed = options.validation_seed;
+  BenchmarkOptions test = benchmark;
+  test.seed = options.test_seed;
+  // Trajectories stay in the delivered policy's eval.json (for the figures), as before.
+  test.record_trajectories = true;
+
+  nlohmann::json final_test = run_benchmark(final_policy, test);
+  final_test["policy"]["path"] = run_directory + "/policy.pb";
+  write_json(run_directory + "/eval-final-policy.json", final_test);
+
+  nlohmann::json delivered = final_test;
+  nlohmann::json selection = {{"policy_file", "policy.pb"}, {"rule", "the final policy"}};
+  if (options.select_best) {
+    BestPolicyKeeper keeper(run_directory, final_policy.run_id());
+    const nlohmann::json final_validation = run_benchmark(final_policy, validation);
+    keeper.offer(final_policy, final_validation);
+    const nlohmann::json& best = *keeper.best();
+    selection = {{"policy_file", "best_policy.pb"},
+                 {"rule", best["rule"]},
+                 {"policy_version", best["policy_version"]},
+                 {"training_step", best["training_step"]},
+                 {"validation", best["validation"]},
+                 {"final_policy_validation", summary(final_validation)}};
+    if (best["policy_version"].get<std::uint64_t>() != final_policy.policy_version())
+      delivered = run_benchmark(policy::load_snapshot(keeper.policy_path()), test);
+    delivered["policy"]["path"] = keeper.policy_path();
+  }
+  selection["final_policy"] = summary(final_test);
+  selection["final_policy"]["policy_version"] = final_policy.policy_version();
+  selection["final_policy"]["training_step"] = final_policy.training_step();
+  delivered["selection"] = std::move(selection);
+  write_json(run_directory + "/eval.json", delivered);
+  return delivered;
+}
+
+}  // namespace l2f::evaluator

@@ -1,0 +1,207 @@
+// The policy a run delivers: the validation comparison, the keeper of best_policy.pb across
+// restarts and foreign or broken files, and finish_run's eval.json / eval-final-policy.json.
+#include "l2f/evaluator/selection.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "../support/child_process.hpp"
+#include "../support/error_of.hpp"
+#include "../support/file_bytes.hpp"
+#include "l2f/config.hpp"
+#include "l2f/policy.hpp"
+
+namespace l2f::evaluator {
+namespace {
+
+const char* kRunId = "selection-run";
+
+// One IDENTITY layer 146 -> 4 with zero weights and a constant bias: the constant action `a`
+// whatever it sees (distinct actions give distinct networks and results).
+policy::PolicySnapshot constant_snapshot(float a, std::uint64_t version, const std::string& run_id = kRunId) {
+  nn::Mlp<float> actor(layout::kActorObservationSize, {{4, nn::Activation::kIdentity}});
+  actor.weights(0).setZero();
+  actor.biases(0).setConstant(a);
+  policy::SnapshotInfo info;
+  info.run_id = run_id;
+  info.policy_version = version;
+  info.training_step = version * 1000;
+  info.environment_hash = config::environment_hash(config::EnvironmentConfig{});
+  return policy::build_snapshot(actor, info);
+}
+
+nlohmann::json hover_result(double survival_rate, double position_rmse_m) {
+  return {{"benchmark", "hover"}, {"seed", kValidationSeed}, {"episodes", 100},
+          {"survival_rate", survival_rate}, {"position_rmse_m", position_rmse_m},
+          {"mean_episode_steps", 500.0 * survival_rate}, {"final_position_error_m", nullptr}};
+}
+
+nlohmann::json read_json(const std::filesystem::path& path) {
+  return nlohmann::json::parse(test::read_bytes(path.string()));
+}
+
+class SelectionTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = test::fresh_test_directory("l2f-selection-test"); }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path dir_;
+};
+
+TEST(BetterValidation, SurvivalFirstThenEpisodeLengthThenPositionRmse) {
+  EXPECT_TRUE(better_validation(hover_result(0.9, 0.5), hover_result(0.8, 0.1)));
+  EXPECT_FALSE(better_validation(hover_result(0.8, 0.1), hover_result(0.9, 0.5)));
+  EXPECT_TRUE(better_validation(hover_result(0.9, 0.1), hover_result(0.9, 0.2)));
+  EXPECT_FALSE(better_validation(hover_result(0.9, 0.2), hover_result(0.9, 0.1)));
+  // Equal survival: the longer mean flight wins over a smaller RMSE of early falls.
+  nlohmann::json longer = hover_result(0.0, 0.4), shorter = hover_result(0.0, 0.2);
+  longer["mean_episode_steps"] = 300.0;
+  shorter["mean_episode_steps"] = 40.0;
+  EXPECT_TRUE(better_validation(longer, shorter));
+  EXPECT_FALSE(better_validation(shorter, longer));
+  // A tie keeps the incumbent.
+  EXPECT_FALSE(better_validation(hover_result(0.9, 0.1), hover_result(0.9, 0.1)));
+  // Missing or non-finite values count as worst.
+  nlohmann::json no_survival = hover_result(0.0, 0.1);
+  no_survival.erase("survival_rate");
+  EXPECT_TRUE(better_validation(hover_result(0.0, 0.5), no_survival));
+  EXPECT_FALSE(better_validation(no_survival, hover_result(0.0, 0.5)));
+  EXPECT_TRUE(better_validation(hover_result(0.5, 0.3), hover_result(0.5, std::nan(""))));
+  EXPECT_FALSE(better_validation(hover_result(0.5, std::numeric_limits<double>::infinity()), hover_result(0.5, 0.3)));
+}
+
+TEST_F(SelectionTest, KeepsOnlyImprovementsAndContinuesAfterARestart) {
+  {
+    BestPolicyKeeper keeper(dir_.string(), kRunId);
+    EXPECT_FALSE(keeper.best().has_value());
+    EXPECT_TRUE(keeper.offer(constant_snapshot(0.1f, 1), hover_result(0.5, 0.3)));
+    EXPECT_FALSE(keeper.offer(constant_snapshot(0.2f, 2), hover_result(0.4, 0.1)));
+    EXPECT_EQ(policy::load_snapshot(keeper.policy_path()).policy_version(), 1u) << "a worse policy replaced the best";
+    EXPECT_TRUE(keeper.offer(constant_snapshot(0.3f, 3), hover_result(0.5, 0.2)));
+    EXPECT_EQ(policy::load_snapshot(keeper.policy_path()).policy_version(), 3u);
+  }
+  const auto record = read_json(dir_ / "best_policy.json");
+  EXPECT_EQ(record["policy_version"].get<std::uint64_t>(), 3u);
+  EXPECT_EQ(record["training_step"].get<std::uint64_t>(), 3000u);
+  EXPECT_EQ(record["run_id"].get<std::string>(), kRunId);
+  EXPECT_DOUBLE_EQ(record["validation"]["position_rmse_m"].get<double>(), 0.2);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "best_policy.pb.tmp"));
+
+  // A restarted evaluator (or a resumed run) keeps comparing against version 3.
+  BestPolicyKeeper again(dir_.string(), kRunId);
+  ASSERT_TRUE(again.best().has_value());
+  EXPECT_EQ((*again.best())["policy_version"].get<std::uint64_t>(), 3u);
+  EXPECT_FALSE(again.offer(constant_snapshot(0.4f, 4), hover_result(0.5, 0.25)));
+  EXPECT_TRUE(again.offer(constant_snapshot(0.5f, 5), hover_result(0.6, 0.4)));
+  EXPECT_EQ(policy::load_snapshot(again.policy_path()).policy_version(), 5u);
+}
+
+TEST_F(SelectionTest, FilesOfAnotherRunOrBrokenFilesAreReplacedNotTrusted) {
+  {
+    BestPolicyKeeper other(dir_.string(), "another-run");
+    ASSERT_TRUE(other.offer(constant_snapshot(0.1f, 7, "another-run"), hover_result(1.0, 0.01)));
+  }
+  {
+    BestPolicyKeeper keeper(dir_.string(), kRunId);
+    EXPECT_FALSE(keeper.best().has_value()) << "a best policy of another run was taken over";
+    EXPECT_TRUE(keeper.offer(constant_snapshot(0.2f, 1), hover_result(0.0, 0.5)));
+  }
+  // best_policy.pb of another version than the record names (a crash between the two writes).
+  policy::save_snapshot(constant_snapshot(0.3f, 9), (dir_ / "best_policy.pb").string());
+  EXPECT_FALSE(BestPolicyKeeper(dir_.string(), kRunId).best().has_value()) << "mismatched pair trusted";
+  // A truncated record and a corrupt snapshot.
+  test::write_bytes((dir_ / "best_policy.json").string(), "{\"run_id\": \"selection-ru");
+  EXPECT_FALSE(BestPolicyKeeper(dir_.string(), kRunId).best().has_value());
+  {
+    BestPolicyKeeper keeper(dir_.string(), kRunId);
+    ASSERT_TRUE(keeper.offer(constant_snapshot(0.4f, 2), hover_result(0.1, 0.5)));
+  }
+  std::string bytes = test::read_bytes((dir_ / "best_policy.pb").string());
+  bytes[bytes.size() / 2] ^= 0x40;
+  test::write_bytes((dir_ / "best_policy.pb").string(), bytes);
+  BestPolicyKeeper keeper(dir_.string(), kRunId);
+  EXPECT_FALSE(keeper.best().has_value()) << "a corrupt best_policy.pb was trusted";
+  EXPECT_TRUE(keeper.offer(constant_snapshot(0.5f, 3), hover_result(0.0, 0.9)));
+}
+
+TEST_F(SelectionTest, RejectsForeignSnapshotsAndNonHoverResults) {
+  BestPolicyKeeper keeper(dir_.string(), kRunId);
+  EXPECT_THROW(keeper.offer(constant_snapshot(0.1f, 1, "intruder"), hover_result(1, 0)), std::invalid_argument);
+  nlohmann::json tracking = {{"benchmark", "tracking"}, {"rmse_m", 0.1}};
+  EXPECT_THROW(keeper.offer(constant_snapshot(0.1f, 1), tracking), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "best_policy.pb"));
+}
+
+class FinishRunTest : public SelectionTest {
+ protected:
+  void SetUp() override {
+    SelectionTest::SetUp();
+    test::write_bytes((dir_ / "config.textproto").string(),
+                      test::read_bytes(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto"));
+    final_ = constant_snapshot(static_cast<float>(2 * QuadrotorParameters<float>{}.hover_throttle() - 1), 20);
+    policy::save_snapshot(final_, (dir_ / "policy.pb").string());
+  }
+  nlohmann::json test_evaluation(const policy::PolicySnapshot& snapshot) const {
+    BenchmarkOptions options;
+    options.environment = config::load_file((dir_ / "config.textproto").string()).environment();
+    options.seed = 0;
+    return run_benchmark(snapshot, options);
+  }
+  policy::PolicySnapshot final_;
+};
+
+TEST_F(FinishRunTest, DeliversTheKeptPolicyWhenItValidatedBetter) {
+  const auto kept = constant_snapshot(0.0f, 12);
+  // A validation no real policy beats: the final policy cannot replace it.
+  ASSERT_TRUE(BestPolicyKeeper(dir_.string(), kRunId).offer(kept, hover_result(1.0, 0.0)));
+  const auto eval = finish_run(dir_.string(), RunResultOptions{});
+  EXPECT_EQ(eval["policy"]["policy_version"].get<std::uint64_t>(), 12u);
+  EXPECT_EQ(eval["selection"]["policy_file"].get<std::string>(), "best_policy.pb");
+  EXPECT_EQ(eval["selection"]["final_policy"]["policy_version"].get<std::uint64_t>(), 20u);
+  EXPECT_EQ(eval["seed"].get<std::uint64_t>(), 0u) << "eval.json is not on the test starts";
+  EXPECT_EQ(eval["selection"]["final_policy_validation"]["seed"].get<std::uint64_t>(), kValidationSeed);
+  // The delivered numbers are the kept policy's own test evaluation, the final's are its own.
+  const auto expected = test_evaluation(kept);
+  EXPECT_DOUBLE_EQ(eval["position_rmse_m"].get<double>(), expected["position_rmse_m"].get<double>());
+  const auto final_eval = read_json(dir_ / "eval-final-policy.json");
+  EXPECT_EQ(final_eval["policy"]["policy_version"].get<std::uint64_t>(), 20u);
+  EXPECT_DOUBLE_EQ(final_eval["position_rmse_m"].get<double>(),
+                   test_evaluation(final_).at("position_rmse_m").get<double>());
+  EXPECT_EQ(read_json(dir_ / "eval.json"), eval);
+  EXPECT_TRUE(eval.contains("trajectories_m")) << "eval.json lost the trajectories the figures need";
+}
+
+TEST_F(FinishRunTest, DeliversTheFinalPolicyWhenItValidatesBetterOrWhenAsked) {
+  ASSERT_TRUE(BestPolicyKeeper(dir_.string(), kRunId)
+                  .offer(constant_snapshot(0.0f, 12), hover_result(0.0, std::numeric_limits<double>::max())));
+  const auto eval = finish_run(dir_.string(), RunResultOptions{});
+  EXPECT_EQ(eval["policy"]["policy_version"].get<std::uint64_t>(), 20u);
+  EXPECT_EQ(policy::load_snapshot((dir_ / "best_policy.pb").string()).policy_version(), 20u)
+      << "the better final policy did not become best_policy.pb";
+  EXPECT_DOUBLE_EQ(eval["position_rmse_m"].get<double>(), test_evaluation(final_).at("position_rmse_m").get<double>());
+  // Validation and test starts differ: the same policy scores differently on them.
+  EXPECT_NE(eval["selection"]["final_policy_validation"]["position_rmse_m"].get<double>(),
+            eval["position_rmse_m"].get<double>());
+
+  ASSERT_TRUE(BestPolicyKeeper(dir_.string(), kRunId).offer(constant_snapshot(0.0f, 30), hover_result(1.0, 0.0)));
+  RunResultOptions final_only;
+  final_only.select_best = false;
+  const auto forced = finish_run(dir_.string(), final_only);
+  EXPECT_EQ(forced["policy"]["policy_version"].get<std::uint64_t>(), 20u);
+  EXPECT_EQ(forced["selection"]["policy_file"].get<std::string>(), "policy.pb");
+}
+
+TEST_F(FinishRunTest, MissingOrCorruptFinalPolicyIsAClearError) {
+  std::string bytes = test::read_bytes((dir_ / "policy.pb").string());
+  bytes.resize(bytes.size() / 3);
+  test::write_bytes((dir_ / "policy.pb").string(), bytes);
+  EXPECT_NE(test::error_of<std::exception>([&] { finish_run(dir_.string(), RunResultOptions{}); }).find("policy.pb"), std::string::npos);
+  std::filesystem::remove(dir_ / "policy.pb");
+  EXPECT_NE(test::error_of<std::exception>([&] { finish_run(dir_.string(), RunResultOptions{}); }).find("policy.pb"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir_ / "eval.json"));
+}
+
+}  // namespace
+}  // namespace l2f::evaluator
