@@ -4,7 +4,7 @@
 #   deploy/start-evaluator.sh --run-dir D [--every-steps K] [--nice N] [--domain-id X]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-run_dir="" every=200000 niceness=10 args=()
+run_dir="" every=20000 niceness=10 args=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --run-dir) run_dir="$2"; shift 2 ;;

@@ -133,6 +133,12 @@ TEST_F(Apps, BadInputEndsWithAClearError) {
                 " --error-integral " + (dir_ / "partial.json").string() + " --out " + (dir_ / "f").string()),
             1);
   EXPECT_NE(log().find("has no field"), std::string::npos) << log();
+  // The test starts must never choose the policy they test.
+  EXPECT_EQ(run(bin("l2f-evaluator") + " --finish-run " + dir_.string() + " --seed 3 --validation-seed 3"), 2);
+  EXPECT_NE(log().find("--validation-seed must differ from --seed"), std::string::npos) << log();
+  // A directory that is not a run: the error names the missing file.
+  EXPECT_EQ(run(bin("l2f-evaluator") + " --finish-run " + (dir_ / "no-run").string()), 1);
+  EXPECT_NE(log().find("config.textproto"), std::string::npos) << log();
 }
 
 }  // namespace

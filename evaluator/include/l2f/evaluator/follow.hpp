@@ -20,7 +20,7 @@ struct FollowOptions {
   // hover and a tracking benchmark); every line of evaluations.jsonl names it.
   std::string evaluator_id = "0";
   // Training steps between two evaluated versions (0: every version).
-  std::uint64_t every_steps = 100000;
+  std::uint64_t every_steps = 20000;
   // The benchmark run on each version; its environment comes from the learner's run
   // configuration, not from the evaluator's own. Its seed should be the validation seed
   // (selection.hpp) when the evaluator keeps the best policy.
