@@ -76,12 +76,11 @@ int main(int argc, char** argv) {
   app.add_flag("--final-policy-only", final_policy_only, "Finish: deliver policy.pb whatever the validation says")
       ->needs(finish_option);
   CLI11_PARSE(app, argc, argv);
-  if (validation_seed == options.seed) {
-    std::cerr << "--validation-seed must differ from --seed (the test starts must not choose the policy)\n";
-    return 2;
-  }
-
   if (!finish_run_directory.empty()) {
+    if (validation_seed == options.seed) {
+      std::cerr << "--validation-seed must differ from --seed (the test starts must not choose the policy)\n";
+      return 2;
+    }
     l2f::setup_logging("evaluator", "", log_level);
     try {
       l2f::evaluator::RunResultOptions run_options;
