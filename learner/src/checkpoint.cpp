@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <regex>
 
+#include "l2f/atomic_file.hpp"
 #include "l2f/policy.hpp"
 
 namespace l2f::learner {
@@ -385,18 +386,11 @@ std::string policy_version_reservation_path(const std::string& run_directory) {
 void write_policy_version_reservation(const std::string& run_directory, const std::string& run_id,
                                       std::uint64_t reserved_up_to) {
   const std::string path = policy_version_reservation_path(run_directory);
-  const std::string temporary = path + ".tmp";
-  {
-    File file(temporary, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC);
-    if (!file.ok()) throw CheckpointError("cannot create " + temporary + ": " + errno_text());
-    const std::string text = run_id + " " + std::to_string(reserved_up_to) + "\n";
-    file.write_all(text.data(), text.size());
-    if (::fsync(file.fd()) != 0) throw CheckpointError("cannot fsync " + temporary + ": " + errno_text());
-    file.close_checked();
+  try {
+    write_file_atomically(path, run_id + " " + std::to_string(reserved_up_to) + "\n");
+  } catch (const AtomicWriteError& e) {
+    throw CheckpointError(e.what());
   }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0)
-    throw CheckpointError("cannot rename " + temporary + " to " + path + ": " + errno_text());
-  sync_directory(path);
 }
 
 std::optional<std::uint64_t> read_policy_version_reservation(const std::string& run_directory,

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Issue 4's bar for the main job, measured: the single-process trainer (build/bin/l2f-train) and
+# then deploy/train.sh with the same config, seed and steps, one after the other on this machine,
+# and one JSON line per pair with both wall times, their ratio (bar: at most 1.25 with 1 actor x
+# 1 env) and the test survival of the service's last and delivered policies (bar: delivered
+# survival_rate >= 0.95, seed 0). Needs a build (deploy/setup.sh); takes ~90 s per pair.
+#   bench/service_bar.sh [--pairs P] [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
+#                        [--out DIR]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+pairs=1 actors=1 envs=1 steps=1000000 seed=0 config="$root/deploy/configs/paper.textproto"
+out="${TMPDIR:-/tmp}/l2f-service-bar-$$"
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --pairs) pairs="$2"; shift 2 ;;
+    --actors) actors="$2"; shift 2 ;;
+    --envs) envs="$2"; shift 2 ;;
+    --steps) steps="$2"; shift 2 ;;
+    --config) config="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
+    *) echo "service_bar.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+bin="${L2F_BIN:-$root/build/bin}"
+[[ -x "$bin/l2f-train" ]] || { echo "service_bar.sh: no $bin/l2f-train: run deploy/setup.sh first" >&2; exit 1; }
+mkdir -p "$out"
+now() { date +%s.%N; }
+for (( i = 0; i < pairs; ++i )); do
+  rm -rf "$out/train-$i" "$out/service-$i"
+  t0=$(now)
+  "$bin/l2f-train" --config "$config" --seed "$seed" --steps "$steps" --out "$out/train-$i" \
+    > "$out/train-$i.json" 2> "$out/train-$i.log"
+  t1=$(now)
+  # The whole main job after the build: its setup step finds nothing to do.
+  "$root/deploy/train.sh" --steps "$steps" --config "$config" --seed "$seed" --actors "$actors" \
+    --envs "$envs" --run-dir "$out/service-$i" > "$out/service-$i.log" 2>&1
+  t2=$(now)
+  python3 - "$t0" "$t1" "$t2" "$out/train-$i.json" "$out/service-$i/eval.json" "$actors" "$envs" <<'PY'
+import json, sys
+t0, t1, t2 = map(float, sys.argv[1:4])
+trainer = json.loads(open(sys.argv[4]).read().strip().splitlines()[-1])
+service = json.load(open(sys.argv[5]))
+last = service["selection"]["final_policy"]
+print(json.dumps({
+    "actors": int(sys.argv[6]), "envs": int(sys.argv[7]),
+    "l2f_train_wall_s": round(t1 - t0, 2), "train_sh_wall_s": round(t2 - t1, 2),
+    "wall_ratio": round((t2 - t1) / (t1 - t0), 3),
+    "l2f_train_survival_rate": trainer.get("survival_rate"),
+    "train_sh_last_policy_survival_rate": last.get("survival_rate"),
+    "train_sh_delivered_survival_rate": service.get("survival_rate"),
+    "train_sh_delivered_final_position_error_m": service.get("final_position_error_m"),
+    "train_sh_delivered_policy_version": service["policy"]["policy_version"],
+}))
+PY
+done

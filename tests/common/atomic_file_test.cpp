@@ -1,0 +1,48 @@
+// write_file_atomically: the new bytes or the old file, never a mix, and errors that name the
+// file.
+#include "l2f/atomic_file.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "../support/child_process.hpp"
+#include "../support/error_of.hpp"
+#include "../support/file_bytes.hpp"
+
+namespace l2f {
+namespace {
+
+TEST(AtomicFile, WritesReplacesAndLeavesNoTemporary) {
+  const std::string dir = test::fresh_test_directory("l2f-atomic-file-test");
+  const std::string path = dir + "/out.json";
+  write_file_atomically(path, "first");
+  EXPECT_EQ(test::read_bytes(path), "first");
+  const std::string big(3 << 20, 'x');  // more than one write() may take
+  write_file_atomically(path, big, /*durable=*/false);
+  EXPECT_EQ(test::read_bytes(path).size(), big.size());
+  write_file_atomically(path, "");
+  EXPECT_EQ(test::read_bytes(path), "");
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndNamesThePath) {
+  const std::string dir = test::fresh_test_directory("l2f-atomic-file-fail-test");
+  const std::string path = dir + "/kept.txt";
+  write_file_atomically(path, "old content");
+  // The temporary's name is taken by a directory: the write cannot start.
+  std::filesystem::create_directory(path + ".tmp");
+  const std::string error = test::error_of<AtomicWriteError>([&] { write_file_atomically(path, "new"); });
+  EXPECT_NE(error.find(path + ".tmp"), std::string::npos) << error;
+  EXPECT_EQ(test::read_bytes(path), "old content");
+  std::filesystem::remove(path + ".tmp");
+  // A folder that does not exist.
+  const std::string missing = dir + "/no/such/folder/file";
+  EXPECT_NE(test::error_of<AtomicWriteError>([&] { write_file_atomically(missing, "x"); }).find(missing),
+            std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace l2f
