@@ -58,8 +58,9 @@ else
   config="$run_dir/config.textproto"
 fi
 [[ -n "$steps" ]] && learner_args+=(--steps "$steps")
-# A domain of its own per run, so two runs on one host never meet (ports 7400 + 250 d, d <= 232).
-domain="${L2F_DOMAIN_ID:-$(( ($$ % 180) + 40 ))}"
+# A domain of its own per run, so two runs on one host never meet (ports 7400 + 250 d, d <= 232):
+# 1-99, clear of the tests' fixed domains (100-159) and l2f-bench-dds's (180, 181).
+domain="${L2F_DOMAIN_ID:-$(( ($$ % 99) + 1 ))}"
 echo "run directory: $run_dir (DDS domain $domain, $CYCLONEDDS_URI)"
 
 stopping=0 tail_pid=""
