@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# Load of many actors on one learner (ROADMAP "Load"): runs deploy/train.sh with A actors x N
+# envs, samples every process's resident memory once a second from /proc, and prints one JSON
+# line: steps, wall time, what the learner counted (sequence gaps, rejected steps), and memory:
+# the learner's resident MB at 25/50/75/100 % of the run (the replay buffer is resident from its
+# allocation on, so growth between them is anything else growing), and each actor's growth from
+# its first to its last sample. Loopback DDS like every script.
+#   bench/load.sh [--actors A] [--envs N] [--steps S] [--config F] [--out DIR]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+actors=8 envs=8 steps=1000000 config="$root/deploy/configs/paper.textproto"
+out="${TMPDIR:-/tmp}/l2f-load-$$"
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --actors) actors="$2"; shift 2 ;;
+    --envs) envs="$2"; shift 2 ;;
+    --steps) steps="$2"; shift 2 ;;
+    --config) config="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
+    *) echo "load.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+rm -rf "$out"
+mkdir -p "$out"
+samples="$out/memory.tsv"
+start=$(date +%s.%N)
+"$root/deploy/train.sh" --steps "$steps" --config "$config" --actors "$actors" --envs "$envs" \
+  --no-evaluator --run-dir "$out/run" > "$out/train.log" 2>&1 &
+train_pid=$!
+# time_s role pid resident_kB, for every process with a pid file of the run.
+while kill -0 "$train_pid" 2>/dev/null; do
+  now=$(date +%s.%N)
+  for f in "$out"/run/pids/learner.pid "$out"/run/pids/actor-*.pid; do
+    [[ -f "$f" ]] || continue
+    pid=$(cat "$f" 2>/dev/null) || continue
+    rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$pid/status" 2>/dev/null) || continue
+    [[ -n "$rss" ]] && printf '%s\t%s\t%s\t%s\n' "$now" "$(basename "$f" .pid)" "$pid" "$rss" >> "$samples"
+  done
+  sleep 1
+done
+status=0
+wait "$train_pid" || status=$?
+end=$(date +%s.%N)
+if (( status != 0 )); then
+  echo "load.sh: deploy/train.sh failed (exit $status); see $out/train.log" >&2
+  tail -n 20 "$out/train.log" >&2
+  exit 1
+fi
+python3 - "$samples" "$out/run/metrics.jsonl" "$start" "$end" "$actors" "$envs" <<'PY'
+import json, sys
+samples_path, metrics_path, start, end, actors, envs = sys.argv[1:]
+samples = {}
+for line in open(samples_path):
+    t, role, pid, kb = line.split("\t")
+    samples.setdefault(role, []).append((float(t), int(kb) / 1024))
+last = {}
+for line in open(metrics_path):
+    try:
+        j = json.loads(line)
+    except ValueError:
+        continue
+    if j.get("role") == "learner" and "values" in j:
+        last = j["values"]
+learner = samples.get("learner", [])
+fractions = {str(int(f * 100)): round(learner[min(len(learner) - 1, int(f * (len(learner) - 1)))][1], 1)
+             for f in (0.25, 0.5, 0.75, 1.0)} if learner else {}
+actor_growth = {r: round(v[-1][1] - v[0][1], 1) for r, v in sorted(samples.items()) if r.startswith("actor")}
+print(json.dumps({
+    "actors": int(actors), "envs": int(envs), "wall_s": round(float(end) - float(start), 2),
+    "steps_ingested": last.get("steps_ingested"), "sequence_gaps": last.get("sequence_gaps"),
+    "rejected_steps": last.get("rejected_steps"),
+    "learner_resident_mb": fractions,
+    "learner_resident_max_mb": round(max(mb for _, mb in learner), 1) if learner else None,
+    "actor_resident_growth_mb": actor_growth,
+    "actor_resident_max_mb": round(max((mb for r, v in samples.items() if r.startswith("actor") for _, mb in v), default=0), 1),
+}))
+PY
