@@ -102,6 +102,9 @@ fi
 # The final evaluation needs only the run directory (no DDS), so it runs while the other
 # processes stop: it validates policy.pb, picks the delivered policy and tests it.
 echo "final evaluation (FACTS section 9, 100 test episodes) ..."
+# The live evaluator stops first (it finishes an evaluation in flight, ~0.1 s), so that the kept
+# best policy cannot change after the final step has chosen and tested it.
+l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
 "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null &
 stop_pid=$!
 eval_status=0

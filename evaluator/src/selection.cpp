@@ -1,7 +1,13 @@
 // The policy a run delivers (evaluator/include/l2f/evaluator/selection.hpp).
 #include "l2f/evaluator/selection.hpp"
 
+#include <fcntl.h>
 #include <spdlog/spdlog.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <cmath>
 #include <filesystem>
@@ -48,6 +54,27 @@ std::string read_text(const std::string& path) {
 
 void write_json(const std::string& path, const nlohmann::json& j) { write_file_atomically(path, j.dump() + "\n"); }
 
+// An exclusive advisory lock (flock) on a file, held for the object's lifetime; released by the
+// kernel also when the process dies.
+class FileLock {
+ public:
+  explicit FileLock(const std::string& path) : fd_(::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)) {
+    if (fd_ < 0) throw std::runtime_error("cannot open lock file " + path + ": " + std::strerror(errno));
+    while (::flock(fd_, LOCK_EX) != 0) {
+      if (errno == EINTR) continue;
+      const std::string why = std::strerror(errno);
+      ::close(fd_);
+      throw std::runtime_error("cannot lock " + path + ": " + why);
+    }
+  }
+  ~FileLock() { ::close(fd_); }
+  FileLock(const FileLock&) = delete;
+  FileLock& operator=(const FileLock&) = delete;
+
+ private:
+  int fd_;
+};
+
 }  // namespace
 
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
@@ -64,6 +91,16 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
 
 BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id)
     : run_directory_(std::move(run_directory)), run_id_(std::move(run_id)) {
+  const FileLock lock(run_directory_ + "/best_policy.lock");
+  reload(/*report=*/true);
+  if (best_)
+    spdlog::info("continuing from the kept best policy: version {} at step {}, validation survival_rate {}",
+                 (*best_)["policy_version"].get<std::uint64_t>(), (*best_)["training_step"].get<std::uint64_t>(),
+                 (*best_)["validation"]["survival_rate"].dump());
+}
+
+void BestPolicyKeeper::reload(bool report) {
+  best_.reset();
   if (!std::filesystem::exists(record_path())) return;
   try {
     nlohmann::json record = nlohmann::json::parse(read_text(record_path()));
@@ -77,11 +114,8 @@ BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id
       throw std::runtime_error("best_policy.pb is version " + std::to_string(snapshot.policy_version()) +
                                " of run '" + snapshot.run_id() + "'");
     best_ = std::move(record);
-    spdlog::info("continuing from the kept best policy: version {} at step {}, validation survival_rate {}",
-                 (*best_)["policy_version"].get<std::uint64_t>(), (*best_)["training_step"].get<std::uint64_t>(),
-                 (*best_)["validation"]["survival_rate"].dump());
   } catch (const std::exception& e) {
-    spdlog::warn("{} is not used ({}); the next validated policy replaces it", record_path(), e.what());
+    if (report) spdlog::warn("{} is not used ({}); the next validated policy replaces it", record_path(), e.what());
   }
 }
 
@@ -94,6 +128,10 @@ bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohm
                                 run_id_ + "'");
   if (!is_hover_result(validation))
     throw std::invalid_argument("BestPolicyKeeper: the validation result is not a hover benchmark result");
+  // Several keepers may share the run directory (two hover evaluators, the live one and
+  // finish_run at the end of a run): compare against what is on disk now, under the lock.
+  const FileLock lock(run_directory_ + "/best_policy.lock");
+  reload(/*report=*/false);
   if (best_ && !better_validation(validation, (*best_)["validation"])) return false;
   nlohmann::json record = {{"run_id", run_id_},
                            {"policy_version", snapshot.policy_version()},

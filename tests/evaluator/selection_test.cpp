@@ -98,6 +98,20 @@ TEST_F(SelectionTest, KeepsOnlyImprovementsAndContinuesAfterARestart) {
   EXPECT_EQ(policy::load_snapshot(again.policy_path()).policy_version(), 5u);
 }
 
+TEST_F(SelectionTest, TwoKeepersOfOneRunCompareAgainstTheFilesOnDisk) {
+  // Both built on an empty directory (two live evaluators, or the live one and finish_run).
+  BestPolicyKeeper first(dir_.string(), kRunId), second(dir_.string(), kRunId);
+  ASSERT_TRUE(first.offer(constant_snapshot(0.1f, 1), hover_result(0.8, 0.3)));
+  EXPECT_FALSE(second.offer(constant_snapshot(0.2f, 2), hover_result(0.6, 0.1)))
+      << "a keeper replaced the better policy another keeper had saved";
+  EXPECT_EQ(policy::load_snapshot(second.policy_path()).policy_version(), 1u);
+  ASSERT_TRUE(second.best().has_value());
+  EXPECT_EQ((*second.best())["policy_version"].get<std::uint64_t>(), 1u);
+  EXPECT_TRUE(second.offer(constant_snapshot(0.3f, 3), hover_result(0.9, 0.3)));
+  EXPECT_FALSE(first.offer(constant_snapshot(0.4f, 4), hover_result(0.85, 0.1)));
+  EXPECT_EQ(read_json(dir_ / "best_policy.json")["policy_version"].get<std::uint64_t>(), 3u);
+}
+
 TEST_F(SelectionTest, FilesOfAnotherRunOrBrokenFilesAreReplacedNotTrusted) {
   {
     BestPolicyKeeper other(dir_.string(), "another-run");

@@ -38,6 +38,8 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
 // that already holds them for the same run id continues from them (a resumed run, a restarted
 // evaluator); files of another run, unreadable files, or a best_policy.pb that is not the
 // version best_policy.json names are reported (log warning) and replaced by the next offer.
+// Keepers of several processes may share a directory: each offer compares against the files
+// as they are, under an exclusive lock on best_policy.lock.
 class BestPolicyKeeper {
  public:
   BestPolicyKeeper(std::string run_directory, std::string run_id);
@@ -54,6 +56,9 @@ class BestPolicyKeeper {
   std::string record_path() const;
 
  private:
+  // Reads the record and snapshot from disk into best_ (empty when absent or not trusted).
+  void reload(bool report);
+
   std::string run_directory_, run_id_;
   std::optional<nlohmann::json> best_;
 };
