@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
-# Starts the evaluator in follow mode in the background, at the lowest CPU priority by default
-# (nice 19) so it does not slow training; every 20,000 training steps it evaluates the newest
+# Starts the evaluator in follow mode in the background, at lower CPU priority by default
+# (nice 10) so it does not slow training; every 20,000 training steps it evaluates the newest
 # policy on the validation starts and keeps the run's best (best_policy.pb).
 #   deploy/start-evaluator.sh --run-dir D [--every-steps K] [--nice N] [--domain-id X]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-run_dir="" every=20000 niceness=19 args=()
+run_dir="" every=20000 niceness=10 args=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --run-dir) run_dir="$2"; shift 2 ;;
