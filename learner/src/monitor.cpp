@@ -111,7 +111,12 @@ std::string ProcessTable::render(double now_s) const {
        << format_value(last_evaluation_, "survival_rate", "%.2f") << ", mean length "
        << format_value(last_evaluation_, "mean_episode_steps", "%.1f") << ", position rmse "
        << format_value(last_evaluation_, "position_rmse_m", "%.3f") << " m, final error "
-       << format_value(last_evaluation_, "final_position_error_m", "%.3f") << " m\n";
+       << format_value(last_evaluation_, "final_position_error_m", "%.3f") << " m";
+    // A hover evaluator that keeps the run's best validated policy says which one it is.
+    if (last_evaluation_.count("best_policy_version"))
+      os << "; best so far: version " << format_value(last_evaluation_, "best_policy_version", "%.0f") << ", survival "
+         << format_value(last_evaluation_, "best_survival_rate", "%.2f");
+    os << "\n";
   }
   return os.str();
 }

@@ -72,6 +72,10 @@ TEST(ProcessTable, KeepsNewestMetricsAndLastEvaluation) {
   EXPECT_TRUE(j["last_evaluation"]["final_position_error_m"].is_null()) << "NaN must become null in JSON";
   EXPECT_EQ(j["processes"].size(), 2u);
   EXPECT_NE(table.render(12).find("survival 0.75"), std::string::npos) << table.render(12);
+  EXPECT_EQ(table.render(12).find("best so far"), std::string::npos) << "no kept policy was reported";
+  e.values = {{"survival_rate", 0.5}, {"best_policy_version", 41.0}, {"best_survival_rate", 0.97}};
+  table.on_metrics(e, 13);
+  EXPECT_NE(table.render(13).find("best so far: version 41, survival 0.97"), std::string::npos) << table.render(13);
 }
 
 }  // namespace
