@@ -132,6 +132,14 @@ bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohm
   // finish_run at the end of a run): compare against what is on disk now, under the lock.
   const FileLock lock(run_directory_ + "/best_policy.lock");
   reload(/*report=*/false);
+  // Results on other starts (another validation seed or episode count) do not compare.
+  if (best_ && ((*best_)["validation"].value("seed", std::uint64_t{0}) != validation.value("seed", std::uint64_t{0}) ||
+                (*best_)["validation"].value("episodes", 0) != validation.value("episodes", 0))) {
+    spdlog::warn("the kept best policy (version {}) was validated on other starts ({}); version {} replaces it",
+                 (*best_)["policy_version"].get<std::uint64_t>(), (*best_)["validation"].dump(),
+                 snapshot.policy_version());
+    best_.reset();
+  }
   if (best_ && !better_validation(validation, (*best_)["validation"])) return false;
   nlohmann::json record = {{"run_id", run_id_},
                            {"policy_version", snapshot.policy_version()},

@@ -140,6 +140,25 @@ TEST_F(SelectionTest, FilesOfAnotherRunOrBrokenFilesAreReplacedNotTrusted) {
   EXPECT_TRUE(keeper.offer(constant_snapshot(0.5f, 3), hover_result(0.0, 0.9)));
 }
 
+TEST_F(SelectionTest, AKeptResultOnOtherStartsIsReplaced) {
+  BestPolicyKeeper keeper(dir_.string(), kRunId);
+  ASSERT_TRUE(keeper.offer(constant_snapshot(0.1f, 1), hover_result(1.0, 0.1)));
+  nlohmann::json other_seed = hover_result(0.2, 0.5);
+  other_seed["seed"] = 7;
+  EXPECT_TRUE(keeper.offer(constant_snapshot(0.2f, 2), other_seed)) << "compared results of other starts";
+  nlohmann::json fewer = hover_result(0.1, 0.5);
+  fewer["seed"] = 7;
+  fewer["episodes"] = 10;
+  EXPECT_TRUE(keeper.offer(constant_snapshot(0.3f, 3), fewer));
+  EXPECT_FALSE(keeper.offer(constant_snapshot(0.4f, 4), [&] {
+    nlohmann::json worse = fewer;
+    worse["survival_rate"] = 0.0;
+    worse["mean_episode_steps"] = 0.0;
+    return worse;
+  }()));
+  EXPECT_EQ(policy::load_snapshot(keeper.policy_path()).policy_version(), 3u);
+}
+
 TEST_F(SelectionTest, RejectsForeignSnapshotsAndNonHoverResults) {
   BestPolicyKeeper keeper(dir_.string(), kRunId);
   EXPECT_THROW(keeper.offer(constant_snapshot(0.1f, 1, "intruder"), hover_result(1, 0)), std::invalid_argument);

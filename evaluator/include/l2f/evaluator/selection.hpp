@@ -11,7 +11,8 @@
 //   best_policy.pb    the best validated policy snapshot so far (l2f/atomic_file.hpp writes);
 //   best_policy.json  what chose it: run id, version, training step and its validation result;
 //   eval.json         the test evaluation of the delivered policy, with a "selection" block;
-//   eval-final-policy.json  the test evaluation of the learner's last policy (policy.pb).
+//   eval-final-policy.json  the test evaluation of the learner's last policy (policy.pb);
+//   best_policy.lock  the lock file of the keepers (see BestPolicyKeeper).
 #pragma once
 
 #include <cstdint>
@@ -39,7 +40,8 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
 // evaluator); files of another run, unreadable files, or a best_policy.pb that is not the
 // version best_policy.json names are reported (log warning) and replaced by the next offer.
 // Keepers of several processes may share a directory: each offer compares against the files
-// as they are, under an exclusive lock on best_policy.lock.
+// as they are, under an exclusive lock on best_policy.lock. A kept result on other validation
+// starts (seed or episode count) does not compare and is replaced (log warning).
 class BestPolicyKeeper {
  public:
   BestPolicyKeeper(std::string run_directory, std::string run_id);
