@@ -280,7 +280,8 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
       if (td3_->actor_updates() < actor_schedule_.due(inserted_)) {
         // As l2f-train: the delayed actor update reuses the critic update's minibatch
         // (Fujimoto et al.'s TD3), which also trained better than a fresh batch there.
-        const auto stats = critic_updated ? td3_->update_actor_on_critic_batch() : td3_->update_actor(*replay_);
+        const auto stats = critic_updated && td3_->actor_may_reuse_critic_batch() ? td3_->update_actor_on_critic_batch()
+                                                                                  : td3_->update_actor(*replay_);
         actor_loss_sum_ += stats.loss;
         ++actor_loss_count_;
         updated = true;

@@ -205,7 +205,7 @@ void Trainer::step() {
     while (td3_->actor_updates() < actor_due) {
       // Reusing the batch only within this step keeps a resumed run exact (batches are not
       // checkpointed).
-      if (reuse_critic_batch_ && critic_updated)
+      if (reuse_critic_batch_ && critic_updated && td3_->actor_may_reuse_critic_batch())
         td3_->update_actor_on_critic_batch();
       else
         td3_->update_actor(*replay_);

@@ -194,6 +194,27 @@ TEST(Td3Update, CriticStepMovesTargetsByPolyakAndLowersTheLoss) {
   EXPECT_LT(last, 0.5 * first) << "critic loss, first 20 updates " << first << " vs last 20 " << last;
 }
 
+TEST(Td3Update, IndependentMinibatchesTrainEachCriticOnItsOwn) {
+  Rng rng(13);
+  const ReplayBuffer replay = synthetic_replay(2000, rng);
+  // Two identical critics (and targets) stay identical on a shared minibatch and part on
+  // minibatches of their own.
+  for (const bool independent : {false, true}) {
+    config::Td3Config config = small_config(64);
+    config.set_independent_minibatches(independent);
+    Td3 agent(config, kActorObs, kCriticObs, 14, 2);
+    agent.critic(1).parameters() = agent.critic(0).parameters();
+    agent.critic_target(1).parameters() = agent.critic_target(0).parameters();
+    for (int i = 0; i < 3; ++i) agent.update_critic(replay);
+    const float difference = (agent.critic(1).parameters() - agent.critic(0).parameters()).cwiseAbs().maxCoeff();
+    if (independent)
+      EXPECT_GT(difference, 1e-4f) << "critics trained on their own minibatches stayed equal";
+    else
+      EXPECT_EQ(difference, 0.0f) << "critics on one shared minibatch parted";
+    EXPECT_EQ(agent.actor_may_reuse_critic_batch(), !independent);
+  }
+}
+
 TEST(Td3Update, ActorStepRaisesQ1AndMovesItsTarget) {
   Rng rng(9);
   const ReplayBuffer replay = synthetic_replay(2000, rng);

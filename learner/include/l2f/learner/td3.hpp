@@ -78,6 +78,8 @@ class Td3 {
   // One actor update on a fresh minibatch: Adam step on -Q1(s, actor(s)), Polyak step of the
   // actor target.
   ActorUpdateStats update_actor(const ReplayBuffer& replay);
+  // false with td3.independent_minibatches: the actor then samples its own (update_actor).
+  bool actor_may_reuse_critic_batch() const { return !config_.independent_minibatches(); }
   // The same on the minibatch of the latest critic update, as Fujimoto et al.'s TD3 does when
   // the delayed actor update follows a critic update: saves one minibatch gather (a third of
   // the sampling). Throws std::logic_error before the first critic update.
