@@ -150,47 +150,37 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   const float total = static_cast<float>(config_.batch_size());
   const float noise_std = static_cast<float>(config_.target_policy_noise_std());
   const int obs = critic_observation_size_;
-  // Samples a minibatch share and its target noise, and computes the targets y on it.
-  const auto sample_with_targets = [&](Worker& k, Eigen::Index b) {
-    replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
-    k.noise.resize(layout::kActionSize, b);
-    k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
-    k.noise *= noise_std;
-    compute_targets(k, k.batch);
-    k.critic_input.resize(obs + layout::kActionSize, b);
-    k.critic_input.topRows(obs) = k.batch.critic_observation;
-    k.critic_input.bottomRows(layout::kActionSize) = k.batch.action;
-  };
-  // Gradient of critic i on the worker's current minibatch share.
-  const auto critic_gradient = [&](Worker& k, std::size_t i) {
-    const Matrix& q = critics_[i].forward(k.critic_input, k.critic_workspace[i]);
-    // d/dQ of the mean over the whole minibatch of (Q - y)^2.
-    k.value_gradient = q.row(0) - k.targets;
-    k.critic_loss_sum[i] = k.value_gradient.squaredNorm();
-    k.value_gradient *= 2.0f / total;
-    critics_[i].backward(k.critic_input, k.critic_workspace[i], k.value_gradient, &k.critic_gradient[i], false,
-                         nullptr);
-  };
-  if (config_.independent_minibatches()) {
-    // Each critic on a minibatch and noise of its own (the targets of both use the critic
-    // targets as they were before this update).
-    team_.run([&](int w) {
-      Worker& k = *workers_[static_cast<std::size_t>(w)];
-      k.target_sum = 0;
-      for (std::size_t i = 0; i < 2; ++i) {
-        sample_with_targets(k, share(w));
-        k.target_sum += 0.5 * k.targets.sum();
-        critic_gradient(k, i);
+  const bool minibatch_per_critic = config_.independent_minibatches();
+  team_.run([&](int w) {
+    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    const Eigen::Index b = share(w);
+    k.target_sum = 0;
+    for (std::size_t i = 0; i < 2; ++i) {
+      // Critic 0 samples the share, its target-policy noise and targets y; critic 1 trains on
+      // the same unless td3.independent_minibatches gives it its own (the reference's TD3 loop;
+      // both use the critic targets as they were before this update).
+      if (i == 0 || minibatch_per_critic) {
+        replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
+        k.noise.resize(layout::kActionSize, b);
+        k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
+        k.noise *= noise_std;
+        compute_targets(k, k.batch);
+        k.target_sum += k.targets.sum();
+        k.critic_input.resize(obs + layout::kActionSize, b);
+        k.critic_input.topRows(obs) = k.batch.critic_observation;
+        k.critic_input.bottomRows(layout::kActionSize) = k.batch.action;
       }
-    });
-  } else {
-    team_.run([&](int w) {
-      Worker& k = *workers_[static_cast<std::size_t>(w)];
-      sample_with_targets(k, share(w));
-      k.target_sum = k.targets.sum();
-      for (std::size_t i = 0; i < 2; ++i) critic_gradient(k, i);
-    });
-  }
+      const Matrix& q = critics_[i].forward(k.critic_input, k.critic_workspace[i]);
+      // d/dQ of the mean over the whole minibatch of (Q - y)^2.
+      k.value_gradient = q.row(0) - k.targets;
+      k.critic_loss_sum[i] = k.value_gradient.squaredNorm();
+      k.value_gradient *= 2.0f / total;
+      critics_[i].backward(k.critic_input, k.critic_workspace[i], k.value_gradient, &k.critic_gradient[i], false,
+                           nullptr);
+    }
+    // The mean target over the minibatches drawn.
+    if (minibatch_per_critic) k.target_sum /= 2;
+  });
   // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
   const float polyak = static_cast<float>(config_.polyak());
   team_.run([&](int w) {
