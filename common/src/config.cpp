@@ -8,8 +8,9 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <fstream>
 #include <sstream>
+
+#include "l2f/file_io.hpp"
 
 namespace l2f {
 
@@ -99,11 +100,9 @@ RunConfig parse_text(const std::string& text, const std::string& source_name) {
 }
 
 RunConfig load_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError("cannot open configuration file '" + path + "'");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  RunConfig config = parse_text(buffer.str(), "'" + path + "'");
+  const auto text = read_file(path);
+  if (!text) throw ConfigError("cannot open configuration file '" + path + "'");
+  RunConfig config = parse_text(*text, "'" + path + "'");
   validate(config);
   return config;
 }

@@ -1,4 +1,4 @@
-#include "l2f/atomic_file.hpp"
+#include "l2f/file_io.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -57,6 +57,27 @@ void write_file_atomically(const std::string& path, std::string_view bytes, bool
     throw AtomicWriteError("cannot rename " + temporary + " to " + path + ": " + why);
   }
   if (durable) sync_parent_directory(path);
+}
+
+std::optional<std::string> read_file(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return std::nullopt;
+  std::string bytes;
+  char buffer[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(fd, buffer, sizeof buffer);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const int error = errno;
+      ::close(fd);
+      errno = error;
+      return std::nullopt;
+    }
+    if (n == 0) break;
+    bytes.append(buffer, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return bytes;
 }
 
 }  // namespace l2f

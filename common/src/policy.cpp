@@ -7,10 +7,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 
-#include "l2f/atomic_file.hpp"
+#include "l2f/file_io.hpp"
 #include "l2f/environment.hpp"
 #include "l2f/quadrotor.hpp"
 
@@ -244,11 +242,9 @@ void save_snapshot(const PolicySnapshot& snapshot, const std::string& path) {
 }
 
 PolicySnapshot load_snapshot(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw SnapshotError("cannot open policy snapshot " + path + ": " + std::strerror(errno));
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  const std::string bytes = buffer.str();
+  const auto read = read_file(path);
+  if (!read) throw SnapshotError("cannot open policy snapshot " + path + ": " + std::strerror(errno));
+  const std::string& bytes = *read;
   PolicySnapshot s;
   if (bytes.empty() || !s.ParseFromString(bytes))
     throw SnapshotError("policy snapshot " + path + " is not a valid PolicySnapshot message (" +

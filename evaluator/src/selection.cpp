@@ -11,12 +11,10 @@
 
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 
-#include "l2f/atomic_file.hpp"
+#include "l2f/file_io.hpp"
 #include "l2f/config.hpp"
 #include "l2f/policy.hpp"
 
@@ -42,14 +40,6 @@ nlohmann::json summary(const nlohmann::json& result) {
                           "final_position_error_m"})
     if (result.contains(key)) s[key] = result[key];
   return s;
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot open " + path);
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
 }
 
 void write_json(const std::string& path, const nlohmann::json& j) { write_file_atomically(path, j.dump() + "\n"); }
@@ -103,7 +93,9 @@ void BestPolicyKeeper::reload(bool report) {
   best_.reset();
   if (!std::filesystem::exists(record_path())) return;
   try {
-    nlohmann::json record = nlohmann::json::parse(read_text(record_path()));
+    const auto text = read_file(record_path());
+    if (!text) throw std::runtime_error(std::string("cannot read it: ") + std::strerror(errno));
+    nlohmann::json record = nlohmann::json::parse(*text);
     const std::string recorded_run = record.value("run_id", "");
     if (recorded_run != run_id_)
       throw std::runtime_error("it belongs to run '" + recorded_run + "', not '" + run_id_ + "'");

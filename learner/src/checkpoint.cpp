@@ -11,7 +11,7 @@
 #include <filesystem>
 #include <regex>
 
-#include "l2f/atomic_file.hpp"
+#include "l2f/file_io.hpp"
 #include "l2f/policy.hpp"
 
 namespace l2f::learner {

@@ -1,6 +1,8 @@
 // write_file_atomically: the new bytes or the old file, never a mix, and errors that name the
-// file.
-#include "l2f/atomic_file.hpp"
+// file; read_file: every byte back, or nullopt with errno for a file that cannot be read.
+#include "l2f/file_io.hpp"
+
+#include <cerrno>
 
 #include <gtest/gtest.h>
 
@@ -41,6 +43,23 @@ TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndNamesThePath) {
   const std::string missing = dir + "/no/such/folder/file";
   EXPECT_NE(test::error_of<AtomicWriteError>([&] { write_file_atomically(missing, "x"); }).find(missing),
             std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(FileIo, ReadFileReturnsEveryByteOrNulloptWithErrno) {
+  const std::string dir = test::fresh_test_directory("l2f-read-file-test");
+  std::string bytes(200000, '\0');  // more than one read(), NUL bytes included
+  for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(i * 7);
+  write_file_atomically(dir + "/data.bin", bytes, /*durable=*/false);
+  const auto read = read_file(dir + "/data.bin");
+  ASSERT_TRUE(read.has_value());
+  EXPECT_EQ(*read, bytes) << "read_file of " << bytes.size() << " bytes";
+  write_file_atomically(dir + "/empty", "", /*durable=*/false);
+  EXPECT_EQ(read_file(dir + "/empty"), std::optional<std::string>(""));
+  errno = 0;
+  EXPECT_FALSE(read_file(dir + "/missing").has_value());
+  EXPECT_EQ(errno, ENOENT) << "errno after reading a missing file";
+  EXPECT_FALSE(read_file(dir).has_value()) << "a directory read as a file";
   std::filesystem::remove_all(dir);
 }
 

@@ -64,7 +64,7 @@ void verify_snapshot(const PolicySnapshot& snapshot);
 // The actor network of a snapshot (structure checked, not the checksum: call verify first).
 nn::Mlp<float> network_from_snapshot(const PolicySnapshot& snapshot);
 
-// Writes atomically and durably (l2f/atomic_file.hpp); throws SnapshotError on I/O failure.
+// Writes atomically and durably (l2f/file_io.hpp); throws SnapshotError on I/O failure.
 void save_snapshot(const PolicySnapshot& snapshot, const std::string& path);
 // Reads, parses and verifies; a missing, truncated or corrupt file throws SnapshotError.
 PolicySnapshot load_snapshot(const std::string& path);

@@ -8,7 +8,7 @@
 //   - validation: the hover protocol with seed kValidationSeed (1): 100 other starts;
 //   - test: the hover protocol with the FACTS section 9 seed 0.
 // Files in the run directory:
-//   best_policy.pb    the best validated policy snapshot so far (l2f/atomic_file.hpp writes);
+//   best_policy.pb    the best validated policy snapshot so far (l2f/file_io.hpp writes);
 //   best_policy.json  what chose it: run id, version, training step and its validation result;
 //   eval.json         the test evaluation of the delivered policy, with a "selection" block;
 //   eval-final-policy.json  the test evaluation of the learner's last policy (policy.pb);
