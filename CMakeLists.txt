@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.22)
-project(l2f VERSION 0.1.0 LANGUAGES C CXX)
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/VERSION L2F_VERSION LIMIT_COUNT 1)
+project(l2f VERSION ${L2F_VERSION} LANGUAGES C CXX)
 
 # Options (prefix L2F_, see STYLE.md "Build").
 option(L2F_NATIVE "Compile with -march=native (every speed target assumes it)" ON)

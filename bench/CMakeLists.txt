@@ -1,6 +1,6 @@
 # Benchmarks: each prints one JSON line of measured figures (never a timed test).
 add_executable(l2f-bench-sim bench_sim.cpp)
-target_link_libraries(l2f-bench-sim PRIVATE l2f::common)
+target_link_libraries(l2f-bench-sim PRIVATE l2f::common CLI11::CLI11)
 add_executable(l2f-bench-learner bench_learner.cpp)
 target_link_libraries(l2f-bench-learner PRIVATE l2f::learner CLI11::CLI11)
 add_executable(l2f-bench-dds bench_dds.cpp)

@@ -26,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "l2f/cli.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/sample.hpp"
 #include "l2f/idl/policy.hpp"
@@ -348,7 +349,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(10, 100000));
   app.add_option("--domain", options.domain_id, "DDS domain id (this and the next one are used)")
       ->check(CLI::Range(0, 200));
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
 
   std::fprintf(stderr, "transitions: one publisher, batches of %zu steps, up to %.1f s\n", kStepsPerBatch,
                options.transition_seconds);

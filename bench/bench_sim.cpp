@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "l2f/cli.hpp"
 #include "l2f/config.hpp"
 #include "l2f/environment.hpp"
 
@@ -17,13 +18,18 @@ double seconds_since(Clock::time_point start) { return std::chrono::duration<dou
 
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  CLI::App app{"l2f-bench-sim: simulator throughput on one core (raw RK4 steps and full environment steps per "
+               "second, float); prints one JSON line"};
+  std::size_t sim_steps = 20'000'000, env_steps = 10'000'000;
+  app.add_option("--sim-steps", sim_steps, "raw step() calls to time")->check(CLI::PositiveNumber);
+  app.add_option("--env-steps", env_steps, "environment steps to time")->check(CLI::PositiveNumber);
+  L2F_CLI_PARSE(app, argc, argv);
   using T = float;
   const auto params = l2f::environment_parameters<T>(l2f::config::EnvironmentConfig{});
   l2f::Rng rng(1);
 
   // Raw step(): a hovering vehicle with a small action wiggle, restarted when it drifts off.
-  const std::size_t sim_steps = 20'000'000;
   l2f::QuadrotorState<T> s;
   s.motor_throttle.fill(params.dynamics.hover_throttle());
   const l2f::Disturbance<T> d{};
@@ -44,7 +50,6 @@ int main() {
   const double sim_rate = static_cast<double>(sim_steps) / seconds_since(start);
 
   // Full environment steps with resets, as an actor runs them.
-  const std::size_t env_steps = 10'000'000;
   l2f::QuadrotorEnvironment<T> env(params);
   env.reset(rng);
   std::vector<T> observation(static_cast<std::size_t>(params.actor_observation_size()));

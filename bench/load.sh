@@ -7,7 +7,8 @@
 # its first to its last sample. Loopback DDS like every script.
 #   bench/load.sh [--actors A] [--envs N] [--steps S] [--config F] [--out DIR]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+source "$(dirname "${BASH_SOURCE[0]}")/../deploy/common.sh"
+root="$L2F_ROOT"
 actors=8 envs=8 steps=1000000 config="$root/deploy/configs/paper.textproto"
 out="${TMPDIR:-/tmp}/l2f-load-$$"
 while [[ $# -gt 0 ]]; do
@@ -17,8 +18,9 @@ while [[ $# -gt 0 ]]; do
     --steps) steps="$2"; shift 2 ;;
     --config) config="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) echo "load.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
 rm -rf "$out"

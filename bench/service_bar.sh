@@ -7,7 +7,8 @@
 #   bench/service_bar.sh [--pairs P] [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
 #                        [--out DIR]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+source "$(dirname "${BASH_SOURCE[0]}")/../deploy/common.sh"
+root="$L2F_ROOT"
 pairs=1 actors=1 envs=1 steps=1000000 seed=0 config="$root/deploy/configs/paper.textproto"
 out="${TMPDIR:-/tmp}/l2f-service-bar-$$"
 while [[ $# -gt 0 ]]; do
@@ -19,8 +20,9 @@ while [[ $# -gt 0 ]]; do
     --config) config="$2"; shift 2 ;;
     --seed) seed="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) echo "service_bar.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
 bin="${L2F_BIN:-$root/build/bin}"

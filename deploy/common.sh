@@ -7,7 +7,27 @@ if [[ -z "${CYCLONEDDS_URI:-}" ]]; then
   export CYCLONEDDS_URI="file://$L2F_ROOT/deploy/cyclonedds/loopback.xml"
 fi
 
-l2f_die() { echo "$(basename "$0"): $*" >&2; exit 2; }
+# Exit statuses of every l2f script, as of every l2f binary: 0 success, 2 a usage error (a bad
+# flag or value), 1 a runtime failure.
+l2f_usage_error() { echo "$(basename "$0"): $* (see --help)" >&2; exit 2; }
+l2f_die() { echo "$(basename "$0"): $*" >&2; exit 1; }
+
+# No script ever exits non-zero silently: a failing command that set -e would end the script on
+# is named with its file, line and status. The trap is inherited by functions and subshells (-E).
+l2f_on_error() {
+  echo "$(basename "$0"): '$3' failed with exit status $1 (${4##*/} line $2)" >&2
+}
+set -E
+trap 'l2f_on_error $? $LINENO "$BASH_COMMAND" "${BASH_SOURCE[0]}"' ERR
+
+# The comment block after the shebang of the calling script: its --help.
+l2f_help() { sed -n '2,/^[^#]/{/^#/{s/^# \{0,1\}//;p}}' "$0"; }
+# --version of every script: the project version (VERSION) and the commit of the checkout.
+l2f_version() {
+  local commit
+  commit="$(git -C "$L2F_ROOT" rev-parse --short=12 HEAD 2>/dev/null || true)"
+  echo "$(basename "$0") $(cat "$L2F_ROOT/VERSION") (commit ${commit:-unknown})"
+}
 
 # l2f_start NAME RUN_DIR COMMAND...: starts COMMAND in the background with its output in
 # RUN_DIR/logs/NAME.log and its pid in RUN_DIR/pids/NAME.pid.

@@ -15,12 +15,13 @@ while [[ $# -gt 0 ]]; do
     --first-id) first_id="$2"; shift 2 ;;
     --nice) niceness="$2"; shift 2 ;;
     --domain-id) args+=("$1" "$2"); shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) l2f_die "unknown argument '$1' (see --help)" ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
-[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
-[[ "$count" =~ ^[0-9]+$ && "$count" -ge 1 ]] || l2f_die "--count must be a positive integer, got '$count'"
+[[ -n "$run_dir" ]] || l2f_usage_error "--run-dir is required"
+[[ "$count" =~ ^[0-9]+$ && "$count" -ge 1 ]] || l2f_usage_error "--count must be a positive integer, got '$count'"
 for ((k = 0; k < count; ++k)); do
   id=$((first_id + k))
   l2f_start "actor-$id" "$run_dir" nice -n "$niceness" "$L2F_BIN/l2f-actor" --actor-id "$id" --envs "$envs" \

@@ -12,10 +12,11 @@ while [[ $# -gt 0 ]]; do
     --every-steps) every="$2"; shift 2 ;;
     --nice) niceness="$2"; shift 2 ;;
     --domain-id) args+=("$1" "$2"); shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) l2f_die "unknown argument '$1' (see --help)" ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
-[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
+[[ -n "$run_dir" ]] || l2f_usage_error "--run-dir is required"
 l2f_start evaluator "$run_dir" nice -n "$niceness" "$L2F_BIN/l2f-evaluator" --follow --run-dir "$run_dir" \
   --every-steps "$every" "${args[@]}"

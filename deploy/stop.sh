@@ -9,11 +9,12 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --run-dir) run_dir="$2"; shift 2 ;;
     --timeout) timeout="$2"; shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) l2f_die "unknown argument '$1' (see --help)" ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
-[[ -n "$run_dir" ]] || l2f_die "--run-dir is required"
+[[ -n "$run_dir" ]] || l2f_usage_error "--run-dir is required"
 [[ -d "$run_dir/pids" ]] || { echo "nothing running for $run_dir"; exit 0; }
 shopt -s nullglob
 l2f_stop_pid_files "$timeout" "$run_dir"/pids/actor-*.pid "$run_dir"/pids/evaluator.pid "$run_dir"/pids/monitor*.pid

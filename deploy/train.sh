@@ -1,22 +1,27 @@
 #!/usr/bin/env bash
 # The main job: installs and builds (deploy/setup.sh), then trains with the learner, actors and
 # evaluator as separate processes over DDS on loopback, shows progress, and leaves
-# runs/<run-id>/ with config.textproto, logs/, metrics.jsonl, policy.pb (the last policy),
+# runs/<run-id>/ with config.textproto, logs/ (setup's build log is build/setup.log),
+# curve.jsonl and curve.csv (the learning curve, the schema of l2f-train's), metrics.jsonl and
+# status.jsonl (what the metrics and status topics carried), policy.pb (the last policy),
 # best_policy.pb (the best on the evaluator's validation starts), checkpoint.pb, eval.json (the
 # delivered policy on the FACTS section 9 test starts) and eval-final-policy.json (the last
 # policy on them); see evaluator/include/l2f/evaluator/selection.hpp. Ctrl-C stops every
-# process cleanly and leaves a resumable checkpoint.
+# process cleanly and leaves a resumable checkpoint. It shows one line per phase from the first
+# second, then a progress line (steps, steps/s, elapsed, ETA, policy version, last validation
+# survival; rewritten in place on a terminal); the monitor's table is in runs/<run-id>/monitor.txt.
 #   deploy/train.sh [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
-#                   [--every-steps K] [--no-evaluator] [--final-policy-only] [--run-dir D]
+#                   [--every-steps K] [--no-evaluator] [--final-policy-only] [--run-dir D] [--table]
 # --every-steps: the live (validation) evaluation cadence in training steps, default 20000;
-# --final-policy-only: deliver policy.pb whatever the validation says.
+# --final-policy-only: deliver policy.pb whatever the validation says; --table: show the
+# monitor's table instead of the progress line.
 #   deploy/train.sh --resume runs/<run-id> [--steps S]
 # Environment: L2F_DOMAIN_ID (DDS domain, default one per run), L2F_BIN (binaries, default
 # build/bin), L2F_SKIP_SETUP=1 (no install/build step), CYCLONEDDS_URI (default loopback.xml).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/paper.textproto" resume="" every=20000
-evaluator=1 run_dir="" finish_args=()
+evaluator=1 run_dir="" finish_args=() show_table=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
@@ -29,18 +34,23 @@ while [[ $# -gt 0 ]]; do
     --no-evaluator) evaluator=0; shift ;;
     --final-policy-only) finish_args+=(--final-policy-only); shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) l2f_die "unknown argument '$1' (see --help)" ;;
+    --table) show_table=1; shift ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
 for v in actors envs seed every; do
-  [[ "${!v}" =~ ^[0-9]+$ ]] || l2f_die "--${v/every/every-steps} must be a non-negative integer, got '${!v}'"
+  [[ "${!v}" =~ ^[0-9]+$ ]] || l2f_usage_error "--${v/every/every-steps} must be a non-negative integer, got '${!v}'"
 done
-[[ -z "$steps" || "$steps" =~ ^[0-9]+$ ]] || l2f_die "--steps must be a positive integer, got '$steps'"
-(( actors >= 1 && envs >= 1 )) || l2f_die "--actors and --envs must be at least 1"
+[[ -z "$steps" || "$steps" =~ ^[0-9]+$ ]] || l2f_usage_error "--steps must be a positive integer, got '$steps'"
+(( actors >= 1 && envs >= 1 )) || l2f_usage_error "--actors and --envs must be at least 1"
 
 # L2F_SKIP_SETUP=1: use the build as it is (tests run this script from inside that build).
-[[ -n "${L2F_SKIP_SETUP:-}" ]] || "$L2F_ROOT/deploy/setup.sh" >/dev/null
+# Setup prints a line per phase (packages, configure, build with its count) and logs the rest.
+if [[ -z "${L2F_SKIP_SETUP:-}" ]]; then
+  "$L2F_ROOT/deploy/setup.sh"
+fi
 
 learner_args=()
 if [[ -n "$resume" ]]; then
@@ -61,47 +71,53 @@ fi
 # A domain of its own per run, so two runs on one host never meet (ports 7400 + 250 d, d <= 232):
 # 1-99, clear of the tests' fixed domains (100-159) and l2f-bench-dds's (180, 181).
 domain="${L2F_DOMAIN_ID:-$(( ($$ % 99) + 1 ))}"
-echo "run directory: $run_dir (DDS domain $domain, $CYCLONEDDS_URI)"
+echo "train: run directory $run_dir (DDS domain $domain, $CYCLONEDDS_URI)"
 
-stopping=0 tail_pid=""
+stopping=0
 stop_all() {
   stopping=1
-  echo "stopping (the learner writes a checkpoint) ..."
+  echo
+  echo "train: stopping (the learner writes a checkpoint) ..."
   "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
-  [[ -z "$tail_pid" ]] || kill "$tail_pid" 2>/dev/null || true
-  echo "resume with: deploy/train.sh --resume $run_dir"
+  echo "train: resume with: deploy/train.sh --resume $run_dir"
   exit 130
 }
 trap stop_all INT TERM
 
+echo "train: starting the learner, $actors actor(s) x $envs env(s)$( (( evaluator )) && echo ", the live evaluator") and the monitor"
 # Started here (not through start-learner.sh) so that this shell can wait for its exit status.
 l2f_start learner "$run_dir" "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
   --domain-id "$domain" "${learner_args[@]}"
-l2f_start monitor-json "$run_dir" sh -c "exec '$L2F_BIN/l2f-monitor' --json --domain-id $domain >> '$run_dir/metrics.jsonl'"
 "$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain"
 if (( evaluator )); then
   "$L2F_ROOT/deploy/start-evaluator.sh" --run-dir "$run_dir" --every-steps "$every" --domain-id "$domain"
 fi
-l2f_start monitor "$run_dir" "$L2F_BIN/l2f-monitor" --domain-id "$domain" --plain
-tail -n +1 -F "$run_dir/logs/monitor.log" 2>/dev/null &
-tail_pid=$!
+# The monitor records both topics into the run directory and shows the progress line (or the
+# table) on this script's output; its own log lines go to logs/monitor.log.
+monitor_view=(--progress)
+(( show_table )) && monitor_view=(--plain)
+echo "train: the monitor's table: $run_dir/monitor.txt (or build/bin/l2f-monitor --domain-id $domain)"
+"$L2F_BIN/l2f-monitor" --domain-id "$domain" --record-dir "$run_dir" --table-file "$run_dir/monitor.txt" \
+  "${monitor_view[@]}" 2>>"$run_dir/logs/monitor.log" &
+echo $! >"$run_dir/pids/monitor.pid"
 
 learner_pid="$(cat "$run_dir/pids/learner.pid")"
 status=0
 wait "$learner_pid" || status=$?
-kill "$tail_pid" 2>/dev/null || true
 rm -f "$run_dir/pids/learner.pid"
 (( stopping )) && exit 130
+# The monitor ends its progress line before anything else is printed.
+l2f_stop_pid_files 5 "$run_dir/pids/monitor.pid"
 if (( status != 0 )); then
   "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
-  echo "the learner failed (exit $status); see $run_dir/logs/learner.log" >&2
+  echo "train: the learner failed (exit $status); see $run_dir/logs/learner.log" >&2
   tail -n 20 "$run_dir/logs/learner.log" >&2 || true
   exit "$status"
 fi
 
 # The final evaluation needs only the run directory (no DDS), so it runs while the other
 # processes stop: it validates policy.pb, picks the delivered policy and tests it.
-echo "final evaluation (FACTS section 9, 100 test episodes) ..."
+echo "train: final evaluation (FACTS section 9, 100 test episodes), log $run_dir/logs/final-evaluation.log"
 # The live evaluator stops first (it finishes an evaluation in flight, ~0.1 s), so that the kept
 # best policy cannot change after the final step has chosen and tested it.
 l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
@@ -122,4 +138,4 @@ print("last policy (version %s):" % s["final_policy"]["policy_version"],
 print("delivered %s (version %s at step %s):" % (s["policy_file"], r["policy"]["policy_version"],
       r["policy"]["training_step"]), json.dumps({k: r.get(k) for k in keys}))
 PY
-echo "done: $run_dir"
+echo "train: done, $run_dir"

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 
+#include "l2f/cli.hpp"
 #include "l2f/actor/actor.hpp"
 #include "l2f/actor/dds_adapters.hpp"
 #include "l2f/config.hpp"
@@ -25,7 +26,7 @@ int main(int argc, char** argv) {
   app.add_option("--domain-id", domain_id, "DDS domain id")->check(CLI::Range(0u, 232u));
   app.add_option("--max-steps", max_steps, "stop after this many steps per environment (0: until stopped)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
 
   l2f::ShutdownSignal shutdown;
   std::atomic<bool> stop{false};

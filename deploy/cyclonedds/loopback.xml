@@ -4,7 +4,7 @@
   default; l2f's participant factory sets CYCLONEDDS_URI to this file when it is unset, so no
   process ever runs with Cyclone's built-in default of the external interface plus multicast).
   Use: CYCLONEDDS_URI=file://$PWD/deploy/cyclonedds/loopback.xml
-  Facts behind each setting: /work/shared/reference/DDS-NOTES.md.
+  Facts behind each setting: docs/reference/DDS-NOTES.md.
 -->
 <CycloneDDS xmlns="https://cdds.io/config">
   <Domain Id="any">

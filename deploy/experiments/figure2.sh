@@ -38,14 +38,15 @@ while (( $# > 0 )); do
     --error-integral-name) ei_name="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
-    *) usage >&2; exp_die "unknown argument $1" ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
 [[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ ]] ||
-  exp_die "--seeds, --steps and --jobs take positive integers"
-[[ -z "$ei_config" || "$ei_name" != error_integral ]] || exp_die "--error-integral-config needs an --error-integral-name of its own"
-[[ -z "$ei_config" || -r "$ei_config" ]] || exp_die "cannot read $ei_config"
-[[ "$ei_name" =~ ^[A-Za-z0-9_.-]+$ ]] || exp_die "--error-integral-name takes letters, digits, _ . -"
+  l2f_usage_error "--seeds, --steps and --jobs take positive integers"
+[[ -z "$ei_config" || "$ei_name" != error_integral ]] || l2f_usage_error "--error-integral-config needs an --error-integral-name of its own"
+[[ -z "$ei_config" || -r "$ei_config" ]] || l2f_die "cannot read $ei_config"
+[[ "$ei_name" =~ ^[A-Za-z0-9_.-]+$ ]] || l2f_usage_error "--error-integral-name takes letters, digits, _ . -"
 exp_need_bins l2f-train l2f-evaluator l2f-report
 
 mkdir -p "$out"
@@ -57,7 +58,7 @@ for variant in constant_reward "$ei_name"; do
   else
     cp "$ei_config" "$config"
     grep -q 'error_integral_termination: *true' "$config" ||
-      exp_die "$ei_config does not turn error-integral termination on"
+      l2f_die "$ei_config does not turn error-integral termination on"
   fi
   echo "[$variant] training $seeds policies, $jobs at a time"
   # shellcheck disable=SC2046

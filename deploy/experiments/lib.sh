@@ -1,16 +1,15 @@
 # shellcheck shell=bash
 # Shared by deploy/experiments/*.sh (sourced, not run): training the policies of a variant and
 # running benchmarks on them, with as many trainings at a time as asked.
-L2F_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
-L2F_BIN="${L2F_BIN:-$L2F_ROOT/build/bin}"
+# shellcheck source=deploy/common.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../common.sh"
 L2F_RUNS="${L2F_RUNS:-$L2F_ROOT/experiments/runs}"
 
-exp_die() { echo "$(basename "$0"): $*" >&2; exit 2; }
 
 exp_need_bins() {
   local b
   for b in "$@"; do
-    [[ -x "$L2F_BIN/$b" ]] || exp_die "$L2F_BIN/$b is missing: build first (deploy/setup.sh) or set L2F_BIN"
+    [[ -x "$L2F_BIN/$b" ]] || l2f_die "$L2F_BIN/$b is missing: build first (deploy/setup.sh) or set L2F_BIN"
   done
 }
 
@@ -23,9 +22,9 @@ exp_variant_config() {
     error_integral) cp "$paper" "$out" ;;
     constant_reward)
       sed 's/error_integral_termination: true/error_integral_termination: false/' "$paper" >"$out"
-      grep -q 'error_integral_termination: false' "$out" || exp_die "could not turn the error integral off in $paper"
+      grep -q 'error_integral_termination: false' "$out" || l2f_die "could not turn the error integral off in $paper"
       ;;
-    *) exp_die "unknown variant $name" ;;
+    *) l2f_die "unknown variant $name" ;;
   esac
 }
 
@@ -60,7 +59,7 @@ exp_train_variant() {
     wait -n || failed=$((failed + 1))
     running=$((running - 1))
   done
-  (( failed == 0 )) || exp_die "$failed training run(s) of $variant failed: see train.log in $L2F_RUNS/$variant/steps$steps"
+  (( failed == 0 )) || l2f_die "$failed training run(s) of $variant failed: see train.log in $L2F_RUNS/$variant/steps$steps"
 }
 
 # exp_seq N: 0 .. N-1

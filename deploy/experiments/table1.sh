@@ -34,18 +34,19 @@ while (( $# > 0 )); do
     --eval-seed) eval_seed="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
-    *) usage >&2; exp_die "unknown argument $1" ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
 [[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ && "$cycles" =~ ^[0-9]+$ ]] ||
-  exp_die "--seeds, --steps, --jobs and --cycles take non-negative integers"
-[[ -z "$config_file" || "$variant" != error_integral ]] || exp_die "--config needs a --name of its own"
+  l2f_usage_error "--seeds, --steps, --jobs and --cycles take non-negative integers"
+[[ -z "$config_file" || "$variant" != error_integral ]] || l2f_usage_error "--config needs a --name of its own"
 exp_need_bins l2f-train l2f-evaluator l2f-report
 
 mkdir -p "$out"
 config="$out/$variant.textproto"
 if [[ -n "$config_file" ]]; then
-  [[ -r "$config_file" ]] || exp_die "cannot read $config_file"
+  [[ -r "$config_file" ]] || l2f_die "cannot read $config_file"
   cp "$config_file" "$config"
 else
   exp_variant_config "$variant" "$config"

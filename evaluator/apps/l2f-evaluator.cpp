@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "l2f/cli.hpp"
 #include "l2f/config.hpp"
 #include "l2f/evaluator/benchmark.hpp"
 #include "l2f/evaluator/follow.hpp"
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
           ->excludes(follow_flag);
   app.add_flag("--final-policy-only", final_policy_only, "Finish: deliver policy.pb whatever the validation says")
       ->needs(finish_option);
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
   if (!finish_run_directory.empty()) {
     if (validation_seed == options.seed) {
       std::cerr << "--validation-seed must differ from --seed (the test starts must not choose the policy)\n";

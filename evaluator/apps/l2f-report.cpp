@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "l2f/cli.hpp"
 #include "l2f/evaluator/report.hpp"
 #include "l2f/log.hpp"
 
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
   table1->add_option("--baseline-normal", baseline_normal, "Baseline controller at 5.5 s per cycle");
   table1->add_option("--description", description, "Name of the evaluated policies' row")->capture_default_str();
   table1->add_option("--out", out_dir, "Output folder")->required();
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
 
   l2f::setup_logging("report", "", log_level);
   try {

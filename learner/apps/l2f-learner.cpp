@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "l2f/cli.hpp"
 #include "l2f/config.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/learner/checkpoint.hpp"
@@ -44,7 +45,7 @@ int main(int argc, char** argv) {
   app.add_option("--domain-id", domain_id, "DDS domain id (default: the config's service.domain_id)")
       ->check(CLI::Range(0, 232));
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
   if (!resume && config_path.empty()) {
     std::cerr << "--config is required unless --resume\n";
     return 2;

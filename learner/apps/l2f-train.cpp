@@ -1,5 +1,6 @@
 // l2f-train: the single-process trainer (one environment, the paper's loop, no DDS). Writes
-// DIR/policy.pb, DIR/checkpoint.pb and DIR/curve.jsonl, evaluates the final policy (FACTS.md
+// DIR/policy.pb, DIR/checkpoint.pb, DIR/curve.jsonl and DIR/curve.csv (l2f/learner/curve.hpp), shows the
+// progress line (l2f/learner/progress.hpp), evaluates the final policy (FACTS.md
 // section 9) and prints one JSON line: {"steps", "wall_s", "survival_rate",
 // "mean_episode_steps", "position_rmse_m", "final_position_error_m", ...}.
 #include <CLI/CLI.hpp>
@@ -9,15 +10,18 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "l2f/cli.hpp"
 #include "l2f/config.hpp"
 #include "l2f/learner/checkpoint.hpp"
+#include "l2f/learner/progress.hpp"
 #include "l2f/learner/trainer.hpp"
 #include "l2f/log.hpp"
 #include "l2f/shutdown.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"l2f-train: trains a quadrotor hover policy with TD3 from the constant reward in one process "
-               "(FACTS.md section 4), writes DIR/policy.pb, DIR/checkpoint.pb, DIR/curve.jsonl and prints the "
+               "(FACTS.md section 4), writes DIR/policy.pb, DIR/checkpoint.pb, DIR/curve.jsonl and DIR/curve.csv, shows a progress line "
+               "with ETA on stderr, and prints the "
                "final evaluation (FACTS.md section 9) as one JSON line"};
   std::string config_path, out_dir, resume_path, log_level = "info";
   std::uint64_t seed = 0, steps = 0, checkpoint_interval = 0;
@@ -44,7 +48,7 @@ int main(int argc, char** argv) {
   app.add_flag("--deploy-online-actor", deploy_online_actor,
                "snapshot and evaluate the online actor (default: the Polyak-averaged actor target)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off");
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
   checkpoint_interval_set = interval->count() > 0;
 
   l2f::ShutdownSignal shutdown;
@@ -82,6 +86,7 @@ int main(int argc, char** argv) {
     out.checkpoint_replay = config.service().checkpoint_replay() && !no_replay;
     out.durable_checkpoints = !no_fsync;
     out.append_curve = !resume_path.empty();
+    out.progress_in_place = l2f::learner::is_terminal(stderr);
     out.evaluate = !no_eval;
     out.stop_requested = [&shutdown] { return shutdown.requested(); };
     const auto result = l2f::learner::train(*trainer, out);

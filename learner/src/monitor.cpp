@@ -3,7 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cerrno>
+#include <cstring>
 #include <sstream>
+#include <stdexcept>
 
 namespace l2f::learner {
 namespace {
@@ -154,6 +157,81 @@ nlohmann::json to_json(const idl::Metrics& m) {
   for (const auto& [name, value] : m.values) values[name] = number_or_null(value);
   return {{"topic", "metrics"}, {"role", m.source_role}, {"id", m.source_id},
           {"time_s", m.time_s},  {"step", m.training_step}, {"values", values}};
+}
+
+namespace {
+
+double value_or_nan(const std::map<std::string, double>& m, const std::string& name) {
+  const auto it = m.find(name);
+  return it == m.end() ? std::nan("") : it->second;
+}
+
+std::uint64_t count_of(double v) { return std::isfinite(v) && v > 0 ? static_cast<std::uint64_t>(v) : 0; }
+
+}  // namespace
+
+Progress service_progress(const ProcessTable& table) {
+  Progress p;
+  p.validation_survival_rate = value_or_nan(table.last_evaluation(), "survival_rate");
+  const auto rows = table.rows();
+  const auto learner = std::find_if(rows.begin(), rows.end(), [](const ProcessRow& r) { return r.role == "learner"; });
+  if (learner == rows.end()) {
+    p.state = "waiting for the learner";
+    return p;
+  }
+  p.state = learner->lost ? "learner lost" : learner->state;
+  p.step = std::max<std::uint64_t>(learner->step, count_of(value_or_nan(learner->metrics, "steps_ingested")));
+  p.total_steps = count_of(value_or_nan(learner->metrics, "total_steps"));
+  p.steps_per_s = value_or_nan(learner->metrics, "transitions_per_s");
+  p.elapsed_s = std::max(0.0, value_or_nan(learner->metrics, "wall_s"));
+  if (!std::isfinite(p.elapsed_s)) p.elapsed_s = 0;
+  p.policy_version = static_cast<double>(learner->policy_version);
+  return p;
+}
+
+CurveRecord curve_record(const idl::Metrics& m, const ProcessTable& table) {
+  std::map<std::string, double> v(m.values.begin(), m.values.end());
+  CurveRecord r;
+  r.step = count_of(value_or_nan(v, "steps_ingested"));
+  if (r.step == 0) r.step = m.training_step;
+  r.wall_s = value_or_nan(v, "wall_s");
+  r.transitions_per_s = value_or_nan(v, "transitions_per_s");
+  r.episodes = count_of(value_or_nan(v, "episodes"));
+  r.mean_episode_steps = value_or_nan(v, "mean_episode_steps");
+  r.critic_updates = count_of(value_or_nan(v, "critic_updates"));
+  r.actor_updates = count_of(value_or_nan(v, "actor_updates"));
+  r.critic_loss = value_or_nan(v, "critic_loss");
+  r.actor_loss = value_or_nan(v, "actor_loss");
+  r.policy_version = value_or_nan(v, "policy_version");
+  r.validation_survival_rate = value_or_nan(table.last_evaluation(), "survival_rate");
+  return r;
+}
+
+namespace {
+
+std::ofstream open_append(const std::string& path) {
+  std::ofstream out(path, std::ios::app);
+  if (!out) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
+  return out;
+}
+
+}  // namespace
+
+RunRecorder::RunRecorder(const std::string& directory)
+    : metrics_(open_append(directory + "/metrics.jsonl")),
+      status_(open_append(directory + "/status.jsonl")),
+      curve_(directory, true) {}
+
+void RunRecorder::on_status(const idl::Status& status) { status_ << to_json(status).dump() << '\n' << std::flush; }
+
+void RunRecorder::on_lost(const ProcessRow& row, double now_s) {
+  status_ << nlohmann::json{{"topic", "lost"}, {"role", row.role}, {"id", row.id}, {"time_s", now_s}}.dump() << '\n'
+          << std::flush;
+}
+
+void RunRecorder::on_metrics(const idl::Metrics& metrics, const ProcessTable& table) {
+  metrics_ << to_json(metrics).dump() << '\n' << std::flush;
+  if (metrics.source_role == "learner") curve_.write(curve_record(metrics, table));
 }
 
 }  // namespace l2f::learner

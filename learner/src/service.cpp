@@ -212,6 +212,7 @@ void LearnerService::report(bool force) {
   const auto nan = std::nan("");
   std::vector<std::pair<std::string, double>> values{
       {"steps_ingested", static_cast<double>(inserted_)},
+      {"total_steps", static_cast<double>(total_steps_)},
       {"transitions_per_s", rate},
       {"critic_updates", static_cast<double>(td3_->critic_updates())},
       {"actor_updates", static_cast<double>(td3_->actor_updates())},

@@ -16,6 +16,7 @@
 
 #include "l2f/config.hpp"
 #include "l2f/learner/checkpoint.hpp"
+#include "l2f/learner/progress.hpp"
 #include "l2f/nn/mlp.hpp"
 #include "l2f/policy.hpp"
 
@@ -47,17 +48,6 @@ void assign_floats(Repeated* out, It begin, It end) {
 
 }  // namespace
 
-std::string to_json_line(const CurveRecord& r) {
-  nlohmann::json j;
-  j["step"] = r.step;
-  j["wall_s"] = std::round(r.wall_s * 1000) / 1000;
-  j["episodes"] = r.episodes;
-  j["mean_episode_steps"] = r.mean_episode_steps ? nlohmann::json(*r.mean_episode_steps) : nlohmann::json(nullptr);
-  j["critic_updates"] = r.critic_updates;
-  j["actor_updates"] = r.actor_updates;
-  return j.dump();
-}
-
 Trainer::Trainer(const TrainerOptions& options)
     : config_(options.config),
       seed_(options.seed),
@@ -78,6 +68,8 @@ Trainer::Trainer(const TrainerOptions& options)
   next_observation_.resize(observation_.size());
   episode_actions_.reserve(4 * std::size_t{config_.environment().termination().episode_step_limit()});
   started_at_s_ = now_s();
+  record_step_ = steps_;
+  record_wall_s_ = wall_s();
   start_episode();
 }
 
@@ -138,6 +130,8 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
   observation_.assign(e.actor_observation().begin(), e.actor_observation().end());
   next_observation_.resize(n_obs);
   started_at_s_ = now_s();
+  record_step_ = steps_;
+  record_wall_s_ = wall_s();
 }
 
 Trainer::~Trainer() = default;
@@ -232,6 +226,15 @@ CurveRecord Trainer::take_curve_record() {
     r.mean_episode_steps = static_cast<double>(episode_steps_since_record_) / static_cast<double>(episodes_since_record_);
   r.critic_updates = td3_->critic_updates();
   r.actor_updates = td3_->actor_updates();
+  if (r.critic_updates > 0) {
+    const auto& c = td3_->last_critic_stats();
+    r.critic_loss = 0.5 * (c.loss[0] + c.loss[1]);
+  }
+  if (r.actor_updates > 0) r.actor_loss = td3_->last_actor_stats().loss;
+  if (record_wall_s_ >= 0 && r.wall_s > record_wall_s_)
+    r.transitions_per_s = static_cast<double>(steps_ - record_step_) / (r.wall_s - record_wall_s_);
+  record_step_ = steps_;
+  record_wall_s_ = r.wall_s;
   episodes_since_record_ = 0;
   episode_steps_since_record_ = 0;
   return r;
@@ -304,52 +307,64 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
   namespace fs = std::filesystem;
   fs::create_directories(out.directory);
   const fs::path dir(out.directory);
-  const std::string curve_path = (dir / "curve.jsonl").string();
-  std::ofstream curve(curve_path, out.append_curve ? std::ios::app : std::ios::trunc);
-  if (!curve) throw std::runtime_error("cannot open " + curve_path + ": " + std::strerror(errno));
+  CurveWriter curve(out.directory, out.append_curve);
+  ProgressPrinter progress_printer(stderr, out.progress_in_place, 0);
   const CheckpointWriteOptions write_options{out.durable_checkpoints};
 
+  // The rate shown is this process's (a resumed run's earlier wall time is in elapsed only).
   const double start_wall = trainer.wall_s();
   const std::uint64_t start_step = trainer.steps();
+  double last_progress_s = now_s();
+  const auto progress_of = [&](const Trainer& t) {
+    Progress p;
+    p.step = t.steps();
+    p.total_steps = out.total_steps;
+    p.elapsed_s = t.wall_s();
+    if (p.elapsed_s > start_wall) p.steps_per_s = double(t.steps() - start_step) / (p.elapsed_s - start_wall);
+    p.state = t.steps() < t.config().td3().critic_warmup_steps() ? "warmup" : "training";
+    const auto& c = t.td3().last_critic_stats();
+    if (t.td3().critic_updates() > 0)
+      p.extra = fmt::format("critic loss {:.4g}, Q {:.4g}", 0.5 * (c.loss[0] + c.loss[1]), -t.td3().last_actor_stats().loss);
+    return p;
+  };
   spdlog::info("training to step {} from step {} ({} update workers), output in {}", out.total_steps, start_step,
                trainer.td3().workers(), out.directory);
   while (trainer.steps() < out.total_steps) {
-    // Advance to the next point where something is written or logged.
+    // Advance to the next point where something is written or logged; on a terminal the
+    // progress line is also rewritten about twice a second in between.
     std::uint64_t next = out.total_steps;
-    for (std::uint64_t interval :
-         {out.curve_interval_steps, out.checkpoint_interval_steps, out.progress_interval_steps})
+    for (std::uint64_t interval : {out.curve_interval_steps, out.checkpoint_interval_steps,
+                                   out.progress_in_place ? std::uint64_t{0} : out.progress_interval_steps})
       if (interval > 0) next = std::min(next, (trainer.steps() / interval + 1) * interval);
     // The stop request is polled every 1,000 steps: well below a second of training.
     while (trainer.steps() < next) {
       trainer.step();
-      if (out.stop_requested && trainer.steps() % 1000 == 0 && out.stop_requested()) break;
+      if (trainer.steps() % 1000 != 0) continue;
+      if (out.stop_requested && out.stop_requested()) break;
+      if (out.progress_in_place && now_s() - last_progress_s >= 0.5) {
+        progress_printer.update(progress_of(trainer), 0);
+        last_progress_s = now_s();
+      }
     }
     if (trainer.steps() < next) {
+      progress_printer.finish();
       spdlog::warn("stop requested at step {}", trainer.steps());
       break;
     }
     const std::uint64_t s = trainer.steps();
-    if (out.curve_interval_steps > 0 && s % out.curve_interval_steps == 0) {
-      curve << to_json_line(trainer.take_curve_record()) << '\n';
-      curve.flush();
-    }
-    if (out.progress_interval_steps > 0 && s % out.progress_interval_steps == 0) {
-      const double wall = trainer.wall_s();
-      const auto& c = trainer.td3().last_critic_stats();
-      spdlog::info("step {}/{} ({:.0f}%), {:.1f} s, {:.0f} steps/s, {} episodes, critic updates {} (loss {:.4g}), actor "
-                   "updates {} (Q {:.4g})",
-                   s, out.total_steps, 100.0 * double(s) / double(out.total_steps), wall,
-                   double(s - start_step) / std::max(wall - start_wall, 1e-9), trainer.episodes_finished(),
-                   trainer.td3().critic_updates(), 0.5 * (c.loss[0] + c.loss[1]), trainer.td3().actor_updates(),
-                   -trainer.td3().last_actor_stats().loss);
-    }
+    if (out.curve_interval_steps > 0 && s % out.curve_interval_steps == 0) curve.write(trainer.take_curve_record());
+    if (!out.progress_in_place && out.progress_interval_steps > 0 && s % out.progress_interval_steps == 0)
+      progress_printer.update(progress_of(trainer), 0, true);
     if (out.checkpoint_interval_steps > 0 && s % out.checkpoint_interval_steps == 0 && s < out.total_steps) {
+      progress_printer.finish();
       const std::string path =
           write_periodic_checkpoint((dir / "checkpoints").string(), s, out.checkpoints_kept, trainer.checkpoint_header(),
                                     out.checkpoint_replay ? &trainer.replay() : nullptr, write_options);
       spdlog::info("checkpoint {}", path);
     }
   }
+  progress_printer.update(progress_of(trainer), 0, true);
+  progress_printer.finish();
   TrainResult result;
   result.steps = trainer.steps();
   result.wall_s = trainer.wall_s();

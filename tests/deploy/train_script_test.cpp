@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "l2f/learner/checkpoint.hpp"
+#include "l2f/learner/curve.hpp"
 #include "l2f/policy.hpp"
 #include "../support/child_process.hpp"
 
@@ -92,7 +93,7 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   ASSERT_EQ(code, 0) << "train.sh exit code; its output:\n" << read_text(run_dir_.string() + ".log");
 
   for (const char* file : {"config.textproto", "policy.pb", "checkpoint.pb", "eval.json", "metrics.jsonl",
-                           "logs/learner.log", "logs/actor-0.log", "logs/actor-1.log", "logs/evaluator.log"})
+                           "status.jsonl", "curve.jsonl", "curve.csv", "monitor.txt", "logs/learner.log", "logs/actor-0.log", "logs/actor-1.log", "logs/evaluator.log"})
     EXPECT_TRUE(fs::exists(run_dir_ / file)) << file << " missing in " << run_dir_;
   EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << "a started process was not stopped: "
                                                     << ::testing::PrintToString(leftover_pid_files(run_dir_));
@@ -126,6 +127,33 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
     EXPECT_TRUE(sources.count(source)) << source << " never appeared in metrics.jsonl; seen "
                                        << ::testing::PrintToString(sources);
   EXPECT_EQ(learner_steps, 20000) << "steps ingested, as the learner's last metrics sample said";
+
+  // metrics.jsonl holds metrics only; heartbeats are in status.jsonl.
+  EXPECT_EQ(read_text(run_dir_ / "metrics.jsonl").find("\"topic\":\"status\""), std::string::npos);
+  EXPECT_NE(read_text(run_dir_ / "status.jsonl").find("\"topic\":\"status\""), std::string::npos);
+  // The learning curve has l2f-train's schema (l2f/learner/curve.hpp) and reaches the target.
+  {
+    std::ifstream csv(run_dir_ / "curve.csv");
+    std::string header_line, row, last_row;
+    std::getline(csv, header_line);
+    std::string expected_header;
+    for (const auto& c : l2f::learner::curve_columns()) expected_header += (expected_header.empty() ? "" : ",") + c;
+    EXPECT_EQ(header_line, expected_header);
+    int rows = 0;
+    while (std::getline(csv, row)) last_row = row, ++rows;
+    EXPECT_GT(rows, 0) << "no curve rows";
+    EXPECT_EQ(last_row.substr(0, last_row.find(',')), "20000") << "the curve's last step: " << last_row;
+    std::ifstream jsonl(run_dir_ / "curve.jsonl");
+    std::string first;
+    std::getline(jsonl, first);
+    const auto j = nlohmann::json::parse(first);
+    for (const auto& c : l2f::learner::curve_columns()) EXPECT_TRUE(j.contains(c)) << c << " missing: " << first;
+  }
+  // What the user saw: a line per phase and the progress line (plain lines: not a terminal).
+  const std::string output = read_text(run_dir_.string() + ".log");
+  for (const char* part : {"train: run directory", "train: starting the learner", "/20000 (", "steps/s", "ETA",
+                           "validation survival", "train: final evaluation", "train: done"})
+    EXPECT_NE(output.find(part), std::string::npos) << "'" << part << "' missing in the output:\n" << output;
 
   const auto snapshot = l2f::policy::load_snapshot((run_dir_ / "policy.pb").string());
   EXPECT_NO_THROW(l2f::policy::verify_snapshot(snapshot));

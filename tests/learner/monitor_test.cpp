@@ -78,5 +78,67 @@ TEST(ProcessTable, KeepsNewestMetricsAndLastEvaluation) {
   EXPECT_NE(table.render(13).find("best so far: version 41, survival 0.97"), std::string::npos) << table.render(13);
 }
 
+// The service's progress line comes from what the learner and the evaluator published.
+TEST(ServiceProgress, FromLearnerMetricsAndTheNewestEvaluation) {
+  ProcessTable table;
+  EXPECT_EQ(service_progress(table).state, "waiting for the learner");
+  auto learner = status("learner", "0", 200'000);
+  learner.state = "training";
+  learner.policy_version = 17;
+  table.on_status(learner, 1);
+  idl::Metrics m;
+  m.source_role = "learner";
+  m.source_id = "0";
+  m.training_step = 200'000;
+  m.values = {{"steps_ingested", 200'000.0}, {"total_steps", 1'000'000.0}, {"transitions_per_s", 4000.0},
+              {"wall_s", 50.0}};
+  table.on_metrics(m, 1);
+  idl::Metrics e;
+  e.source_role = "evaluator";
+  e.source_id = "0";
+  e.values = {{"survival_rate", 0.75}};
+  table.on_metrics(e, 1);
+  const Progress p = service_progress(table);
+  EXPECT_EQ(p.state, "training");
+  EXPECT_EQ(p.step, 200'000u);
+  EXPECT_EQ(p.total_steps, 1'000'000u);
+  EXPECT_DOUBLE_EQ(p.steps_per_s, 4000.0);
+  EXPECT_DOUBLE_EQ(p.elapsed_s, 50.0);
+  EXPECT_DOUBLE_EQ(p.policy_version, 17.0);
+  EXPECT_DOUBLE_EQ(p.validation_survival_rate, 0.75);
+  EXPECT_NE(format_progress(p).find("ETA 3:20"), std::string::npos) << format_progress(p);
+}
+
+// A learner metrics sample becomes a curve record with the keys l2f-train writes.
+TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
+  ProcessTable table;
+  idl::Metrics e;
+  e.source_role = "evaluator";
+  e.source_id = "0";
+  e.values = {{"survival_rate", 0.5}};
+  table.on_metrics(e, 1);
+  idl::Metrics m;
+  m.source_role = "learner";
+  m.source_id = "0";
+  m.training_step = 30'000;
+  m.values = {{"steps_ingested", 30'000.0}, {"wall_s", 12.5},       {"transitions_per_s", 2400.0},
+              {"episodes", 7.0},            {"mean_episode_steps", 88.0}, {"critic_updates", 1500.0},
+              {"actor_updates", 1.0},       {"critic_loss", 0.25},  {"actor_loss", std::nan("")},
+              {"policy_version", 3.0}};
+  table.on_metrics(m, 2);
+  const CurveRecord r = curve_record(m, table);
+  EXPECT_EQ(r.step, 30'000u);
+  EXPECT_DOUBLE_EQ(r.wall_s, 12.5);
+  EXPECT_DOUBLE_EQ(r.transitions_per_s, 2400.0);
+  EXPECT_EQ(r.episodes, 7u);
+  EXPECT_DOUBLE_EQ(r.mean_episode_steps, 88.0);
+  EXPECT_EQ(r.critic_updates, 1500u);
+  EXPECT_EQ(r.actor_updates, 1u);
+  EXPECT_DOUBLE_EQ(r.critic_loss, 0.25);
+  EXPECT_TRUE(std::isnan(r.actor_loss));
+  EXPECT_DOUBLE_EQ(r.policy_version, 3.0);
+  EXPECT_DOUBLE_EQ(r.validation_survival_rate, 0.5);
+}
+
 }  // namespace
 }  // namespace l2f::learner

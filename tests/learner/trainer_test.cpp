@@ -135,6 +135,14 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   EXPECT_GT(records[4]["critic_updates"].get<int>(), 0);
   EXPECT_TRUE(records[0]["mean_episode_steps"].is_number());
   EXPECT_TRUE(records[0].contains("wall_s"));
+  for (const auto& column : curve_columns())
+    EXPECT_TRUE(records[4].contains(column)) << column << " missing in curve.jsonl: " << records[4].dump();
+  EXPECT_TRUE(records[4]["critic_loss"].is_number()) << records[4].dump();
+  EXPECT_TRUE(records[1]["transitions_per_s"].is_number()) << records[1].dump();
+  std::ifstream csv(dir + "/curve.csv");
+  int csv_lines = 0;
+  for (std::string row; std::getline(csv, row);) ++csv_lines;
+  EXPECT_EQ(csv_lines, 6) << "curve.csv: a header and one row per record";
 }
 
 // deploy/configs/precise.textproto may differ from the paper's run only in the termination

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <fstream>
 #include <map>
 #include <string>
 #include <vector>
@@ -11,6 +12,8 @@
 
 #include "l2f/idl/metrics.hpp"
 #include "l2f/idl/status.hpp"
+#include "l2f/learner/curve.hpp"
+#include "l2f/learner/progress.hpp"
 
 namespace l2f::learner {
 
@@ -57,6 +60,32 @@ class ProcessTable {
   std::map<std::string, ProcessRow> rows_;
   std::map<std::string, double> last_evaluation_;
   std::uint64_t last_evaluation_step_ = 0;
+};
+
+// The service's progress line (l2f/learner/progress.hpp) from the table: the learner's step,
+// step target, rate, wall time and policy version, and the newest evaluation's survival rate;
+// "waiting for the learner" before the learner has been heard.
+Progress service_progress(const ProcessTable& table);
+
+// The learning-curve record of one learner metrics sample (same schema as l2f-train's,
+// l2f/learner/curve.hpp), with the newest validation survival of `table`.
+CurveRecord curve_record(const idl::Metrics& learner_metrics, const ProcessTable& table);
+
+// What a run directory keeps of the status and metrics topics (l2f-monitor --record-dir):
+// DIR/metrics.jsonl (every metrics sample), DIR/status.jsonl (heartbeats and processes lost),
+// and the learner's learning curve in DIR/curve.jsonl and DIR/curve.csv. Appends to what is
+// there (a resumed run continues its files).
+class RunRecorder {
+ public:
+  explicit RunRecorder(const std::string& directory);
+  void on_status(const idl::Status& status);
+  void on_lost(const ProcessRow& row, double now_s);
+  // `table` already holds the sample.
+  void on_metrics(const idl::Metrics& metrics, const ProcessTable& table);
+
+ private:
+  std::ofstream metrics_, status_;
+  CurveWriter curve_;
 };
 
 nlohmann::json to_json(const idl::Status& status);

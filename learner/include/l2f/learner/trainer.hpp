@@ -14,6 +14,7 @@
 #include "config.pb.h"
 #include "l2f/environment.hpp"
 #include "l2f/evaluation.hpp"
+#include "l2f/learner/curve.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
 #include "l2f/rng.hpp"
@@ -37,18 +38,6 @@ struct TrainerOptions {
   bool deploy_actor_target = true;
 };
 
-// One curve.jsonl line: state at `step` and the episodes finished since the previous line.
-struct CurveRecord {
-  std::uint64_t step = 0;
-  double wall_s = 0;
-  std::uint64_t episodes = 0;
-  // Mean length [steps] of those episodes; none when no episode finished.
-  std::optional<double> mean_episode_steps;
-  std::uint64_t critic_updates = 0;
-  std::uint64_t actor_updates = 0;
-};
-std::string to_json_line(const CurveRecord& record);
-
 class Trainer {
  public:
   // A fresh run (networks from the seed, empty replay buffer, first episode started).
@@ -65,8 +54,8 @@ class Trainer {
   void run_until(std::uint64_t total_steps, std::uint64_t curve_interval,
                  const std::function<void(const CurveRecord&)>& on_curve);
 
-  // Closes the current curve interval: the record at this step with the episodes finished since
-  // the previous call.
+  // Closes the current curve interval: the record at this step with the episodes finished and
+  // the step rate since the previous call (l2f/learner/curve.hpp).
   CurveRecord take_curve_record();
 
   std::uint64_t steps() const { return steps_; }
@@ -118,13 +107,17 @@ class Trainer {
   std::uint64_t policy_version_ = 0;
   std::uint64_t episodes_finished_ = 0;
   std::uint64_t episodes_since_record_ = 0, episode_steps_since_record_ = 0;
+  // Where the previous curve record was taken (this process's run only: the rate of a resumed
+  // run's first record starts at the resume).
+  std::uint64_t record_step_ = 0;
+  double record_wall_s_ = -1;
   double wall_before_s_ = 0;
   double started_at_s_ = 0;
 };
 
 // What l2f-train writes and when (the loop of learner/apps/l2f-train.cpp).
 struct TrainOutputs {
-  // DIR: policy.pb, checkpoint.pb, curve.jsonl, checkpoints/checkpoint-<step>.pb.
+  // DIR: policy.pb, checkpoint.pb, curve.jsonl, curve.csv, checkpoints/checkpoint-<step>.pb.
   std::string directory;
   std::uint64_t total_steps = 0;
   std::uint64_t curve_interval_steps = 10'000;
@@ -133,9 +126,11 @@ struct TrainOutputs {
   std::uint32_t checkpoints_kept = 3;
   bool checkpoint_replay = true;
   bool durable_checkpoints = true;
-  // Append to an existing curve.jsonl (a resumed run) instead of starting it afresh.
+  // Append to an existing curve.jsonl and curve.csv (a resumed run) instead of starting afresh.
   bool append_curve = false;
-  // Progress log line every this many steps (spdlog info).
+  // The progress line (l2f/learner/progress.hpp) on stderr: rewritten in place about twice a
+  // second (a terminal), else a plain line every progress_interval_steps.
+  bool progress_in_place = false;
   std::uint64_t progress_interval_steps = 100'000;
   // Polled between steps: when it returns true the run stops early, still writing the final
   // checkpoint and policy (SIGINT/SIGTERM in l2f-train). Null: never.
