@@ -31,6 +31,11 @@ find_package(nlohmann_json REQUIRED)
 add_library(l2f_options INTERFACE)
 target_compile_features(l2f_options INTERFACE cxx_std_20)
 target_compile_options(l2f_options INTERFACE -Wall -Wextra)
+# No contraction of a * b + c into one fused multiply-add: GCC contracts where it inlines, so the
+# same simulator step could round differently at two call sites (a resumed episode replayed in
+# the checkpoint loader must reach the saved state bit for bit). Eigen's GEMM kernels use FMA
+# instructions explicitly and keep them.
+target_compile_options(l2f_options INTERFACE -ffp-contract=off)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 14)
   # Known GCC 12 false positives in inlined library code: -Wmaybe-uninitialized inside
   # avx512fintrin.h when Eigen vectorizes, and -Wrestrict in std::string (GCC bug 105329).

@@ -122,6 +122,10 @@ int main(int argc, char** argv) {
         std::cout << rendered << (terminal ? "" : "\n") << std::flush;
       }
     }
+    // Stopped: the last state, however short the run (plain output's interval included).
+    const double now = l2f::idl::wall_time_s();
+    if (!table_file.empty()) l2f::write_file_atomically(table_file, table.render(now), false);
+    if (progress) progress_printer.update(l2f::learner::service_progress(table), now, true);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;
