@@ -4,7 +4,9 @@
 # line: steps, wall time, what the learner counted (sequence gaps, rejected steps), and memory:
 # the learner's resident MB at 25/50/75/100 % of the run (the replay buffer is resident from its
 # allocation on, so growth between them is anything else growing), and each actor's growth from
-# its first to its last sample. Loopback DDS like every script.
+# its first to its last sample; and the update ratio: critic updates per step at the end and the
+# largest update backlog (steps ahead of the ratio) the learner reported, which its limiter keeps
+# within td3.max_ratio_error_steps. Loopback DDS like every script.
 #   bench/load.sh [--actors A] [--envs N] [--steps S] [--config F] [--out DIR]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../deploy/common.sh"
@@ -57,6 +59,7 @@ for line in open(samples_path):
     t, role, pid, kb = line.split("\t")
     samples.setdefault(role, []).append((float(t), int(kb) / 1024))
 last = {}
+backlog_max = None
 for line in open(metrics_path):
     try:
         j = json.loads(line)
@@ -64,6 +67,8 @@ for line in open(metrics_path):
         continue
     if j.get("role") == "learner" and "values" in j:
         last = j["values"]
+        if isinstance(last.get("update_backlog"), (int, float)):
+            backlog_max = max(backlog_max or 0, last["update_backlog"])
 learner = samples.get("learner", [])
 fractions = {str(int(f * 100)): round(learner[min(len(learner) - 1, int(f * (len(learner) - 1)))][1], 1)
              for f in (0.25, 0.5, 0.75, 1.0)} if learner else {}
@@ -72,6 +77,7 @@ print(json.dumps({
     "actors": int(actors), "envs": int(envs), "wall_s": round(float(end) - float(start), 2),
     "steps_ingested": last.get("steps_ingested"), "sequence_gaps": last.get("sequence_gaps"),
     "rejected_steps": last.get("rejected_steps"),
+    "critic_updates_per_step": last.get("critic_updates_per_step"), "update_backlog_max": backlog_max,
     "learner_resident_mb": fractions,
     "learner_resident_max_mb": round(max(mb for _, mb in learner), 1) if learner else None,
     "actor_resident_growth_mb": actor_growth,

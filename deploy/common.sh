@@ -76,3 +76,30 @@ l2f_stop_pid_files() {
     rm -f "${files[$i]}"
   done
 }
+
+# DDS Security (deploy/security/README.md). L2F_SECURE names a credentials folder made by
+# deploy/security/make-credentials.sh; the scripts' --secure DIR sets it (and exports it, so
+# the start scripts one script calls inherit it). Unset: no security, as before.
+# l2f_secure_dir DIR ROLE...: DIR as an absolute path, after checking it holds the credentials
+# of every ROLE.
+l2f_secure_dir() {
+  local dir="$1" role; shift
+  [[ -d "$dir" ]] || l2f_usage_error "--secure: no credentials folder '$dir' (make one with deploy/security/make-credentials.sh --out $dir)"
+  dir="$(cd "$dir" && pwd)"
+  for role in "$@"; do
+    [[ -f "$dir/$role/security.xml" ]] || l2f_usage_error "--secure: '$dir' has no $role/security.xml (deploy/security/make-credentials.sh --out $dir)"
+  done
+  echo "$dir"
+}
+# l2f_as_role ROLE COMMAND...: runs COMMAND in place of the shell (exec, so a pid recorded
+# for it stays COMMAND's) with ROLE's credentials appended to the network configuration in
+# CYCLONEDDS_URI when L2F_SECURE is set, or unchanged otherwise.
+l2f_as_role() {
+  local role="$1"; shift
+  if [[ -n "${L2F_SECURE:-}" ]]; then
+    local dir
+    dir="$(l2f_secure_dir "$L2F_SECURE" "$role")" || exit 2
+    CYCLONEDDS_URI="$CYCLONEDDS_URI,file://$dir/$role/security.xml" exec "$@"
+  fi
+  exec "$@"
+}

@@ -34,6 +34,7 @@ while [[ $# -gt 0 ]]; do
     --no-evaluator) evaluator=0; shift ;;
     --final-policy-only) finish_args+=(--final-policy-only); shift ;;
     --run-dir) run_dir="$2"; shift 2 ;;
+    --secure) L2F_SECURE="$(l2f_secure_dir "$2" learner actor evaluator monitor)"; export L2F_SECURE; shift 2 ;;
     --table) show_table=1; shift ;;
     -h|--help) l2f_help; exit 0 ;;
     --version) l2f_version; exit 0 ;;
@@ -86,7 +87,7 @@ trap stop_all INT TERM
 
 echo "train: starting the learner, $actors actor(s) x $envs env(s)$( (( evaluator )) && echo ", the live evaluator") and the monitor"
 # Started here (not through start-learner.sh) so that this shell can wait for its exit status.
-l2f_start learner "$run_dir" "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
+l2f_start learner "$run_dir" l2f_as_role learner "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
   --domain-id "$domain" "${learner_args[@]}"
 "$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain"
 if (( evaluator )); then
@@ -97,7 +98,7 @@ fi
 monitor_view=(--progress)
 (( show_table )) && monitor_view=(--plain)
 echo "train: the monitor's table: $run_dir/monitor.txt (or build/bin/l2f-monitor --domain-id $domain)"
-"$L2F_BIN/l2f-monitor" --domain-id "$domain" --record-dir "$run_dir" --table-file "$run_dir/monitor.txt" \
+l2f_as_role monitor "$L2F_BIN/l2f-monitor" --domain-id "$domain" --record-dir "$run_dir" --table-file "$run_dir/monitor.txt" \
   "${monitor_view[@]}" 2>>"$run_dir/logs/monitor.log" &
 echo $! >"$run_dir/pids/monitor.pid"
 

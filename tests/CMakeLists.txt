@@ -5,6 +5,12 @@ find_package(GTest REQUIRED)
 
 set(L2F_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
+# One DDS participant per process with its own CYCLONEDDS_URI, for the security and partition
+# tests (tests/support/dds_probe.cpp).
+add_executable(l2f-test-dds-probe support/dds_probe.cpp)
+target_link_libraries(l2f-test-dds-probe PRIVATE l2f::common l2f::idl CLI11::CLI11)
+set_target_properties(l2f-test-dds-probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+
 function(l2f_add_test source)
   get_filename_component(folder ${source} DIRECTORY)
   get_filename_component(folder ${folder} NAME)
@@ -16,7 +22,9 @@ function(l2f_add_test source)
   target_compile_definitions(${target} PRIVATE
     L2F_TEST_DATA_DIR="${L2F_TEST_DATA_DIR}"
     L2F_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-    L2F_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+    L2F_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+    L2F_TEST_TOOL_DIR="${CMAKE_BINARY_DIR}/tests")
+  add_dependencies(${target} l2f-test-dds-probe)
   set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME ${target} COMMAND ${target} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
   set_tests_properties(${target} PROPERTIES TIMEOUT 300)

@@ -35,7 +35,11 @@ inline std::string fresh_test_directory(const std::string& prefix) {
 
 class ChildProcess {
  public:
-  ChildProcess(const std::vector<std::string>& argv, const std::string& log_path) : log_path_(log_path) {
+  // `environment`: changes to this process's environment for the child, "NAME=value" to set
+  // and "NAME" (no '=') to remove.
+  ChildProcess(const std::vector<std::string>& argv, const std::string& log_path,
+               const std::vector<std::string>& environment = {})
+      : log_path_(log_path) {
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -43,7 +47,11 @@ class ChildProcess {
     std::vector<char*> args;
     for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
-    const int rc = posix_spawn(&pid_, args[0], &actions, nullptr, args.data(), environ);
+    const std::vector<std::string> variables = child_environment(environment);
+    std::vector<char*> env;
+    for (const auto& v : variables) env.push_back(const_cast<char*>(v.c_str()));
+    env.push_back(nullptr);
+    const int rc = posix_spawn(&pid_, args[0], &actions, nullptr, args.data(), env.data());
     posix_spawn_file_actions_destroy(&actions);
     if (rc != 0) throw std::runtime_error("cannot start " + argv[0]);
   }
@@ -83,6 +91,17 @@ class ChildProcess {
   }
 
  private:
+  static std::vector<std::string> child_environment(const std::vector<std::string>& changes) {
+    std::vector<std::string> variables;
+    for (char** v = environ; *v != nullptr; ++v) variables.emplace_back(*v);
+    for (const auto& change : changes) {
+      const std::string name = change.substr(0, change.find('='));
+      std::erase_if(variables, [&](const std::string& v) { return v.compare(0, name.size() + 1, name + "=") == 0; });
+      if (change.find('=') != std::string::npos) variables.push_back(change);
+    }
+    return variables;
+  }
+
   pid_t pid_ = 0;
   std::string log_path_;
   std::optional<int> exit_code_;

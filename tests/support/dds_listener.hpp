@@ -7,6 +7,7 @@
 #include <functional>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -53,6 +54,11 @@ class DdsListener {
     std::lock_guard<std::mutex> lock(mutex_);
     return policy_versions_;
   }
+  // The newest valid policy snapshot received (empty before the first).
+  std::optional<policy::PolicySnapshot> last_policy() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return last_policy_;
+  }
   bool wait_for(const std::function<bool()>& condition, std::chrono::seconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (!condition()) {
@@ -79,7 +85,9 @@ class DdsListener {
       policy_reader_.take_each<l2f_msg_dds__PolicySnapshot_>(
           [&](const l2f_msg_dds__PolicySnapshot_& wire, const dds_sample_info_t&) {
             policy::PolicySnapshot snapshot;
-            if (!idl::from_wire(wire, snapshot)) policy_versions_.push_back(snapshot.policy_version());
+            if (idl::from_wire(wire, snapshot)) return;
+            policy_versions_.push_back(snapshot.policy_version());
+            last_policy_ = std::move(snapshot);
           });
     }
   }
@@ -91,6 +99,7 @@ class DdsListener {
   std::map<std::string, std::map<std::string, double>> metrics_;
   std::map<std::string, std::uint64_t> status_version_;
   std::vector<std::uint64_t> policy_versions_;
+  std::optional<policy::PolicySnapshot> last_policy_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };
