@@ -7,6 +7,10 @@
 //                                publisher starting to publish (conversion included) to this
 //                                process holding the decoded weights in per-layer matrices;
 //   policy_latency_loaded_p99_ms the same while two busy processes load both cores.
+// --secure DIR runs the same with DDS Security (credentials of deploy/security/make-credentials.sh
+// --out DIR): the transitions publisher as the actor role and the receiver as the learner, the
+// policy publisher as the learner and the receiver as the actor; run it with and without to get
+// the cost of security (authentication, access control, encryption of every sample).
 // Prints one JSON line on stdout; progress on stderr. Bounded in time and count; own domain ids.
 #include <poll.h>
 #include <signal.h>
@@ -22,11 +26,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <random>
 #include <thread>
 #include <vector>
 
 #include "l2f/cli.hpp"
+#include "l2f/dds/config.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/sample.hpp"
 #include "l2f/idl/policy.hpp"
@@ -53,7 +59,18 @@ struct Options {
   std::uint64_t max_transitions = 3'000'000;
   int policy_samples = 400;       // latency samples per condition (idle, loaded)
   int domain_id = 180;            // this and the next id
+  std::string secure_directory;   // DDS Security credentials; empty: none
 };
+
+// The participants this process creates from now on use `role`'s credentials of the options'
+// folder, appended to the network configuration in effect (Cyclone reads CYCLONEDDS_URI when it
+// creates a domain, so each process and domain of the benchmark sets its own before).
+void use_role(const Options& options, const char* role) {
+  static const std::string network = l2f::dds::ensure_cyclonedds_uri();
+  if (options.secure_directory.empty()) return;
+  const std::string uri = network + ",file://" + options.secure_directory + "/" + role + "/security.xml";
+  if (::setenv("CYCLONEDDS_URI", uri.c_str(), 1) != 0) std::abort();
+}
 
 // A byte pipe for pacing and "done" signals between the processes (poll() waits, no sleeping).
 class Pipe {
@@ -117,6 +134,7 @@ void fill_steps(std::uint64_t first_step, std::vector<l2f::learner::StepRecord>&
 // Publisher of the throughput run: batches until the count or time limit, then an empty batch
 // that ends the stream.
 int publish_transitions(const Options& options, const Pipe& done) {
+  use_role(options, "actor");
   dds::Participant participant(options.domain_id);
   const dds::Topic topic = idl::transitions_topic(participant);
   const dds::Writer writer(participant, topic, idl::transitions_qos());
@@ -151,6 +169,7 @@ ThroughputResult ingest_transitions(const Options& options) {
   const pid_t publisher = spawn([&] { return publish_transitions(options, done); });
   ThroughputResult result;
   {
+    use_role(options, "learner");
     dds::Participant participant(options.domain_id);
     const dds::Topic topic = idl::transitions_topic(participant);
     const dds::Reader reader(participant, topic, idl::transitions_qos());
@@ -220,6 +239,7 @@ l2f::policy::PolicySnapshot paper_actor(std::uint64_t version) {
 // Publisher of the latency runs: one version at a time, the next after the receiver confirmed
 // the previous one and a random 0.5-2.5 ms pause (so samples do not line up with any period).
 int publish_policies(const Options& options, const Pipe& received, int count) {
+  use_role(options, "learner");
   dds::Participant participant(options.domain_id + 1);
   const dds::Topic topic = idl::policy_topic(participant);
   const dds::Writer writer(participant, topic, idl::policy_qos());
@@ -296,6 +316,7 @@ LatencyResult measure_policy_latency(const Options& options) {
   LatencyResult result;
   std::vector<pid_t> loaders;
   {
+    use_role(options, "actor");
     dds::Participant participant(options.domain_id + 1);
     const dds::Topic topic = idl::policy_topic(participant);
     const dds::Reader reader(participant, topic, idl::policy_qos());
@@ -348,8 +369,19 @@ int main(int argc, char** argv) {
   app.add_option("--policy-samples", options.policy_samples, "latency samples per condition (idle, loaded)")
       ->check(CLI::Range(10, 100000));
   app.add_option("--domain", options.domain_id, "DDS domain id (this and the next one are used)")
-      ->check(CLI::Range(0, 200));
+      ->check(CLI::Range(0, 229));
+  app.add_option("--secure", options.secure_directory,
+                 "DDS Security credentials folder (deploy/security/make-credentials.sh --out DIR)")
+      ->check(CLI::ExistingDirectory);
   L2F_CLI_PARSE(app, argc, argv);
+  if (!options.secure_directory.empty()) {
+    options.secure_directory = std::filesystem::absolute(options.secure_directory).lexically_normal().string();
+    for (const char* role : {"actor", "learner"})
+      if (!std::filesystem::is_regular_file(options.secure_directory + "/" + role + "/security.xml")) {
+        std::fprintf(stderr, "--secure: %s has no %s/security.xml\n", options.secure_directory.c_str(), role);
+        return 2;
+      }
+  }
 
   std::fprintf(stderr, "transitions: one publisher, batches of %zu steps, up to %.1f s\n", kStepsPerBatch,
                options.transition_seconds);
@@ -366,9 +398,9 @@ int main(int argc, char** argv) {
                percentile(latency.idle_ms, 1.0), percentile(latency.loaded_ms, 1.0));
 
   std::printf(
-      "{\"transitions_per_s\": %.0f, \"policy_latency_p50_ms\": %.4f, \"policy_latency_p99_ms\": %.4f, "
-      "\"policy_latency_loaded_p99_ms\": %.4f}\n",
-      throughput.transitions_per_s, percentile(latency.idle_ms, 0.5), percentile(latency.idle_ms, 0.99),
+      "{\"secure\": %s, \"transitions_per_s\": %.0f, \"policy_latency_p50_ms\": %.4f, "
+      "\"policy_latency_p99_ms\": %.4f, \"policy_latency_loaded_p99_ms\": %.4f}\n",
+      options.secure_directory.empty() ? "false" : "true", throughput.transitions_per_s, percentile(latency.idle_ms, 0.5), percentile(latency.idle_ms, 0.99),
       percentile(latency.loaded_ms, 0.99));
   return throughput.gaps == 0 && throughput.rejected == 0 && latency.rejected == 0 ? 0 : 1;
 }
