@@ -6,18 +6,21 @@
 # allocation on, so growth between them is anything else growing), and each actor's growth from
 # its first to its last sample; and the update ratio: critic updates per step at the end and the
 # largest update backlog (steps ahead of the ratio) the learner reported, which its limiter keeps
-# within td3.max_ratio_error_steps. Loopback DDS like every script.
-#   bench/load.sh [--actors A] [--envs N] [--steps S] [--config F] [--out DIR]
+# within service.max_ratio_error_steps. Loopback DDS like every script.
+#   bench/load.sh [--actors A] [--envs N] [--steps S] [--seconds T] [--config F] [--out DIR]
+# --seconds T: stop the run after T seconds (deploy/train.sh's SIGTERM path: every process stops,
+# the learner checkpoints; no final evaluation) instead of at the step target.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../deploy/common.sh"
 root="$L2F_ROOT"
-actors=8 envs=8 steps=1000000 config="$root/deploy/configs/paper.textproto"
+actors=8 envs=8 steps=1000000 seconds="" config="$root/deploy/configs/paper.textproto"
 out="${TMPDIR:-/tmp}/l2f-load-$$"
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
     --envs) envs="$2"; shift 2 ;;
     --steps) steps="$2"; shift 2 ;;
+    --seconds) seconds="$2"; shift 2 ;;
     --config) config="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) l2f_help; exit 0 ;;
@@ -32,6 +35,7 @@ start=$(date +%s.%N)
 "$root/deploy/train.sh" --steps "$steps" --config "$config" --actors "$actors" --envs "$envs" \
   --no-evaluator --run-dir "$out/run" > "$out/train.log" 2>&1 &
 train_pid=$!
+stop_requested=0
 # time_s role pid resident_kB, for every process with a pid file of the run.
 while kill -0 "$train_pid" 2>/dev/null; do
   now=$(date +%s.%N)
@@ -41,11 +45,18 @@ while kill -0 "$train_pid" 2>/dev/null; do
     rss=$(awk '/^VmRSS:/ {print $2}' "/proc/$pid/status" 2>/dev/null) || continue
     [[ -n "$rss" ]] && printf '%s\t%s\t%s\t%s\n' "$now" "$(basename "$f" .pid)" "$pid" "$rss" >> "$samples"
   done
+  if [[ -n "$seconds" ]] && (( stop_requested == 0 )) &&
+     awk -v a="$now" -v b="$start" -v t="$seconds" 'BEGIN { exit !(a - b >= t) }'; then
+    kill -TERM "$train_pid" 2>/dev/null || true
+    stop_requested=1
+  fi
   sleep 1
 done
 status=0
 wait "$train_pid" || status=$?
 end=$(date +%s.%N)
+# Stopped on request: train.sh reports the interruption with 130.
+(( stop_requested && status == 130 )) && status=0
 if (( status != 0 )); then
   echo "load.sh: deploy/train.sh failed (exit $status); see $out/train.log" >&2
   tail -n 20 "$out/train.log" >&2

@@ -30,12 +30,15 @@
 #include <vector>
 
 #include "../support/child_process.hpp"
+#include "../support/file_bytes.hpp"
 
 namespace l2f {
 namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
+
+std::string text_of(const fs::path& path) { return test::read_bytes(path.string()); }
 
 // This test's own DDS domain (every test has one, so ctest -j runs never meet).
 constexpr int kDomain = 213;
@@ -48,13 +51,6 @@ constexpr auto kLease = 10s;
 // tests/data/configs/small.textproto's service.transitions_per_batch.
 constexpr double kStepsPerBatch = 32;
 
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // Runs `ip ARGS...` to its end; returns the exit code and leaves its output in `output`.
 int ip(const std::vector<std::string>& args, std::string* output = nullptr) {
   std::vector<std::string> argv{"/usr/sbin/ip"};
@@ -62,7 +58,7 @@ int ip(const std::vector<std::string>& args, std::string* output = nullptr) {
   const fs::path log = fs::temp_directory_path() / ("l2f-partition-ip-" + std::to_string(::getpid()) + ".log");
   test::ChildProcess child(argv, log.string());
   const auto code = child.wait(20s);
-  if (output) *output = read_text(log);
+  if (output) *output = text_of(log);
   fs::remove(log);
   return code.value_or(-1);
 }

@@ -15,13 +15,12 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "../support/child_process.hpp"
+#include "../support/file_bytes.hpp"
 #include "../support/dds_listener.hpp"
 #include "l2f/policy.hpp"
 
@@ -31,6 +30,8 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
+std::string text_of(const fs::path& path) { return test::read_bytes(path.string()); }
+
 // This test's own DDS domains (at most 230: Cyclone 0.10.2 refuses secured domains above it).
 constexpr int kRogueDomain = 210;
 constexpr int kPermissionsDomain = 211;
@@ -39,13 +40,6 @@ constexpr int kRunDomain = 212;
 constexpr std::uint64_t kUnauthenticatedVersion = 1'000'000;
 constexpr std::uint64_t kForeignVersion = 1'000'001;
 constexpr std::uint64_t kControlVersion = 2'000'000;
-
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::string loopback_uri() { return "file://" + std::string(L2F_SOURCE_DIR) + "/deploy/cyclonedds/loopback.xml"; }
 
@@ -61,10 +55,10 @@ class Security : public ::testing::Test {
   static void SetUpTestSuite() {
     root_ = test::fresh_test_directory("l2f-security-test");
     const std::string script = std::string(L2F_SOURCE_DIR) + "/deploy/security/make-credentials.sh";
-    ASSERT_EQ(run({"/bin/bash", script, "--out", root_ + "/creds"}, root_ + "/creds.log"), 0) << read_text(root_ + "/creds.log");
+    ASSERT_EQ(run({"/bin/bash", script, "--out", root_ + "/creds"}, root_ + "/creds.log"), 0) << text_of(root_ + "/creds.log");
     // Another deployment: its certificates come from a CA the first one never trusted.
     ASSERT_EQ(run({"/bin/bash", script, "--out", root_ + "/foreign", "--roles", "learner"}, root_ + "/foreign.log"), 0)
-        << read_text(root_ + "/foreign.log");
+        << text_of(root_ + "/foreign.log");
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
 
@@ -79,7 +73,7 @@ class Security : public ::testing::Test {
     args.insert(args.begin(), std::string(L2F_TEST_TOOL_DIR) + "/l2f-test-dds-probe");
     const fs::path log = root_ + "/probe-" + name + ".log";
     const int code = run(args, log, {"CYCLONEDDS_URI=" + probe_uri});
-    const std::string text = read_text(log);
+    const std::string text = text_of(log);
     EXPECT_EQ(code, 0) << "probe " << name << " failed:\n" << text;
     const auto line = text.rfind("\n{");
     const auto json = nlohmann::json::parse(line == std::string::npos ? text : text.substr(line + 1), nullptr, false);
@@ -188,21 +182,21 @@ TEST_F(Security, ActorCredentialsCannotPublishAPolicy) {
   const fs::path tampered = root_ + "/tampered";
   fs::remove_all(tampered);
   fs::copy(root_ + "/creds/actor", tampered);
-  std::string permissions = read_text(tampered / "permissions.xml");
+  std::string permissions = text_of(tampered / "permissions.xml");
   const std::string grant = "<publish><topics>";
   ASSERT_NE(permissions.find(grant), std::string::npos) << permissions;
   permissions.replace(permissions.find(grant), grant.size(), grant + "<topic>rt/l2f/policy</topic>");
-  std::ofstream(tampered / "permissions.xml") << permissions;
+  test::write_bytes((tampered / "permissions.xml").string(), permissions);
   ASSERT_EQ(run({"/usr/bin/openssl", "smime", "-sign", "-text", "-in", (tampered / "permissions.xml").string(), "-out",
                  (tampered / "permissions.p7s").string(), "-signer", (tampered / "identity.pem").string(), "-inkey",
                  (tampered / "identity.key").string()},
                 tampered / "sign.log"),
             0)
-      << read_text(tampered / "sign.log");
-  std::string security = read_text(tampered / "security.xml");
+      << text_of(tampered / "sign.log");
+  std::string security = text_of(tampered / "security.xml");
   for (std::size_t at; (at = security.find(root_ + "/creds/actor/")) != std::string::npos;)
     security.replace(at, (root_ + "/creds/actor/").size(), tampered.string() + "/");
-  std::ofstream(tampered / "security.xml") << security;
+  test::write_bytes((tampered / "security.xml").string(), security);
   const auto j = probe("tampered", loopback_uri() + ",file://" + (tampered / "security.xml").string(),
                        {"--domain", std::to_string(kPermissionsDomain), "--create-writer", "policy"});
   EXPECT_TRUE(j.contains("participant_rc")) << "a self-signed permissions document was accepted: " << j.dump();
@@ -226,17 +220,17 @@ TEST_F(Security, AuthorizedRunStartedWithSecureTrains) {
                  "--domain-id", domain, "--secure", creds},
                 dir + "/start-learner.log", script_environment),
             0)
-      << read_text(dir + "/start-learner.log");
+      << text_of(dir + "/start-learner.log");
   ASSERT_EQ(run({"/bin/bash", deploy + "start-actors.sh", "--run-dir", run_dir, "--count", "2", "--envs", "2", "--domain-id",
                  domain, "--secure", creds},
                 dir + "/start-actors.log", script_environment),
             0)
-      << read_text(dir + "/start-actors.log");
+      << text_of(dir + "/start-actors.log");
   ASSERT_EQ(run({"/bin/bash", deploy + "start-evaluator.sh", "--run-dir", run_dir, "--every-steps", "4000", "--domain-id",
                  domain, "--secure", creds},
                 dir + "/start-evaluator.log", script_environment),
             0)
-      << read_text(dir + "/start-evaluator.log");
+      << text_of(dir + "/start-evaluator.log");
   const auto stop = [&] {
     return run({"/bin/bash", deploy + "stop.sh", "--run-dir", run_dir}, dir + "/stop.log", script_environment);
   };
@@ -254,14 +248,14 @@ TEST_F(Security, AuthorizedRunStartedWithSecureTrains) {
   const bool evaluated = listener.wait_for([&] { return listener.metric("evaluator", "0", "survival_rate") >= 0; }, 120s);
   const double gaps = listener.metric("learner", "0", "sequence_gaps");
   const double rejected = listener.metric("learner", "0", "rejected_steps");
-  EXPECT_EQ(stop(), 0) << read_text(dir + "/stop.log");
+  EXPECT_EQ(stop(), 0) << text_of(dir + "/stop.log");
   ASSERT_TRUE(trained) << "steps_ingested " << listener.metric("learner", "0", "steps_ingested") << ", critic_updates "
                        << listener.metric("learner", "0", "critic_updates") << ", actor versions "
                        << listener.status_policy_version("actor", "0") << " and "
                        << listener.status_policy_version("actor", "1") << "; learner log:\n"
-                       << read_text(run_dir + "/logs/learner.log") << "\nactor log:\n"
-                       << read_text(run_dir + "/logs/actor-0.log");
-  EXPECT_TRUE(evaluated) << "no evaluation published; evaluator log:\n" << read_text(run_dir + "/logs/evaluator.log");
+                       << text_of(run_dir + "/logs/learner.log") << "\nactor log:\n"
+                       << text_of(run_dir + "/logs/actor-0.log");
+  EXPECT_TRUE(evaluated) << "no evaluation published; evaluator log:\n" << text_of(run_dir + "/logs/evaluator.log");
   EXPECT_EQ(gaps, 0) << "sequence gaps in the secured transitions";
   EXPECT_EQ(rejected, 0) << "steps rejected by the learner";
   EXPECT_EQ(outsider.value("samples", -1), 0) << "a participant without credentials heard the run: " << outsider.dump();
@@ -285,15 +279,15 @@ TEST_F(Security, StartScriptsRefuseAFolderWithoutTheRolesCredentials) {
     EXPECT_EQ(run({"/bin/bash", deploy + script, "--run-dir", (partial / "run").string(), "--secure", partial.string()},
                   log, environment),
               2)
-        << read_text(log);
-    EXPECT_NE(read_text(log).find("make-credentials.sh"), std::string::npos) << read_text(log);
+        << text_of(log);
+    EXPECT_NE(text_of(log).find("make-credentials.sh"), std::string::npos) << text_of(log);
   }
   const fs::path missing_log = partial / "missing.log";
   EXPECT_EQ(run({"/bin/bash", deploy + "start-actors.sh", "--run-dir", (partial / "run").string(), "--secure",
                  root_ + "/no-such-folder"},
                 missing_log, environment),
             2)
-      << read_text(missing_log);
+      << text_of(missing_log);
   EXPECT_FALSE(fs::exists(partial / "run" / "pids")) << "a process was started without its credentials";
 }
 
