@@ -11,6 +11,7 @@
 # (deploy/start-*.sh --secure DIR do exactly that). Keys are written mode 0600; DIR/ca/*.key
 # are the deployment's root of trust: keep them off the hosts that run processes.
 set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/../common.sh"
 out="" roles="learner actor evaluator monitor follower" organization="l2f" days=365 domains="0-230"
 protection="encrypt"
 while [[ $# -gt 0 ]]; do
@@ -21,13 +22,14 @@ while [[ $# -gt 0 ]]; do
     --days) days="$2"; shift 2 ;;
     --domains) domains="$2"; shift 2 ;;
     --protection) protection="$2"; shift 2 ;;
-    -h|--help) sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 0 ;;
-    *) echo "make-credentials.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+    -h|--help) l2f_help; exit 0 ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
-die() { echo "make-credentials.sh: $*" >&2; exit 2; }
+die() { l2f_usage_error "$@"; }
 [[ -n "$out" ]] || die "--out is required"
-command -v openssl >/dev/null || die "openssl is not installed (Debian: apt-get install openssl)"
+command -v openssl >/dev/null || l2f_die "openssl is not installed (Debian: apt-get install openssl)"
 [[ "$days" =~ ^[0-9]+$ && "$days" -ge 1 ]] || die "--days must be a positive integer, got '$days'"
 [[ "$domains" =~ ^([0-9]+)-([0-9]+)$ ]] || die "--domains must be MIN-MAX, got '$domains'"
 domain_min="${BASH_REMATCH[1]}" domain_max="${BASH_REMATCH[2]}"

@@ -18,6 +18,7 @@
 #include <string>
 #include <thread>
 
+#include "l2f/cli.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/error.hpp"
 #include "l2f/dds/sample.hpp"
@@ -87,7 +88,7 @@ int main(int argc, char** argv) {
   mode->add_option("--listen", listen, "topic to count samples of");
   mode->require_option(1);
   app.add_option("--policy-version", policy_version, "version the published snapshot carries");
-  CLI11_PARSE(app, argc, argv);
+  L2F_CLI_PARSE(app, argc, argv);
 
   std::unique_ptr<dds::Participant> participant;
   try {
