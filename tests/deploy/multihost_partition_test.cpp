@@ -218,8 +218,11 @@ TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePoli
   const std::string run_dir = dir + "/run";
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);
+  // A step target far above what the test needs (about 100,000 steps) but reached in minutes:
+  // should this process be killed before it stops them, the learner finishes and its actors
+  // stop with it.
   test::ChildProcess learner(hosts.in(true, {test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir,
-                                             "--steps", "100000000", "--domain-id", domain, "--workers", "1"}),
+                                             "--steps", "3000000", "--domain-id", domain, "--workers", "1"}),
                              dir + "/learner.log", hosts.environment(true));
   test::ChildProcess monitor(hosts.in(true, {test::binary("l2f-monitor"), "--json", "--domain-id", domain}),
                              dir + "/monitor.jsonl", hosts.environment(true));
