@@ -12,9 +12,11 @@
 # survival; rewritten in place on a terminal); the monitor's table is in runs/<run-id>/monitor.txt.
 #   deploy/train.sh [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
 #                   [--every-steps K] [--no-evaluator] [--final-policy-only] [--run-dir D] [--table]
+#                   [--secure DIR]
 # --every-steps: the live (validation) evaluation cadence in training steps, default 20000;
 # --final-policy-only: deliver policy.pb whatever the validation says; --table: show the
-# monitor's table instead of the progress line.
+# monitor's table instead of the progress line; --secure DIR: DDS Security with the credentials of
+# deploy/security/make-credentials.sh --out DIR (each process with its role's).
 #   deploy/train.sh --resume runs/<run-id> [--steps S]
 # Environment: L2F_DOMAIN_ID (DDS domain, default one per run), L2F_BIN (binaries, default
 # build/bin), L2F_SKIP_SETUP=1 (no install/build step), CYCLONEDDS_URI (default loopback.xml).
