@@ -99,6 +99,24 @@ RunConfig parse_text(const std::string& text, const std::string& source_name) {
   return config;
 }
 
+DynamicsConfig load_airframe_file(const std::string& path) {
+  const auto text = read_file(path);
+  if (!text) throw ConfigError("cannot open airframe file '" + path + "'");
+  DynamicsConfig dynamics;
+  google::protobuf::TextFormat::Parser parser;
+  ErrorCollector errors;
+  parser.RecordErrorsTo(&errors);
+  if (!parser.ParseFromString(*text, &dynamics)) {
+    const std::string field = field_before(*text, errors.first_line(), errors.first_column());
+    throw ConfigError("cannot parse airframe file '" + path + "': " + errors.text() +
+                      (field.empty() ? "" : "(field '" + field + "')"));
+  }
+  EnvironmentConfig environment;
+  *environment.mutable_dynamics() = dynamics;
+  validate(environment, "airframe '" + path + "'");
+  return dynamics;
+}
+
 RunConfig load_file(const std::string& path) {
   const auto text = read_file(path);
   if (!text) throw ConfigError("cannot open configuration file '" + path + "'");
@@ -121,10 +139,37 @@ void validate(const EnvironmentConfig& e, const std::string& prefix) {
   c.positive("inertia_yy_kgm2", d.inertia_yy_kgm2());
   c.positive("inertia_zz_kgm2", d.inertia_zz_kgm2());
   c.positive("motor_time_constant_s", d.motor_time_constant_s());
+  if (d.has_motor_falling_time_constant_s())
+    c.positive("motor_falling_time_constant_s", d.motor_falling_time_constant_s());
   c.positive("dt_s", d.dt_s());
   // Four rotors must be able to lift the vehicle, or no hover throttle exists.
   if (d.thrust_c0_n() + d.thrust_c1_n() + d.thrust_c2_n() < d.mass_kg() * d.gravity_mps2() / 4)
     c.fail("thrust_c2_n", d.thrust_c2_n(), "large enough for full throttle to lift mass_kg");
+  {
+    const auto& r = e.dynamics_randomization();
+    Checker rc{prefix + ".dynamics_randomization"};
+    const auto range = [&rc](const char* min_name, double lo, const char* max_name, double hi) {
+      rc.positive(min_name, lo);
+      rc.positive(max_name, hi);
+      if (hi < lo) rc.fail(max_name, hi, ">= its _min");
+    };
+    range("mass_scale_min", r.mass_scale_min(), "mass_scale_max", r.mass_scale_max());
+    range("thrust_scale_min", r.thrust_scale_min(), "thrust_scale_max", r.thrust_scale_max());
+    range("motor_rising_time_constant_scale_min", r.motor_rising_time_constant_scale_min(),
+          "motor_rising_time_constant_scale_max", r.motor_rising_time_constant_scale_max());
+    range("motor_falling_time_constant_scale_min", r.motor_falling_time_constant_scale_min(),
+          "motor_falling_time_constant_scale_max", r.motor_falling_time_constant_scale_max());
+    range("inertia_scale_min", r.inertia_scale_min(), "inertia_scale_max", r.inertia_scale_max());
+    if (r.has_initial_throttle_min() != r.has_initial_throttle_max())
+      rc.fail(r.has_initial_throttle_min() ? "initial_throttle_max" : "initial_throttle_min", 0,
+              "set together with the other end of the range");
+    if (r.has_initial_throttle_min()) {
+      rc.in_closed("initial_throttle_min", r.initial_throttle_min(), 0, 1, "in [0, 1]");
+      rc.in_closed("initial_throttle_max", r.initial_throttle_max(), 0, 1, "in [0, 1]");
+      if (r.initial_throttle_max() < r.initial_throttle_min())
+        rc.fail("initial_throttle_max", r.initial_throttle_max(), ">= initial_throttle_min");
+    }
+  }
   Checker dist{prefix + ".disturbance"};
   dist.non_negative("force_std_n", e.disturbance().force_std_n());
   dist.non_negative("torque_xy_std_nm", e.disturbance().torque_xy_std_nm());
@@ -169,6 +214,11 @@ void validate(const RunConfig& config) {
     if (net->hidden_width() < 1 || net->hidden_width() > 4096) nc.fail("hidden_width", net->hidden_width(), "in [1, 4096]");
   }
   c.positive("learning_rate", t.learning_rate());
+  if (!(t.final_learning_rate_fraction() > 0 && t.final_learning_rate_fraction() <= 1))
+    c.fail("final_learning_rate_fraction", t.final_learning_rate_fraction(), "in (0, 1]");
+  if (t.learning_rate_decay_end_steps() <= t.learning_rate_decay_start_steps())
+    c.fail("learning_rate_decay_end_steps", static_cast<double>(t.learning_rate_decay_end_steps()),
+           "> learning_rate_decay_start_steps");
   if (!(t.adam_beta1() >= 0 && t.adam_beta1() < 1)) c.fail("adam_beta1", t.adam_beta1(), "in [0, 1)");
   if (!(t.adam_beta2() >= 0 && t.adam_beta2() < 1)) c.fail("adam_beta2", t.adam_beta2(), "in [0, 1)");
   c.positive("adam_epsilon", t.adam_epsilon());
@@ -274,7 +324,8 @@ EnvironmentParameters<T> environment_parameters(const config::EnvironmentConfig&
   if (d.has_inertia_yy_kgm2()) q.inertia_kgm2[1] = T(d.inertia_yy_kgm2());
   if (d.has_inertia_zz_kgm2()) q.inertia_kgm2[2] = T(d.inertia_zz_kgm2());
   for (int i = 0; i < 3; ++i) q.inverse_inertia[i] = T(1) / q.inertia_kgm2[i];
-  if (d.has_motor_time_constant_s()) q.motor_time_constant_s = T(d.motor_time_constant_s());
+  if (d.has_motor_time_constant_s()) q.motor_time_constant_s = q.motor_falling_time_constant_s = T(d.motor_time_constant_s());
+  if (d.has_motor_falling_time_constant_s()) q.motor_falling_time_constant_s = T(d.motor_falling_time_constant_s());
   q.position_integrand = e.termination().position_integrand() == config::SQUARED_NORM ? ErrorIntegrand::kSquaredNorm
                                                                                      : ErrorIntegrand::kNorm;
   P.dt_s = T(d.dt_s());
@@ -303,6 +354,17 @@ EnvironmentParameters<T> environment_parameters(const config::EnvironmentConfig&
   P.constant_reward = T(e.reward().constant_reward());
   P.zero_reward_on_termination = e.reward().zero_on_termination();
   P.action_history_length = static_cast<int>(e.action_history_length());
+  const auto& r = e.dynamics_randomization();
+  auto& R = P.randomization;
+  R.mass_scale = {T(r.mass_scale_min()), T(r.mass_scale_max())};
+  R.thrust_scale = {T(r.thrust_scale_min()), T(r.thrust_scale_max())};
+  R.motor_rising_time_constant_scale = {T(r.motor_rising_time_constant_scale_min()),
+                                        T(r.motor_rising_time_constant_scale_max())};
+  R.motor_falling_time_constant_scale = {T(r.motor_falling_time_constant_scale_min()),
+                                         T(r.motor_falling_time_constant_scale_max())};
+  R.inertia_scale = {T(r.inertia_scale_min()), T(r.inertia_scale_max())};
+  R.randomize_initial_throttle = r.has_initial_throttle_min();
+  if (R.randomize_initial_throttle) R.initial_throttle = {T(r.initial_throttle_min()), T(r.initial_throttle_max())};
   return P;
 }
 
@@ -313,6 +375,7 @@ EnvironmentParameters<T> evaluation_parameters(const config::EnvironmentConfig& 
   P.initial_state.hover_start_probability = T(0);
   P.termination = TerminationLimits<T>{};
   P.termination.error_integral_termination = false;
+  P.randomization = DynamicsRandomization<T>{};
   return P;
 }
 

@@ -43,6 +43,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   app.add_option("--config", config_path, "Run config (text proto) the policy was trained with; default: the paper's");
+  std::string airframe_path;
+  app.add_option("--airframe", airframe_path,
+                 "Fly on this airframe instead of the config's (a DynamicsConfig text proto, e.g. "
+                 "deploy/airframes/crazyflie-heavy.textproto); the rest of the environment stays the config's");
   app.add_option("--out", out_path, "Write the result JSON here (default: stdout)");
   app.add_flag("--no-trajectories", no_trajectories, "Hover: leave the per-episode positions out of the JSON");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off")->capture_default_str();
@@ -132,6 +136,10 @@ int main(int argc, char** argv) {
     options.benchmark = l2f::evaluator::benchmark_from_name(benchmark);
     options.record_trajectories = !no_trajectories;
     if (!config_path.empty()) options.environment = l2f::config::load_file(config_path).environment();
+    if (!airframe_path.empty()) {
+      *options.environment.mutable_dynamics() = l2f::config::load_airframe_file(airframe_path);
+      spdlog::info("airframe {}", airframe_path);
+    }
     const std::string what = policy_path.empty() ? controller : policy_path;
     if (options.benchmark == l2f::evaluator::Benchmark::kHover)
       spdlog::info("hover benchmark of {}: {} episodes, evaluation seed {}", what, options.episodes, options.seed);
@@ -141,7 +149,7 @@ int main(int argc, char** argv) {
     if (!policy_path.empty()) {
       const auto snapshot = l2f::policy::load_snapshot(policy_path);
       result = l2f::evaluator::run_benchmark(snapshot, options);
-      if (!result["policy"]["environment_hash_matches"].get<bool>())
+      if (!result["policy"]["environment_hash_matches"].get<bool>() && airframe_path.empty())
         spdlog::warn("the policy was trained in another environment (environment_hash differs from --config)");
       result["policy"]["path"] = policy_path;
     } else {
@@ -149,6 +157,7 @@ int main(int argc, char** argv) {
       result = l2f::evaluator::run_benchmark(l2f::evaluator::geometric_controller(dynamics), options);
       result["controller"] = controller;
     }
+    if (!airframe_path.empty()) result["airframe"] = airframe_path;
     if (options.benchmark == l2f::evaluator::Benchmark::kHover)
       spdlog::info("survival_rate {:.3f}, mean_episode_steps {:.1f}, position_rmse_m {:.4f}, final_position_error_m {}",
                    result["survival_rate"].get<double>(), result["mean_episode_steps"].get<double>(),

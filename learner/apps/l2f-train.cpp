@@ -7,11 +7,15 @@
 
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "l2f/cli.hpp"
 #include "l2f/config.hpp"
+#include "l2f/evaluator/benchmark.hpp"
+#include "l2f/evaluator/selection.hpp"
+#include "l2f/file_io.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/learner/progress.hpp"
 #include "l2f/learner/trainer.hpp"
@@ -47,6 +51,12 @@ int main(int argc, char** argv) {
                "sample a minibatch of its own for every actor update (default: reuse the critic update's)");
   app.add_flag("--deploy-online-actor", deploy_online_actor,
                "snapshot and evaluate the online actor (default: the Polyak-averaged actor target)");
+  std::uint64_t keep_best_every = 0;
+  app.add_option("--keep-best-every", keep_best_every,
+                 "every N steps evaluate the deployed policy on the validation starts and keep the best in "
+                 "DIR/best_policy.pb; at the end choose between it and the last policy and test the chosen one on "
+                 "the FACTS 9 test starts (DIR/eval.json), the same code as deploy/train.sh (0: off, the last "
+                 "policy only; 20000 is the service's live cadence)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off");
   L2F_CLI_PARSE(app, argc, argv);
   checkpoint_interval_set = interval->count() > 0;
@@ -89,6 +99,24 @@ int main(int argc, char** argv) {
     out.progress_in_place = l2f::learner::is_terminal(stderr);
     out.evaluate = !no_eval;
     out.stop_requested = [&shutdown] { return shutdown.requested(); };
+    std::unique_ptr<l2f::evaluator::BestPolicyKeeper> keeper;
+    l2f::evaluator::BenchmarkOptions validation;
+    if (keep_best_every > 0) {
+      std::filesystem::create_directories(out_dir);
+      // finish_run reads the run's environment from here, as in a deploy/train.sh run directory.
+      l2f::write_file_atomically(out_dir + "/config.textproto", l2f::config::to_text(config));
+      keeper = std::make_unique<l2f::evaluator::BestPolicyKeeper>(out_dir, trainer->run_id());
+      validation.benchmark = l2f::evaluator::Benchmark::kHover;
+      validation.seed = l2f::evaluator::kValidationSeed;
+      validation.environment = config.environment();
+      validation.record_trajectories = false;
+      out.validation_interval_steps = keep_best_every;
+      out.on_validation_point = [&](l2f::learner::Trainer& t) {
+        const auto snapshot = t.snapshot();
+        if (keeper->offer(snapshot, l2f::evaluator::run_benchmark(snapshot, validation)))
+          spdlog::info("step {}: version {} is the best validated policy so far", t.steps(), snapshot.policy_version());
+      };
+    }
     const auto result = l2f::learner::train(*trainer, out);
 
     nlohmann::json line;
@@ -102,6 +130,23 @@ int main(int argc, char** argv) {
       line["final_position_error_m"] =
           e.final_position_error_m ? nlohmann::json(*e.final_position_error_m) : nlohmann::json(nullptr);
       line["evaluation_wall_s"] = std::round(result.evaluation_wall_s * 100) / 100;
+    }
+    if (result.other_actor_evaluation) {
+      const auto& e = *result.other_actor_evaluation;
+      line["other_actor"] = {{"actor", deploy_online_actor ? "target" : "online"},
+                             {"survival_rate", e.survival_rate},
+                             {"final_position_error_m", e.final_position_error_m ? nlohmann::json(*e.final_position_error_m)
+                                                                                 : nlohmann::json(nullptr)}};
+    }
+    if (keeper && result.steps == out.total_steps) {
+      l2f::evaluator::RunResultOptions finish;
+      const auto delivered = l2f::evaluator::finish_run(out_dir, finish);
+      const auto& selection = delivered["selection"];
+      line["delivered"] = {{"policy_file", selection["policy_file"]},
+                           {"policy_version", selection.value("policy_version", delivered["policy"]["policy_version"])},
+                           {"training_step", selection.value("training_step", delivered["policy"]["training_step"])},
+                           {"survival_rate", delivered["survival_rate"]},
+                           {"final_position_error_m", delivered["final_position_error_m"]}};
     }
     line["critic_updates"] = trainer->td3().critic_updates();
     line["actor_updates"] = trainer->td3().actor_updates();

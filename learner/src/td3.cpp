@@ -47,7 +47,23 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
   return layers;
 }
 
+// The environment step at which update k (from 0) of an interval and warm-up is due
+// (UpdateSchedule: the multiples of `interval` from max(warmup, 1) on).
+std::uint64_t update_step(std::uint64_t k, std::uint64_t interval, std::uint64_t warmup) {
+  const std::uint64_t first = std::max<std::uint64_t>(warmup, 1);
+  return ((first + interval - 1) / interval + k) * interval;
+}
+
 }  // namespace
+
+double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step) {
+  const double fraction = td3.final_learning_rate_fraction();
+  if (fraction == 1) return td3.learning_rate();
+  const double start = static_cast<double>(td3.learning_rate_decay_start_steps());
+  const double end = static_cast<double>(td3.learning_rate_decay_end_steps());
+  const double progress = std::clamp((static_cast<double>(step) - start) / (end - start), 0.0, 1.0);
+  return td3.learning_rate() * (1 - (1 - fraction) * progress);
+}
 
 nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size) {
   auto layers = hidden_layers(td3.actor());
@@ -183,6 +199,9 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   });
   // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
   const float polyak = static_cast<float>(config_.polyak());
+  const double learning_rate = scheduled_learning_rate(
+      config_, update_step(critic_updates_, config_.critic_update_interval_steps(), config_.critic_warmup_steps()));
+  for (auto& optimizer : critic_optimizers_) optimizer.set_learning_rate(learning_rate);
   team_.run([&](int w) {
     for (std::size_t i = 0; i < 2; ++i) {
       if (static_cast<int>(i) % team_.size() != w) continue;
@@ -232,6 +251,8 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   });
   Eigen::VectorXf& gradient = workers_[0]->actor_gradient;
   for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient;
+  actor_optimizer_.set_learning_rate(scheduled_learning_rate(
+      config_, update_step(actor_updates_, config_.actor_update_interval_steps(), config_.actor_warmup_steps())));
   actor_optimizer_.step(actor_.parameters(), gradient);
   nn::polyak_update<float>(actor_target_.parameters(), actor_.parameters(), static_cast<float>(config_.polyak()));
   ++actor_updates_;

@@ -117,6 +117,16 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
   std::copy(e.disturbance().begin(), e.disturbance().begin() + 3, d.force_n.begin());
   std::copy(e.disturbance().begin() + 3, e.disturbance().end(), d.torque_nm.begin());
   initial_history_action_ = e.initial_history_action();
+  if (e.dynamics_sample_size() != 0) {
+    if (e.dynamics_sample_size() != DynamicsSample<float>::kSize)
+      throw CheckpointError("checkpoint " + path + " has a malformed episode dynamics sample");
+    std::array<float, DynamicsSample<float>::kSize> factors;
+    std::copy(e.dynamics_sample().begin(), e.dynamics_sample().end(), factors.begin());
+    for (float f : factors)
+      if (!(f > 0) || !std::isfinite(f))
+        throw CheckpointError("checkpoint " + path + " has a non-positive episode dynamics factor");
+    env_.set_dynamics_sample(DynamicsSample<float>::from_array(factors));
+  }
   env_.reset_to(episode_start_, d, initial_history_action_);
   episode_actions_.reserve(4 * std::size_t{config_.environment().termination().episode_step_limit()});
   for (int i = 0; i < e.actions_size(); i += 4) {
@@ -276,6 +286,10 @@ checkpoint::CheckpointHeader Trainer::checkpoint_header() const {
   assign_floats(e->mutable_disturbance(), d.force_n.begin(), d.force_n.end());
   for (float v : d.torque_nm) e->add_disturbance(v);
   e->set_initial_history_action(initial_history_action_);
+  if (parameters_.randomization.enabled()) {
+    const auto factors = env_.dynamics_sample().as_array();
+    assign_floats(e->mutable_dynamics_sample(), factors.begin(), factors.end());
+  }
   assign_floats(e->mutable_actions(), episode_actions_.begin(), episode_actions_.end());
   assign_floats(e->mutable_state(), env_.state().data(), env_.state().data() + QuadrotorState<float>::kSize);
   assign_floats(e->mutable_actor_observation(), observation_.begin(), observation_.end());
@@ -299,6 +313,10 @@ policy::PolicySnapshot Trainer::snapshot() {
 
 const nn::Mlp<float>& Trainer::deployed_actor() const {
   return deploy_actor_target_ ? td3_->actor_target() : td3_->actor();
+}
+
+const nn::Mlp<float>& Trainer::other_actor() const {
+  return deploy_actor_target_ ? td3_->actor() : td3_->actor_target();
 }
 
 BatchPolicy Trainer::policy() const { return nn::MlpFunction(deployed_actor()); }
@@ -334,7 +352,8 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
     // progress line is also rewritten about twice a second in between.
     std::uint64_t next = out.total_steps;
     for (std::uint64_t interval : {out.curve_interval_steps, out.checkpoint_interval_steps,
-                                   out.progress_in_place ? std::uint64_t{0} : out.progress_interval_steps})
+                                   out.progress_in_place ? std::uint64_t{0} : out.progress_interval_steps,
+                                   out.validation_interval_steps})
       if (interval > 0) next = std::min(next, (trainer.steps() / interval + 1) * interval);
     // The stop request is polled every 1,000 steps: well below a second of training.
     while (trainer.steps() < next) {
@@ -355,6 +374,9 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
     if (out.curve_interval_steps > 0 && s % out.curve_interval_steps == 0) curve.write(trainer.take_curve_record());
     if (!out.progress_in_place && out.progress_interval_steps > 0 && s % out.progress_interval_steps == 0)
       progress_printer.update(progress_of(trainer), 0, true);
+    if (out.validation_interval_steps > 0 && s % out.validation_interval_steps == 0 && s < out.total_steps &&
+        out.on_validation_point)
+      out.on_validation_point(trainer);
     if (out.checkpoint_interval_steps > 0 && s % out.checkpoint_interval_steps == 0 && s < out.total_steps) {
       progress_printer.finish();
       const std::string path =
@@ -377,6 +399,8 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
     const double start = now_s();
     result.evaluation = evaluate_policy(trainer.config().environment(), trainer.policy(), out.evaluation);
     result.evaluation_wall_s = now_s() - start;
+    result.other_actor_evaluation =
+        evaluate_policy(trainer.config().environment(), nn::MlpFunction(trainer.other_actor()), out.evaluation);
     spdlog::info("evaluation: survival rate {:.2f}, mean episode {:.1f} steps, position rmse {:.3f} m ({:.1f} s)",
                  result.evaluation->survival_rate, result.evaluation->mean_episode_steps,
                  result.evaluation->position_rmse_m, result.evaluation_wall_s);

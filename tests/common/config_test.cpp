@@ -96,5 +96,54 @@ TEST(Config, EnvironmentParametersFollowTheConfig) {
   EXPECT_DOUBLE_EQ(E.dynamics.mass_kg, 0.03) << "evaluation keeps the trained dynamics";
 }
 
+TEST(Config, RandomizationRangesAndTheMotorFallingConstantAreChecked) {
+  const std::string reversed = error_of("environment { dynamics_randomization { mass_scale_min: 1.2 mass_scale_max: 1.1 } }");
+  EXPECT_NE(reversed.find("environment.dynamics_randomization.mass_scale_max"), std::string::npos) << reversed;
+  const std::string zero = error_of("environment { dynamics_randomization { thrust_scale_min: 0 } }");
+  EXPECT_NE(zero.find("thrust_scale_min"), std::string::npos) << zero;
+  const std::string half = error_of("environment { dynamics_randomization { initial_throttle_min: 0.5 } }");
+  EXPECT_NE(half.find("initial_throttle_max"), std::string::npos) << half;
+  const std::string throttle =
+      error_of("environment { dynamics_randomization { initial_throttle_min: 0.5 initial_throttle_max: 1.5 } }");
+  EXPECT_NE(throttle.find("initial_throttle_max"), std::string::npos) << throttle;
+  const std::string falling = error_of("environment { dynamics { motor_falling_time_constant_s: -0.1 } }");
+  EXPECT_NE(falling.find("motor_falling_time_constant_s"), std::string::npos) << falling;
+  EXPECT_EQ(error_of("environment { dynamics_randomization { mass_scale_min: 0.9 mass_scale_max: 1.3 "
+                     "initial_throttle_min: 0.5 initial_throttle_max: 0.85 } }"),
+            "");
+  // One time constant unless the falling one is set; setting the rising one moves both.
+  auto P = environment_parameters<double>(config::parse_text("environment { dynamics { motor_time_constant_s: 0.05 } }").environment());
+  EXPECT_DOUBLE_EQ(P.dynamics.motor_falling_time_constant_s, 0.05);
+  P = environment_parameters<double>(
+      config::parse_text("environment { dynamics { motor_time_constant_s: 0.05 motor_falling_time_constant_s: 0.2 } }")
+          .environment());
+  EXPECT_DOUBLE_EQ(P.dynamics.motor_time_constant_s, 0.05);
+  EXPECT_DOUBLE_EQ(P.dynamics.motor_falling_time_constant_s, 0.2);
+}
+
+// deploy/airframes/crazyflie-heavy.textproto is FACTS section 10's airframe: its hover throttle
+// (4 f(u) = m g) and thrust-to-weight ratio are the ones FACTS states; crazyflie-2024 is the
+// paper's (the schema defaults).
+TEST(Config, AirframeFilesAreTheFactsAirframes) {
+  const auto dir = std::string(L2F_SOURCE_DIR) + "/deploy/airframes/";
+  config::EnvironmentConfig heavy, paper;
+  *heavy.mutable_dynamics() = config::load_airframe_file(dir + "crazyflie-heavy.textproto");
+  *paper.mutable_dynamics() = config::load_airframe_file(dir + "crazyflie-2024.textproto");
+  const auto H = environment_parameters<double>(heavy).dynamics;
+  EXPECT_NEAR(H.hover_throttle(), 0.80613, 5e-5);
+  const double thrust_at_full = H.thrust_coefficients_n[0] + H.thrust_coefficients_n[1] + H.thrust_coefficients_n[2];
+  EXPECT_NEAR(4 * thrust_at_full / (H.mass_kg * H.gravity_mps2), 1.47, 0.005) << "thrust-to-weight";
+  EXPECT_DOUBLE_EQ(H.motor_time_constant_s, 0.0554545);
+  EXPECT_DOUBLE_EQ(H.motor_falling_time_constant_s, 0.2493939);
+  EXPECT_EQ(config::environment_hash(paper), config::environment_hash(config::EnvironmentConfig{}))
+      << "crazyflie-2024.textproto must be the paper's airframe";
+  try {
+    config::load_airframe_file(dir + "../configs/paper.textproto");
+    FAIL() << "a run config is not an airframe file";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("paper.textproto"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace l2f

@@ -244,5 +244,119 @@ TEST(Disturbance, SampledPerEpisodeWithConfiguredStd) {
   EXPECT_EQ(env.disturbance().force_n, d.force_n);
 }
 
+// Dynamics randomization (config DynamicsRandomizationConfig): per training episode each factor
+// is uniform in its range and scales the airframe; the initial throttle is uniform in its range
+// with the action history at 2u - 1; evaluation episodes and a configuration without it keep the
+// airframe and draw the same random numbers as the paper's environment.
+config::EnvironmentConfig randomized_config() {
+  config::EnvironmentConfig e;
+  auto* r = e.mutable_dynamics_randomization();
+  r->set_mass_scale_min(0.9);
+  r->set_mass_scale_max(1.3);
+  r->set_thrust_scale_min(0.6);
+  r->set_thrust_scale_max(1.1);
+  r->set_motor_rising_time_constant_scale_min(0.7);
+  r->set_motor_rising_time_constant_scale_max(1.3);
+  r->set_motor_falling_time_constant_scale_min(1.0);
+  r->set_motor_falling_time_constant_scale_max(4.0);
+  r->set_inertia_scale_min(0.8);
+  r->set_inertia_scale_max(1.2);
+  r->set_initial_throttle_min(0.4);
+  r->set_initial_throttle_max(0.9);
+  return e;
+}
+
+TEST(DynamicsRandomization, FactorsAreUniformInTheirRangesAndScaleTheAirframe) {
+  const auto config = randomized_config();
+  const auto P = environment_parameters<double>(config);
+  ASSERT_TRUE(P.randomization.enabled());
+  QuadrotorEnvironment<double> env(P);
+  Rng rng(3);
+  const int n = 4000;
+  const auto& R = config.dynamics_randomization();
+  const std::array<std::array<double, 2>, 6> ranges{{{R.mass_scale_min(), R.mass_scale_max()},
+                                                     {R.thrust_scale_min(), R.thrust_scale_max()},
+                                                     {R.motor_rising_time_constant_scale_min(), R.motor_rising_time_constant_scale_max()},
+                                                     {R.motor_falling_time_constant_scale_min(), R.motor_falling_time_constant_scale_max()},
+                                                     {R.inertia_scale_min(), R.inertia_scale_max()},
+                                                     {R.initial_throttle_min(), R.initial_throttle_max()}}};
+  const char* names[6] = {"mass", "thrust", "rising T", "falling T", "inertia", "initial throttle"};
+  std::array<double, 6> sum{}, sum_sq{};
+  for (int k = 0; k < n; ++k) {
+    env.reset(rng);
+    const auto& f = env.dynamics_sample();
+    const auto& d = env.dynamics();
+    EXPECT_DOUBLE_EQ(d.mass_kg, P.dynamics.mass_kg * f.mass_scale);
+    EXPECT_DOUBLE_EQ(d.thrust_coefficients_n[2], P.dynamics.thrust_coefficients_n[2] * f.thrust_scale);
+    EXPECT_DOUBLE_EQ(d.motor_time_constant_s, P.dynamics.motor_time_constant_s * f.motor_rising_time_constant_scale);
+    EXPECT_DOUBLE_EQ(d.motor_falling_time_constant_s,
+                     P.dynamics.motor_falling_time_constant_s * f.motor_falling_time_constant_scale);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_DOUBLE_EQ(d.inertia_kgm2[i], P.dynamics.inertia_kgm2[i] * f.inertia_scale);
+      EXPECT_DOUBLE_EQ(d.inverse_inertia[i] * d.inertia_kgm2[i], 1.0);
+    }
+    const double u0 = env.state().motor_throttle[0];
+    for (double u : env.state().motor_throttle) ASSERT_EQ(u, u0) << "one initial throttle for the four motors";
+    EXPECT_NEAR(env.action_history().at(0)[0], 2 * u0 - 1, 1e-12) << "history at the initial throttle";
+    const auto a = f.as_array();
+    const std::array<double, 6> values{a[0], a[1], a[2], a[3], a[4], u0};
+    for (int j = 0; j < 6; ++j) {
+      ASSERT_GE(values[j], ranges[j][0]) << names[j];
+      ASSERT_LE(values[j], ranges[j][1]) << names[j];
+      sum[j] += values[j];
+      sum_sq[j] += values[j] * values[j];
+    }
+  }
+  for (int j = 0; j < 6; ++j) {
+    // Uniform on [lo, hi]: mean (lo + hi) / 2, std (hi - lo) / sqrt(12).
+    const double lo = ranges[j][0], hi = ranges[j][1];
+    const double mean = sum[j] / n, std = std::sqrt(sum_sq[j] / n - mean * mean);
+    EXPECT_NEAR(mean, (lo + hi) / 2, 0.03 * (hi - lo)) << names[j] << " mean";
+    EXPECT_NEAR(std, (hi - lo) / std::sqrt(12.0), 0.03 * (hi - lo)) << names[j] << " std";
+  }
+}
+
+TEST(DynamicsRandomization, TheSampledAirframeIsTheOneThatFlies) {
+  // The hover throttle of the scaled airframe holds the vehicle; the configured airframe's does
+  // not (heavier and weaker: it sinks).
+  const auto P = environment_parameters<double>(randomized_config());
+  QuadrotorEnvironment<double> env(P);
+  env.set_dynamics_sample({1.3, 0.7, 1, 1, 1});
+  const double hover = env.dynamics().hover_throttle();
+  EXPECT_NEAR(hover, P.dynamics.hover_throttle() * std::sqrt(1.3 / 0.7), 1e-12) << "u_hover ~ sqrt(m / c2)";
+  for (double u : {hover, P.dynamics.hover_throttle()}) {
+    QuadrotorState<double> s;
+    s.motor_throttle.fill(u);
+    env.reset_to(s, Disturbance<double>{});
+    const std::array<double, 4> a{2 * u - 1, 2 * u - 1, 2 * u - 1, 2 * u - 1};
+    for (int t = 0; t < 100; ++t) env.step(a);
+    if (u == hover)
+      EXPECT_NEAR(env.state().position_m[2], 0.0, 1e-9) << "hovers at the sampled airframe's throttle";
+    else
+      EXPECT_LT(env.state().position_m[2], -0.5) << "the paper airframe's hover throttle sinks the heavier one";
+  }
+}
+
+TEST(DynamicsRandomization, OffAndInEvaluationTheAirframeAndRandomStreamsStay) {
+  const auto plain = default_parameters();
+  EXPECT_FALSE(plain.randomization.enabled());
+  auto randomized = environment_parameters<double>(randomized_config());
+  QuadrotorEnvironment<double> a(plain), b(plain), evaluation(randomized);
+  Rng ra(9), rb(9), re(9);
+  for (int k = 0; k < 50; ++k) {
+    a.reset(ra);
+    evaluation.reset(re, /*evaluation=*/true);
+    b.reset(rb, /*evaluation=*/true);
+    EXPECT_EQ(a.dynamics_sample().as_array(), (DynamicsSample<double>{}.as_array()));
+    EXPECT_EQ(evaluation.dynamics_sample().as_array(), (DynamicsSample<double>{}.as_array()))
+        << "evaluation episodes never randomize";
+    EXPECT_DOUBLE_EQ(evaluation.dynamics().mass_kg, randomized.dynamics.mass_kg);
+    EXPECT_EQ(evaluation.state().motor_throttle[0], 0.5) << "evaluation starts at the configured throttle";
+  }
+  EXPECT_EQ(re.state().s, rb.state().s) << "an evaluation episode draws what it draws without randomization";
+  // evaluation_parameters turns randomization off entirely.
+  EXPECT_FALSE(evaluation_parameters<double>(randomized_config()).randomization.enabled());
+}
+
 }  // namespace
 }  // namespace l2f

@@ -52,7 +52,9 @@ QuadrotorParameters<double> golden_parameters() {
     P.inertia_kgm2[k] = p["J"][k][k];
     P.inverse_inertia[k] = p["J_inv"][k][k];
   }
+  // The reference simulator has one time constant for rising and falling throttle.
   P.motor_time_constant_s = p["motor_time_constant"];
+  P.motor_falling_time_constant_s = p["motor_time_constant"];
   return P;
 }
 
@@ -81,6 +83,7 @@ TEST(QuadrotorGolden, ParametersMatchTheDefaultConfig) {
   EXPECT_DOUBLE_EQ(P.thrust_coefficients_n[2], G.thrust_coefficients_n[2]);
   EXPECT_DOUBLE_EQ(P.rotor_torque_constant_m, G.rotor_torque_constant_m);
   EXPECT_DOUBLE_EQ(P.motor_time_constant_s, G.motor_time_constant_s);
+  EXPECT_DOUBLE_EQ(P.motor_falling_time_constant_s, G.motor_falling_time_constant_s);
   for (int k = 0; k < 3; ++k) {
     EXPECT_DOUBLE_EQ(P.inertia_kgm2[k], G.inertia_kgm2[k]) << "axis " << k;
     EXPECT_NEAR(P.inverse_inertia[k], G.inverse_inertia[k], 1e-15 * G.inverse_inertia[k]) << "axis " << k;
@@ -197,6 +200,36 @@ TEST(QuadrotorPhysics, MotorLagFollowsFirstOrderResponse) {
     for (int i = 0; i < 4; ++i)
       EXPECT_NEAR(s.motor_throttle[i], expected, 1e-3 * step_size) << "motor " << i << " at step " << t;
   }
+}
+
+// FACTS section 10's motor model: the time constant follows the sign of u_cmd - u. A step up
+// from 0 to 0.9 follows 0.9 (1 - exp(-t / T_rise)), then a step down to 0.1 follows
+// 0.1 + (u_peak - 0.1) exp(-t / T_fall); each phase is checked against its own exponential, so
+// a model that used one constant for both (or swapped them) fails by far more than RK4's error.
+TEST(QuadrotorPhysics, MotorLagRisesAndFallsWithTheirOwnTimeConstants) {
+  auto P = crazyflie_2024_parameters<double>();
+  P.motor_time_constant_s = 0.0554545;
+  P.motor_falling_time_constant_s = 0.2493939;
+  const double dt = 0.01, up = 0.9, down = 0.1;
+  QuadrotorState<double> s;
+  s.position_m = {0, 0, 0};
+  const auto command = [](double u) { return std::array<double, 4>{2 * u - 1, 2 * u - 1, 2 * u - 1, 2 * u - 1}; };
+  for (int t = 1; t <= 30; ++t) {
+    s = step(P, Disturbance<double>{}, s, command(up), dt);
+    const double expected = up * (1 - std::exp(-dt * t / P.motor_time_constant_s));
+    for (int i = 0; i < 4; ++i)
+      ASSERT_NEAR(s.motor_throttle[i], expected, 1e-5) << "rising, motor " << i << " at step " << t;
+  }
+  const double peak = s.motor_throttle[0];
+  for (int t = 1; t <= 100; ++t) {
+    s = step(P, Disturbance<double>{}, s, command(down), dt);
+    const double expected = down + (peak - down) * std::exp(-dt * t / P.motor_falling_time_constant_s);
+    for (int i = 0; i < 4; ++i)
+      ASSERT_NEAR(s.motor_throttle[i], expected, 1e-5) << "falling, motor " << i << " at step " << t;
+  }
+  // After 1 s of falling the slow constant leaves 1.8% of the drop; the rising one would leave
+  // 1.5e-8 of it.
+  EXPECT_GT(s.motor_throttle[0] - down, 0.01 * (peak - down));
 }
 
 // Angular acceleration from rest for a throttle pattern, after one short step.

@@ -236,6 +236,39 @@ TEST(Td3Update, ActorStepRaisesQ1AndMovesItsTarget) {
   EXPECT_EQ(agent.actor_updates(), 100u);
 }
 
+// td3.final_learning_rate_fraction: linear from learning_rate at the decay start to the fraction
+// at the decay end, in environment steps of the update schedule; constant by default.
+TEST(Td3LearningRate, DecaysLinearlyBetweenItsStepsAndIsConstantByDefault) {
+  config::Td3Config td3;
+  for (std::uint64_t step : {0ull, 500000ull, 5000000ull})
+    EXPECT_EQ(scheduled_learning_rate(td3, step), td3.learning_rate()) << "paper default at step " << step;
+  td3.set_final_learning_rate_fraction(0.1);
+  td3.set_learning_rate_decay_start_steps(200000);
+  td3.set_learning_rate_decay_end_steps(1000000);
+  EXPECT_DOUBLE_EQ(scheduled_learning_rate(td3, 100000), 1e-3);
+  EXPECT_DOUBLE_EQ(scheduled_learning_rate(td3, 600000), 1e-3 * (1 - 0.9 * 0.5));
+  EXPECT_DOUBLE_EQ(scheduled_learning_rate(td3, 1000000), 1e-4);
+  EXPECT_DOUBLE_EQ(scheduled_learning_rate(td3, 3000000), 1e-4);
+  // The optimizers follow it: with warm-up 0 and intervals 1 / 2, critic update k is due at step
+  // k + 1 and actor update k at step 2 (k + 1).
+  td3 = small_config(64);
+  td3.set_final_learning_rate_fraction(0.5);
+  td3.set_learning_rate_decay_start_steps(0);
+  td3.set_learning_rate_decay_end_steps(100);
+  td3.set_critic_warmup_steps(0);
+  td3.set_actor_warmup_steps(0);
+  td3.set_critic_update_interval_steps(1);
+  td3.set_actor_update_interval_steps(2);
+  Rng rng(5);
+  const ReplayBuffer replay = synthetic_replay(1000, rng);
+  Td3 agent(td3, kActorObs, kCriticObs, 6, 1);
+  for (int k = 0; k < 30; ++k) agent.update_critic(replay);
+  for (int k = 0; k < 20; ++k) agent.update_actor(replay);
+  EXPECT_DOUBLE_EQ(agent.critic_optimizer(1).parameters().learning_rate, scheduled_learning_rate(td3, 30));
+  EXPECT_DOUBLE_EQ(agent.actor_optimizer().parameters().learning_rate, scheduled_learning_rate(td3, 40));
+  EXPECT_NEAR(agent.actor_optimizer().parameters().learning_rate, 1e-3 * 0.8, 1e-15);
+}
+
 TEST(Td3Update, SameSeedAndWorkersGiveTheSameNetworksBitForBit) {
   Rng rng(11);
   const ReplayBuffer replay = synthetic_replay(1000, rng);

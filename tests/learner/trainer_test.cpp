@@ -59,19 +59,37 @@ std::string state_bytes(const Trainer& t) {
   return bytes;
 }
 
-class TrainerResume : public ::testing::TestWithParam<int> {};
+// With dynamics randomization the episode in progress also carries its sampled airframe.
+config::RunConfig small_config(bool randomized) {
+  config::RunConfig c = small_config();
+  if (randomized) {
+    auto* r = c.mutable_environment()->mutable_dynamics_randomization();
+    r->set_mass_scale_min(0.9);
+    r->set_mass_scale_max(1.2);
+    r->set_motor_falling_time_constant_scale_min(1);
+    r->set_motor_falling_time_constant_scale_max(4);
+    r->set_initial_throttle_min(0.5);
+    r->set_initial_throttle_max(0.85);
+  }
+  return c;
+}
+
+class TrainerResume : public ::testing::TestWithParam<std::tuple<int, bool>> {};
 
 TEST_P(TrainerResume, NStepsThenResumeForMEqualsNPlusMStraight) {
-  const int workers = GetParam();
+  const auto [workers, randomized] = GetParam();
   const std::uint64_t n = 1234, m = 1100;  // N is mid-episode and between update steps
-  Trainer straight(options(small_config(), workers));
+  Trainer straight(options(small_config(randomized), workers));
   straight.run_until(n + m, 0, nullptr);
   ASSERT_GT(straight.td3().actor_updates(), 100u) << "the test must cover actor updates after the resume";
 
-  Trainer first(options(small_config(), workers));
+  Trainer first(options(small_config(randomized), workers));
   first.run_until(n, 0, nullptr);
   ASSERT_GT(first.environment().step_count(), 0u) << "the checkpoint should fall inside an episode";
-  const std::string path = temp_dir("resume_" + std::to_string(workers)) + "/checkpoint.pb";
+  if (randomized)
+    ASSERT_NE(first.environment().dynamics_sample().mass_scale, 1.0f) << "the episode must run on a sampled airframe";
+  const std::string path =
+      temp_dir("resume_" + std::to_string(workers) + (randomized ? "_randomized" : "")) + "/checkpoint.pb";
   first.write_checkpoint(path, true);
   const auto resumed = Trainer::resume(path);
   EXPECT_EQ(resumed->steps(), n);
@@ -85,7 +103,8 @@ TEST_P(TrainerResume, NStepsThenResumeForMEqualsNPlusMStraight) {
   EXPECT_TRUE(state_bytes(*resumed) == state_bytes(straight)) << "whole state (networks, Adam, RNGs, episode, replay)";
 }
 
-INSTANTIATE_TEST_SUITE_P(Workers, TrainerResume, ::testing::Values(1, 2));
+INSTANTIATE_TEST_SUITE_P(WorkersAndRandomization, TrainerResume,
+                         ::testing::Combine(::testing::Values(1, 2), ::testing::Bool()));
 
 TEST(Trainer, ResumeWithoutReplayStartsFromAnEmptyBuffer) {
   Trainer t(options(small_config(), 1));
@@ -162,6 +181,24 @@ TEST(Configs, PreciseDiffersFromThePaperOnlyInTerminationAndInitialState) {
       << "environments differ outside termination and initial_state";
   EXPECT_EQ(precise.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ";
   EXPECT_EQ(precise.total_steps(), paper.total_steps());
+}
+
+// deploy/configs/reference.textproto is the paper's run with the reference code's three loop
+// details and nothing else (its header says which).
+TEST(Configs, ReferenceDiffersFromThePaperOnlyInTheReferenceLoopDetails) {
+  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto reference = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/reference.textproto");
+  EXPECT_TRUE(reference.environment().reward().zero_on_termination());
+  EXPECT_TRUE(reference.td3().independent_minibatches());
+  EXPECT_EQ(reference.td3().actor().hidden_activation(), config::FAST_TANH);
+  EXPECT_EQ(reference.td3().critic().hidden_activation(), config::FAST_TANH);
+  reference.mutable_environment()->mutable_reward()->set_zero_on_termination(false);
+  reference.mutable_td3()->clear_independent_minibatches();
+  reference.mutable_td3()->clear_actor();
+  reference.mutable_td3()->clear_critic();
+  EXPECT_EQ(config::environment_hash(reference.environment()), config::environment_hash(paper.environment()));
+  EXPECT_EQ(reference.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ elsewhere";
+  EXPECT_EQ(reference.total_steps(), paper.total_steps());
 }
 
 }  // namespace

@@ -22,6 +22,9 @@ namespace config {
 RunConfig parse_text(const std::string& text, const std::string& source_name = "<text>");
 // Reads, parses and validates a text-format file.
 RunConfig load_file(const std::string& path);
+// Reads, parses and validates an airframe file: a DynamicsConfig in text format (fields the file
+// leaves unset take its preset's values), e.g. deploy/airframes/*.textproto.
+DynamicsConfig load_airframe_file(const std::string& path);
 // Throws ConfigError naming the first out-of-range field ("environment.dynamics.mass_kg = -1: ...").
 void validate(const RunConfig& config);
 void validate(const EnvironmentConfig& environment, const std::string& prefix = "environment");

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <initializer_list>
 #include <numbers>
 #include <vector>
 
@@ -77,6 +78,62 @@ struct TerminationLimits {
   std::uint32_t episode_step_limit = 500;
 };
 
+// Per-episode dynamics randomization (config DynamicsRandomizationConfig): each factor is drawn
+// uniformly in [min, max] at every training episode start and multiplies the airframe's value;
+// the initial motor throttle is drawn in its own range. All ranges [1, 1] (and the throttle
+// range empty) leave the airframe and the starts as they are and draw no random number.
+template <typename T>
+struct DynamicsRandomization {
+  std::array<T, 2> mass_scale{T(1), T(1)};
+  // Scales the whole thrust curve c0 + c1 u + c2 u^2 (and so the yaw torque).
+  std::array<T, 2> thrust_scale{T(1), T(1)};
+  std::array<T, 2> motor_rising_time_constant_scale{T(1), T(1)};
+  std::array<T, 2> motor_falling_time_constant_scale{T(1), T(1)};
+  // One factor for the three principal moments.
+  std::array<T, 2> inertia_scale{T(1), T(1)};
+  // Initial motor throttle u (the action history starts at 2u - 1); used when randomize_initial_throttle.
+  bool randomize_initial_throttle = false;
+  std::array<T, 2> initial_throttle{T(0.5), T(0.5)};
+
+  bool enabled() const {
+    for (const auto* r : {&mass_scale, &thrust_scale, &motor_rising_time_constant_scale,
+                          &motor_falling_time_constant_scale, &inertia_scale})
+      if ((*r)[0] != T(1) || (*r)[1] != T(1)) return true;
+    return randomize_initial_throttle;
+  }
+};
+
+// The factors one episode drew (all 1 without randomization).
+template <typename T>
+struct DynamicsSample {
+  T mass_scale = T(1);
+  T thrust_scale = T(1);
+  T motor_rising_time_constant_scale = T(1);
+  T motor_falling_time_constant_scale = T(1);
+  T inertia_scale = T(1);
+  static constexpr int kSize = 5;
+  std::array<T, kSize> as_array() const {
+    return {mass_scale, thrust_scale, motor_rising_time_constant_scale, motor_falling_time_constant_scale,
+            inertia_scale};
+  }
+  static DynamicsSample from_array(const std::array<T, kSize>& a) { return {a[0], a[1], a[2], a[3], a[4]}; }
+};
+
+// The airframe `base` with the factors of `sample` applied.
+template <typename T>
+inline QuadrotorParameters<T> apply_sample(const QuadrotorParameters<T>& base, const DynamicsSample<T>& sample) {
+  QuadrotorParameters<T> p = base;
+  p.mass_kg *= sample.mass_scale;
+  for (auto& c : p.thrust_coefficients_n) c *= sample.thrust_scale;
+  p.motor_time_constant_s *= sample.motor_rising_time_constant_scale;
+  p.motor_falling_time_constant_s *= sample.motor_falling_time_constant_scale;
+  for (int i = 0; i < 3; ++i) {
+    p.inertia_kgm2[i] *= sample.inertia_scale;
+    p.inverse_inertia[i] = T(1) / p.inertia_kgm2[i];
+  }
+  return p;
+}
+
 // Everything that defines an episode; built from the config by environment_parameters().
 template <typename T>
 struct EnvironmentParameters {
@@ -94,6 +151,7 @@ struct EnvironmentParameters {
   T constant_reward = T(1);
   bool zero_reward_on_termination = false;
   int action_history_length = layout::kDefaultHistoryLength;
+  DynamicsRandomization<T> randomization;
 
   int actor_observation_size() const { return layout::actor_observation_size(action_history_length); }
 };
@@ -197,7 +255,7 @@ template <typename T>
 class QuadrotorEnvironment {
  public:
   explicit QuadrotorEnvironment(const EnvironmentParameters<T>& params)
-      : P_(params), history_(params.action_history_length) {}
+      : P_(params), dynamics_(params.dynamics), history_(params.action_history_length) {}
 
   const EnvironmentParameters<T>& parameters() const { return P_; }
 
@@ -208,8 +266,32 @@ class QuadrotorEnvironment {
     d.torque_nm[0] = T(rng.normal(0.0, P_.torque_xy_std_nm));
     d.torque_nm[1] = T(rng.normal(0.0, P_.torque_xy_std_nm));
     d.torque_nm[2] = T(rng.normal(0.0, P_.torque_z_std_nm));
-    reset_to(sample_initial_state(P_.initial_state, rng, evaluation), d);
+    QuadrotorState<T> start = sample_initial_state(P_.initial_state, rng, evaluation);
+    // Randomization draws after the start, and only when on, so that the random streams of a
+    // configuration without it are those of the paper's environment.
+    DynamicsSample<T> sample;
+    const auto& R = P_.randomization;
+    if (!evaluation && R.enabled()) {
+      const auto draw = [&rng](const std::array<T, 2>& range) { return T(rng.uniform(range[0], range[1])); };
+      sample.mass_scale = draw(R.mass_scale);
+      sample.thrust_scale = draw(R.thrust_scale);
+      sample.motor_rising_time_constant_scale = draw(R.motor_rising_time_constant_scale);
+      sample.motor_falling_time_constant_scale = draw(R.motor_falling_time_constant_scale);
+      sample.inertia_scale = draw(R.inertia_scale);
+      if (R.randomize_initial_throttle) start.motor_throttle.fill(draw(R.initial_throttle));
+    }
+    set_dynamics_sample(sample);
+    reset_to(start, d);
   }
+
+  // The episode's airframe: the configured one with `sample` applied (reset() draws it; a
+  // restored episode sets it again). Kept across reset_to().
+  void set_dynamics_sample(const DynamicsSample<T>& sample) {
+    sample_ = sample;
+    dynamics_ = apply_sample(P_.dynamics, sample);
+  }
+  const DynamicsSample<T>& dynamics_sample() const { return sample_; }
+  const QuadrotorParameters<T>& dynamics() const { return dynamics_; }
 
   // Starts an episode from a given state; the history holds 2u - 1 of the mean throttle.
   void reset_to(const QuadrotorState<T>& state, const Disturbance<T>& disturbance) {
@@ -226,7 +308,7 @@ class QuadrotorEnvironment {
 
   // Applies the normalized action for one dt and reports termination, truncation and reward.
   StepOutcome<T> step(const std::array<T, 4>& action) {
-    state_ = l2f::step(P_.dynamics, disturbance_, state_, action, P_.dt_s);
+    state_ = l2f::step(dynamics_, disturbance_, state_, action, P_.dt_s);
     history_.push(action);
     ++step_;
     StepOutcome<T> out;
@@ -300,6 +382,8 @@ class QuadrotorEnvironment {
 
  private:
   EnvironmentParameters<T> P_;
+  QuadrotorParameters<T> dynamics_;
+  DynamicsSample<T> sample_;
   QuadrotorState<T> state_;
   Disturbance<T> disturbance_;
   ActionHistory<T> history_;

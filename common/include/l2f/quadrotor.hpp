@@ -38,8 +38,11 @@ struct QuadrotorParameters {
   // Diagonal inertia and its inverse [kg m^2], [1 / (kg m^2)].
   std::array<T, 3> inertia_kgm2{T(1.029e-5), T(1.105e-5), T(2.005e-5)};
   std::array<T, 3> inverse_inertia{T(1) / T(1.029e-5), T(1) / T(1.105e-5), T(1) / T(2.005e-5)};
-  // Motor lag time constant [s].
+  // Motor lag time constant while the throttle rises (u_cmd > u) [s].
   T motor_time_constant_s = T(0.072);
+  // Motor lag time constant while the throttle falls (u_cmd < u) [s]; equal to the rising one
+  // on the paper's airframe, about 4.5 times slower on FACTS section 10's.
+  T motor_falling_time_constant_s = T(0.072);
   ErrorIntegrand position_integrand = ErrorIntegrand::kNorm;
 
   // Throttle at which the four rotors carry the weight: sqrt(m g / (4 c2)) for c0 = c1 = 0,
@@ -67,6 +70,7 @@ QuadrotorParameters<T> crazyflie_legacy_parameters() {
   p.inertia_kgm2 = {T(3.85e-6), T(3.85e-6), T(5.9675e-6)};
   p.inverse_inertia = {T(1) / T(3.85e-6), T(1) / T(3.85e-6), T(1) / T(5.9675e-6)};
   p.motor_time_constant_s = T(0.15);
+  p.motor_falling_time_constant_s = T(0.15);
   return p;
 }
 
@@ -153,8 +157,14 @@ inline QuadrotorState<T> derivative(const QuadrotorParameters<T>& P, const Distu
                     T(0.5) * (q[0] * w[0] + q[2] * w[2] - q[3] * w[1]),
                     T(0.5) * (q[0] * w[1] - q[1] * w[2] + q[3] * w[0]),
                     T(0.5) * (q[0] * w[2] + q[1] * w[1] - q[2] * w[0])};
-  const T inv_tau = T(1) / P.motor_time_constant_s;
-  for (int i = 0; i < 4; ++i) ds.motor_throttle[i] = (u_cmd[i] - s.motor_throttle[i]) * inv_tau;
+  // First-order lag whose time constant depends on the direction of the change (FACTS section
+  // 10); chosen per rotor and per RK4 stage from that stage's motor state.
+  const T inv_tau_rising = T(1) / P.motor_time_constant_s;
+  const T inv_tau_falling = T(1) / P.motor_falling_time_constant_s;
+  for (int i = 0; i < 4; ++i) {
+    const T difference = u_cmd[i] - s.motor_throttle[i];
+    ds.motor_throttle[i] = difference * (difference >= T(0) ? inv_tau_rising : inv_tau_falling);
+  }
   // Paper equation 5, integrated with the rest of the state (correctly: the reference's RK4
   // arithmetic for these two scalars is wrong, FACTS section 3).
   const auto& p = s.position_m;

@@ -45,6 +45,8 @@ class Adam {
   }
 
   const AdamParameters& parameters() const { return parameters_; }
+  // For learning-rate schedules; the moments and the step count stay.
+  void set_learning_rate(double learning_rate) { parameters_.learning_rate = learning_rate; }
   std::uint64_t step_count() const { return step_count_; }
   const Vector& first_moment() const { return first_moment_; }
   const Vector& second_moment() const { return second_moment_; }

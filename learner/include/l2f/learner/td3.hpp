@@ -146,6 +146,10 @@ class Td3 {
   ActorUpdateStats last_actor_stats_;
 };
 
+// The learning rate of an update due at environment step `step` (td3.final_learning_rate_fraction
+// and the decay steps; td3.learning_rate throughout by default).
+double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step);
+
 // The actor architecture of a config: input -> hidden x hidden_layers -> 4, tanh output.
 nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size);
 // The critic architecture: critic observation + 4 -> hidden x hidden_layers -> 1, linear output.

@@ -59,6 +59,8 @@ class Trainer {
   CurveRecord take_curve_record();
 
   std::uint64_t steps() const { return steps_; }
+  // The run identity its snapshots carry.
+  const std::string& run_id() const { return run_id_; }
   std::uint64_t episodes_finished() const { return episodes_finished_; }
   const config::RunConfig& config() const { return config_; }
   const Td3& td3() const { return *td3_; }
@@ -76,6 +78,8 @@ class Trainer {
   // The deployed actor as a deterministic BatchPolicy (a copy: later training does not change it).
   BatchPolicy policy() const;
   const nn::Mlp<float>& deployed_actor() const;
+  // The other one of the online actor and its Polyak-averaged target.
+  const nn::Mlp<float>& other_actor() const;
 
  private:
   Trainer(const checkpoint::CheckpointHeader& header, const std::string& path);
@@ -135,6 +139,10 @@ struct TrainOutputs {
   // Polled between steps: when it returns true the run stops early, still writing the final
   // checkpoint and policy (SIGINT/SIGTERM in l2f-train). Null: never.
   std::function<bool()> stop_requested;
+  // Every this many steps (0: never), between steps, `on_validation_point` gets the trainer
+  // (l2f-train offers the deployed policy to the best-policy keeper there).
+  std::uint64_t validation_interval_steps = 0;
+  std::function<void(Trainer&)> on_validation_point;
   // Evaluate the final policy by FACTS section 9.
   bool evaluate = true;
   EvaluationOptions evaluation;
@@ -146,6 +154,9 @@ struct TrainResult {
   double wall_s = 0;
   double evaluation_wall_s = 0;
   std::optional<EvaluationResult> evaluation;
+  // The same evaluation of the actor that is not deployed (the online actor when the target is
+  // deployed, and the other way round), for comparing the two.
+  std::optional<EvaluationResult> other_actor_evaluation;
 };
 
 // Runs `trainer` to outputs.total_steps, writing the curve, periodic and final checkpoints and
