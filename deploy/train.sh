@@ -20,7 +20,7 @@
 # build/bin), L2F_SKIP_SETUP=1 (no install/build step), CYCLONEDDS_URI (default loopback.xml).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/paper.textproto" resume="" every=20000
+actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/precise.textproto" resume="" every=20000
 evaluator=1 run_dir="" finish_args=() show_table=0
 while [[ $# -gt 0 ]]; do
   case "$1" in

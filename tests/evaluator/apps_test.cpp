@@ -107,6 +107,54 @@ TEST_F(Apps, BenchmarksAndReportsWriteParsableFilesWithTheFields) {
   EXPECT_NE(read(tab / "table1.md").find("real flight (paper)"), std::string::npos);
 }
 
+// --airframe replaces the config's dynamics: the geometric controller (built for the airframe
+// it flies) meets another vehicle on the same starts, and the result says which file it flew.
+TEST_F(Apps, AirframeFileChangesTheVehicleFlown) {
+  const std::string eval = bin("l2f-evaluator") + " --controller geometric --log-level warn --benchmark hover --episodes 5";
+  ASSERT_EQ(run(eval + " --out " + (dir_ / "paper.json").string()), 0) << log();
+  const std::string heavy = std::string(L2F_SOURCE_DIR) + "/deploy/airframes/crazyflie-heavy.textproto";
+  ASSERT_EQ(run(eval + " --airframe " + heavy + " --out " + (dir_ / "heavy.json").string()), 0) << log();
+  const auto paper = read_json(dir_ / "paper.json"), other = read_json(dir_ / "heavy.json");
+  EXPECT_EQ(other["airframe"], heavy);
+  EXPECT_FALSE(paper.contains("airframe"));
+  EXPECT_NE(paper["position_rmse_m"].get<double>(), other["position_rmse_m"].get<double>())
+      << "the same starts flown on another airframe";
+  EXPECT_NE(run(eval + " --airframe " + std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto"), 0)
+      << "a run config is not an airframe";
+  EXPECT_NE(log().find("paper.textproto"), std::string::npos) << log();
+}
+
+// l2f-train --keep-best-every: the keeper of deploy/train.sh's evaluator chooses on validation
+// starts during the run, finish_run delivers and tests on the FACTS 9 starts.
+TEST_F(Apps, TrainerKeepsTheBestValidatedPolicyAndDeliversIt) {
+  ASSERT_TRUE(fs::exists(bin("l2f-train"))) << bin("l2f-train") << " is not built";
+  const auto config = dir_ / "small.textproto";
+  std::ofstream(config) << "td3 { actor { hidden_width: 16 } critic { hidden_width: 16 } batch_size: 32 "
+                           "critic_warmup_steps: 300 actor_warmup_steps: 500 critic_update_interval_steps: 2 "
+                           "actor_update_interval_steps: 4 replay_capacity: 5000 }\n";
+  const auto out = dir_ / "train";
+  ASSERT_EQ(run(bin("l2f-train") + " --config " + config.string() + " --steps 3000 --keep-best-every 1000 --out " +
+                out.string() + " --no-fsync --log-level warn --checkpoint-interval 0"),
+            0)
+      << log();
+  // The JSON line is the last line of the output.
+  std::string text = log();
+  while (!text.empty() && text.back() == '\n') text.pop_back();
+  const auto line = nlohmann::json::parse(text.substr(text.rfind('\n') + 1));
+  ASSERT_TRUE(line.contains("delivered")) << text;
+  const auto best = read_json(out / "best_policy.json");
+  EXPECT_EQ(best["validation"]["seed"], 1) << "chosen on the validation starts";
+  const auto delivered = read_json(out / "eval.json");
+  EXPECT_EQ(delivered["seed"], 0) << "tested on the FACTS 9 starts";
+  EXPECT_EQ(delivered["selection"]["policy_file"], "best_policy.pb");
+  EXPECT_EQ(line["delivered"]["survival_rate"], delivered["survival_rate"]);
+  EXPECT_EQ(line["delivered"]["policy_version"], best["policy_version"]);
+  // Versions 1 and 2 were validated at steps 1000 and 2000, the final policy is version 3.
+  EXPECT_GE(best["policy_version"].get<int>(), 1);
+  EXPECT_LE(best["policy_version"].get<int>(), 3);
+  EXPECT_TRUE(fs::exists(out / "eval-final-policy.json"));
+}
+
 TEST_F(Apps, BadInputEndsWithAClearError) {
   EXPECT_EQ(run(bin("l2f-evaluator") + " --policy " + (dir_ / "missing.pb").string()), 1);
   EXPECT_NE(log().find("cannot open policy snapshot"), std::string::npos) << log();

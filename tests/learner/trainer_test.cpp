@@ -86,8 +86,9 @@ TEST_P(TrainerResume, NStepsThenResumeForMEqualsNPlusMStraight) {
   Trainer first(options(small_config(randomized), workers));
   first.run_until(n, 0, nullptr);
   ASSERT_GT(first.environment().step_count(), 0u) << "the checkpoint should fall inside an episode";
-  if (randomized)
+  if (randomized) {
     ASSERT_NE(first.environment().dynamics_sample().mass_scale, 1.0f) << "the episode must run on a sampled airframe";
+  }
   const std::string path =
       temp_dir("resume_" + std::to_string(workers) + (randomized ? "_randomized" : "")) + "/checkpoint.pb";
   first.write_checkpoint(path, true);
