@@ -47,7 +47,16 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
     if (writer != stream.writer && stream.writer != 0) {
       // Another DDS writer claims the actor id: a conflict while the stream's writer is live,
       // else a restarted actor process taking its stream over from where it stands.
-      if (now - std::max(stream.last_batch, resumed_at_) < limits_.writer_silence) return reject("stream_conflict");
+      if (stream.contender != writer || stream.contender_since == Clock::time_point{}) {
+        stream.contender = writer;
+        stream.contender_since = now;
+      }
+      if (stream.last_batch > stream.contender_since) {
+        // The stream's writer is live: it sent after this one appeared.
+        stream.contender_since = now;
+        return reject("stream_conflict");
+      }
+      if (now - std::max(stream.last_batch, resumed_at_) < limits_.writer_silence) return std::string(kHeld);
       ++actor_restarts_;
       stream = Stream{header.actor_incarnation, header.batch_sequence_number, writer, now};
     } else {
@@ -58,9 +67,13 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
         stream = Stream{header.actor_incarnation, 0, stream.writer, now};
       }
       if (header.batch_sequence_number < stream.next_sequence) return reject("out_of_order");
-      if (header.batch_sequence_number - stream.next_sequence > limits_.max_sequence_jump)
+      const std::uint64_t jump = header.batch_sequence_number - stream.next_sequence;
+      if (jump <= limits_.max_sequence_jump)
+        sequence_gaps_ += jump;
+      else if (writer == 0)
         return reject("sequence_jump");
-      sequence_gaps_ += header.batch_sequence_number - stream.next_sequence;
+      else
+        ++sequence_resyncs_;
       stream.writer = writer;
     }
   }
@@ -270,39 +283,55 @@ policy::PolicySnapshot LearnerService::publish_policy() {
 
 void LearnerService::ingest(std::vector<IncomingBatch>& batches) {
   validator_.ingest_round(BatchValidator::Clock::now());
-  for (auto& batch : batches) {
-    // The steps first: a batch whose content is refused leaves the actor's stream as it was.
-    if (const auto rejection = idl::check_steps(bounds_, batch.header, batch.steps)) {
-      validator_.count_rejection(rejection->reason);
-      rejected_steps_ += batch.steps.size();
-      rejection_log_.warn(rejection->reason, "transition batch of actor " + std::to_string(batch.header.actor_id) +
-                                                 " rejected (" + rejection->reason + "): " + rejection->detail);
+  // Held batches first, in the order they arrived (they may be held again).
+  if (!held_.empty()) {
+    std::deque<IncomingBatch> waiting;
+    waiting.swap(held_);
+    for (auto& batch : waiting) ingest(batch);
+  }
+  for (auto& batch : batches) ingest(batch);
+}
+
+void LearnerService::ingest(IncomingBatch& batch) {
+  // The steps first: a batch whose content is refused leaves the actor's stream as it was.
+  if (const auto rejection = idl::check_steps(bounds_, batch.header, batch.steps)) {
+    validator_.count_rejection(rejection->reason);
+    rejected_steps_ += batch.steps.size();
+    rejection_log_.warn(rejection->reason, "transition batch of actor " + std::to_string(batch.header.actor_id) +
+                                               " rejected (" + rejection->reason + "): " + rejection->detail);
+    return;
+  }
+  if (auto reason = validator_.check(batch.header, batch.writer)) {
+    if (*reason == BatchValidator::kHeld) {
+      if (held_.size() < kMaxHeldBatches) {
+        held_.push_back(std::move(batch));
+        return;
+      }
+      reason = "stream_conflict";
+      validator_.count_rejection(*reason);
+    }
+    rejected_steps_ += batch.steps.size();
+    rejection_log_.warn(*reason, "transition batch " + std::to_string(batch.header.batch_sequence_number) +
+                                     " of actor " + std::to_string(batch.header.actor_id) + " rejected (" + *reason +
+                                     ")");
+    return;
+  }
+  policy_lag_sum_ += static_cast<double>(policy_version_ - std::min(policy_version_, batch.header.policy_version));
+  ++policy_lag_count_;
+  for (const auto& step : batch.steps) {
+    // The step target is exact: what arrives past it is not trained on.
+    if (inserted_ >= total_steps_) {
+      ++surplus_steps_;
       continue;
     }
-    if (const auto reason = validator_.check(batch.header, batch.writer)) {
-      rejected_steps_ += batch.steps.size();
-      rejection_log_.warn(*reason, "transition batch " + std::to_string(batch.header.batch_sequence_number) +
-                                       " of actor " + std::to_string(batch.header.actor_id) + " rejected (" + *reason +
-                                       ")");
+    if (!replay_->add(step)) {
+      ++rejected_steps_;
       continue;
     }
-    policy_lag_sum_ += static_cast<double>(policy_version_ - std::min(policy_version_, batch.header.policy_version));
-    ++policy_lag_count_;
-    for (const auto& step : batch.steps) {
-      // The step target is exact: what arrives past it is not trained on.
-      if (inserted_ >= total_steps_) {
-        ++surplus_steps_;
-        continue;
-      }
-      if (!replay_->add(step)) {
-        ++rejected_steps_;
-        continue;
-      }
-      ++inserted_;
-      if (step.terminated || step.truncated) {
-        ++episodes_;
-        episode_steps_sum_ += step.step_in_episode + 1.0;
-      }
+    ++inserted_;
+    if (step.terminated || step.truncated) {
+      ++episodes_;
+      episode_steps_sum_ += step.step_in_episode + 1.0;
     }
   }
 }
@@ -350,7 +379,11 @@ void LearnerService::report(bool force) {
   for (const auto& [actor, stream] : validator_.streams())
     values.emplace_back("batches_from_actor_" + std::to_string(actor), static_cast<double>(stream.next_sequence));
   values.emplace_back("actor_restarts", static_cast<double>(validator_.actor_restarts()));
+  values.emplace_back("sequence_resyncs", static_cast<double>(validator_.sequence_resyncs()));
   values.emplace_back("surplus_steps", static_cast<double>(surplus_steps_));
+  // Steps the replay buffer refused (order within an episode), by reason.
+  for (const auto& [reason, count] : replay_->rejections().as_map())
+    if (count > 0) values.emplace_back("rejected_steps_replay_" + reason, static_cast<double>(count));
   for (const auto& [reason, count] : source_.wire_rejections())
     values.emplace_back("rejected_samples_" + reason, static_cast<double>(count));
   reporter_.metrics(inserted_, values);

@@ -234,9 +234,11 @@ TEST(BatchValidator, SecondWriterIsAConflictUntilTheFirstIsSilent) {
     real.batch_sequence_number = k;
     ASSERT_FALSE(v.check(real, 11, t0 + std::chrono::milliseconds(100 * k), wall));
   }
-  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(300), wall).value_or(""), "stream_conflict");
+  // Writer 11 was heard 100 ms ago: writer 99's batch waits to see whether 11 is still live.
+  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(300), wall).value_or(""), BatchValidator::kHeld);
   real.batch_sequence_number = 3;
   EXPECT_FALSE(v.check(real, 11, t0 + std::chrono::milliseconds(400), wall)) << "the live writer keeps its stream";
+  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(450), wall).value_or(""), "stream_conflict");
   EXPECT_EQ(v.streams().at(3).writer, 11u);
   // Writer 11 silent for more than a second: writer 99 (a restarted actor) takes over.
   stranger.batch_sequence_number = 5;
@@ -246,6 +248,29 @@ TEST(BatchValidator, SecondWriterIsAConflictUntilTheFirstIsSilent) {
   EXPECT_EQ(v.actor_restarts(), 1u);
   EXPECT_EQ(v.sequence_gaps(), 0u) << "a takeover starts where the new writer stands";
   EXPECT_EQ(v.rejections().at("stream_conflict"), 1u);
+}
+
+// After a resume the actor's DDS writer binds its stream with the stored incarnation, however
+// far its numbering ran on while no learner trained on it: a resync, not gaps, not a refusal.
+TEST(BatchValidator, ResumedStreamIsBoundByItsActorsWriterAcrossAJump) {
+  BatchValidator::Limits limits;
+  limits.max_sequence_jump = 100;
+  BatchValidator v("run-a", 42, limits);
+  const std::uint64_t wall = wall_clock_ns();
+  v.restore({{3, BatchValidator::Stream{wall - 1000, 50}}}, 0, 256, wall);
+  auto h = header_of_actor_3();
+  h.actor_incarnation = wall - 1000;
+  h.batch_sequence_number = 200'050;
+  EXPECT_FALSE(v.check(h, 17));
+  EXPECT_EQ(v.streams().at(3).writer, 17u);
+  EXPECT_EQ(v.sequence_resyncs(), 1u);
+  EXPECT_EQ(v.sequence_gaps(), 0u);
+  h.batch_sequence_number = 200'052;
+  EXPECT_FALSE(v.check(h, 17));
+  EXPECT_EQ(v.sequence_gaps(), 1u);
+  // An unknown writer may not jump that far.
+  h.batch_sequence_number = 400'000;
+  EXPECT_EQ(v.check(h, 0).value_or(""), BatchValidator::kHeld) << "another writer while 17 was just heard";
 }
 
 TEST(BatchValidator, RestoreDropsImplausibleStreams) {

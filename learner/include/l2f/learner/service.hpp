@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <deque>
 #include <map>
 #include <memory>
 #include <optional>
@@ -65,14 +66,21 @@ class LearnerReporter {
 // Nothing a batch claims can take a stream away from the actor feeding it:
 //   implausible_incarnation  the incarnation (the actor's start time) lies further ahead of the
 //                            learner's clock than Limits::max_clock_ahead_ns
-//   sequence_jump            a batch more than Limits::max_sequence_jump batches past the
-//                            expected one (not taken, not counted as gaps)
+//   sequence_jump            a batch of an unknown writer (0) more than
+//                            Limits::max_sequence_jump batches past the expected one (not taken,
+//                            not counted as gaps). The stream's own DDS writer, or a writer
+//                            binding a resumed stream with its incarnation, may jump further:
+//                            its batches in between went to no training (e.g. the old learner's
+//                            end-of-run drain); the jump is counted as a resync, not as gaps.
 //   stream_conflict          a batch from another DDS writer than the one feeding the stream
-//                            while that one is live (a batch of it taken within
-//                            Limits::writer_silence of ingest time: a pause of the learner's
-//                            ingest, e.g. a checkpoint, does not make writers silent); the
-//                            stream stays with its writer, and the conflict is counted
-// A stream whose writer has gone silent is taken over by the new writer's batches (a restarted
+//                            while that one is live: it sent a batch after the other writer's
+//                            first one arrived; the stream stays with its writer, and the
+//                            conflict is counted
+// A batch of another writer while the stream's own has been quiet for less than
+// Limits::writer_silence (of ingest time: a pause of the learner's ingest, e.g. a checkpoint,
+// does not make writers quiet) is held (check returns kHeld, not a rejection) until that tells:
+// the stream's writer sends again (conflict) or stays quiet (the new writer takes the stream
+// over from where it stands: a restarted
 // actor process), counted as a restart. Writer 0 means "unknown" (in-process sources): then
 // only the incarnation decides, as above. After a resume the streams know no writer yet; the
 // first writer whose batches fit a stream binds it.
@@ -91,7 +99,12 @@ class BatchValidator {
     // The DDS writer (publication handle) feeding the stream; 0 unknown.
     std::uint64_t writer = 0;
     Clock::time_point last_batch{};
+    // Another writer claiming the stream, and since when.
+    std::uint64_t contender = 0;
+    Clock::time_point contender_since{};
   };
+  // What check() returns for a batch that waits (LearnerService holds it and checks it again).
+  static constexpr const char* kHeld = "held";
   using Limits = StreamLimits;
   // Limits from the service config: a jump is at most what a resume from the oldest kept
   // periodic checkpoint can skip, plus slack; a writer is silent after two heartbeat periods.
@@ -110,6 +123,7 @@ class BatchValidator {
   void count_rejection(const std::string& reason) { ++rejections_[reason]; }
   std::uint64_t sequence_gaps() const { return sequence_gaps_; }
   std::uint64_t actor_restarts() const { return actor_restarts_; }
+  std::uint64_t sequence_resyncs() const { return sequence_resyncs_; }
   const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
   const std::map<std::uint32_t, Stream>& streams() const { return streams_; }
   // Restores streams of a checkpoint (without writers); a stream whose incarnation is not
@@ -130,6 +144,7 @@ class BatchValidator {
   std::map<std::uint32_t, Stream> streams_;
   std::uint64_t sequence_gaps_ = 0;
   std::uint64_t actor_restarts_ = 0;
+  std::uint64_t sequence_resyncs_ = 0;
   std::map<std::string, std::uint64_t> rejections_;
 };
 
@@ -209,6 +224,10 @@ class LearnerService {
   LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path, std::uint64_t total_steps,
                  TransitionSource& source, PolicyPublisher& publisher, LearnerReporter& reporter, Resumed);
   void ingest(std::vector<IncomingBatch>& batches);
+  void ingest(IncomingBatch& batch);
+  // Batches of a second writer waiting for its claim on a stream to be decided (kHeld).
+  static constexpr std::size_t kMaxHeldBatches = 256;
+  std::deque<IncomingBatch> held_;
   void roll_back(const std::string& why);
   void keep_last_good();
   void report(bool force);
