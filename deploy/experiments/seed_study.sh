@@ -37,18 +37,19 @@ while (( $# > 0 )); do
     --episodes) episodes="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
-    *) usage >&2; exp_die "unknown argument $1" ;;
+    --version) l2f_version; exit 0 ;;
+    *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
 [[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ && "$episodes" =~ ^[1-9][0-9]*$ ]] ||
-  exp_die "--seeds, --steps, --jobs and --episodes take positive integers"
-for w in $workers; do [[ "$w" =~ ^[1-9][0-9]*$ ]] || exp_die "--workers takes positive integers, not '$w'"; done
-[[ -r "$config" ]] || exp_die "cannot read $config"
+  l2f_usage_error "--seeds, --steps, --jobs and --episodes take positive integers"
+for w in $workers; do [[ "$w" =~ ^[1-9][0-9]*$ ]] || l2f_usage_error "--workers takes positive integers, not '$w'"; done
+[[ -r "$config" ]] || l2f_die "cannot read $config"
 out="${out:-$L2F_ROOT/experiments/seed_study/$(basename "$config" .textproto)}"
 exp_need_bins l2f-train l2f-evaluator
 # Debian's python3 (where python3-matplotlib installs), not one a version manager puts first.
 python=/usr/bin/python3
-[[ -x "$python" ]] || python="$(command -v python3)" || exp_die "python3 is missing (apt-get install python3-matplotlib)"
+[[ -x "$python" ]] || python="$(command -v python3)" || l2f_die "python3 is missing (apt-get install python3-matplotlib)"
 mkdir -p "$out"
 cp "$config" "$out/config.textproto"
 

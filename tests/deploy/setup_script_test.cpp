@@ -17,17 +17,13 @@
 #include <vector>
 
 #include "../support/child_process.hpp"
+#include "../support/file_bytes.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-std::string read_text(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string read_text(const fs::path& path) { return l2f::test::read_bytes(path.string()); }
 
 void write_executable(const fs::path& path, const std::string& text) {
   std::ofstream(path) << text;
