@@ -32,7 +32,6 @@ class DdsTransitionSource final : public TransitionSource {
   dds::ReadCondition ready_;
   dds::WaitSet waitset_;
   std::map<std::string, std::uint64_t> rejections_;
-  RateLimitedLog log_;
   std::vector<IncomingBatch> spare_;
 };
 
@@ -53,10 +52,8 @@ class DdsLearnerReporter final : public LearnerReporter {
  public:
   DdsLearnerReporter(const dds::Participant& participant, double heartbeat_period_s)
       : reporter_(participant, "learner", "0", heartbeat_period_s) {}
-  // A change of state goes out at once (e.g. "diverged"), the same state once per period.
   void heartbeat(const std::string& state, std::uint64_t policy_version, std::uint64_t step) override {
-    reporter_.heartbeat(state, policy_version, step, state != last_state_);
-    last_state_ = state;
+    reporter_.heartbeat(state, policy_version, step);
   }
   void metrics(std::uint64_t step, const std::vector<std::pair<std::string, double>>& values) override {
     reporter_.publish_metrics(step, values);
@@ -65,7 +62,6 @@ class DdsLearnerReporter final : public LearnerReporter {
 
  private:
   idl::ProcessReporter reporter_;
-  std::string last_state_;
 };
 
 // The end of a run: drains the transitions reader until no actor's writer is matched while the
