@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
     });
 
     l2f::actor::DdsPolicySource policies(participant, parameters.actor_observation_size());
-    policies.set_run_id(run->run_id);
+    policies.follow_run(*run);
     spdlog::info("waiting for the first policy");
     auto policy = policies.wait_for_policy(stop, [&] { reporter.heartbeat("waiting_for_policy", 0, 0); });
     if (!policy) return 0;

@@ -77,38 +77,76 @@ DdsPolicySource::DdsPolicySource(const dds::Participant& participant, int observ
     : observation_size_(observation_size),
       topic_(idl::policy_topic(participant)),
       reader_(participant, topic_, idl::policy_qos()),
+      run_config_topic_(idl::run_config_topic(participant)),
+      run_config_reader_(participant, run_config_topic_, idl::run_config_qos()),
       ready_(reader_),
       waitset_(participant) {
   waitset_.attach(ready_, 1);
 }
 
+void DdsPolicySource::follow_run(const idl::RunConfiguration& run) {
+  run_id_ = run.run_id;
+  environment_hash_ = run.environment_hash;
+  filter_.pin_run(run.run_id);
+  if (auto pending = filter_.set_learner(run.publisher_participant)) install(*pending);
+}
+
+void DdsPolicySource::reject(const std::string& reason, const std::string& detail) {
+  ++rejections_[reason];
+  log_.warn(reason, "policy sample rejected (" + reason + "): " + detail);
+}
+
+std::string DdsPolicySource::participant_of(dds_instance_handle_t publication) {
+  if (const auto it = participants_.find(publication); it != participants_.end()) return it->second;
+  std::string participant = reader_.writer_participant(publication);
+  // Bounded: a flood of short-lived writers cannot grow the cache without limit.
+  if (participants_.size() >= 256) participants_.clear();
+  if (!participant.empty()) participants_[publication] = participant;
+  return participant;
+}
+
+void DdsPolicySource::install(const policy::PolicySnapshot& snapshot) {
+  try {
+    current_ = make_versioned_policy(snapshot);
+    current_snapshot_ = std::make_shared<const policy::PolicySnapshot>(snapshot);
+    ++accepted_;
+    accepted_at_ = std::chrono::steady_clock::now();
+  } catch (const policy::SnapshotError& e) {
+    reject("verification", e.what());
+  }
+}
+
 void DdsPolicySource::poll() {
+  // A learner of the pinned run that was restarted announces itself with a new configuration.
+  if (!run_id_.empty()) {
+    run_config_reader_.take_each<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
+                                                               const dds_sample_info_t& info) {
+      idl::RunConfiguration configuration;
+      if (idl::from_wire(wire, configuration) || configuration.run_id != run_id_ ||
+          configuration.environment_hash != environment_hash_)
+        return;
+      configuration.publisher_participant = run_config_reader_.writer_participant(info.publication_handle);
+      if (!configuration.publisher_participant.empty() && configuration.publisher_participant != filter_.learner()) {
+        spdlog::info("run {}: the learner is now participant {}", run_id_, configuration.publisher_participant);
+        if (auto pending = filter_.set_learner(configuration.publisher_participant)) install(*pending);
+      }
+    });
+  }
   reader_.take_each<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire,
-                                                     const dds_sample_info_t&) {
+                                                     const dds_sample_info_t& info) {
     policy::PolicySnapshot snapshot;
-    if (const auto rejection = idl::from_wire(wire, snapshot)) {
-      ++rejections_[rejection->reason];
-      spdlog::warn("policy sample rejected ({}): {}", rejection->reason, rejection->detail);
-      return;
-    }
-    auto reject = [&](const std::string& reason, const std::string& detail) {
-      ++rejections_[reason];
-      spdlog::warn("policy version {} rejected ({}): {}", snapshot.policy_version(), reason, detail);
-    };
-    if (!run_id_.empty() && snapshot.run_id() != run_id_)
-      return reject("foreign_run", "run id '" + snapshot.run_id() + "', expected '" + run_id_ + "'");
-    if (current_ && snapshot.policy_version() <= current_->version)
-      return reject("stale_version", "not above version " + std::to_string(current_->version));
+    if (const auto rejection = idl::from_wire(wire, snapshot)) return reject(rejection->reason, rejection->detail);
     if (static_cast<int>(snapshot.observation_size()) != observation_size_)
       return reject("observation_size", std::to_string(snapshot.observation_size()) + " values, expected " +
                                             std::to_string(observation_size_));
     try {
-      current_ = make_versioned_policy(snapshot);
-      ++accepted_;
-      accepted_at_ = std::chrono::steady_clock::now();
+      policy::verify_snapshot(snapshot);
     } catch (const policy::SnapshotError& e) {
-      reject("verification", e.what());
+      return reject("verification", e.what());
     }
+    if (const auto rejection = filter_.admit(snapshot, participant_of(info.publication_handle)))
+      return reject(rejection->reason, rejection->detail);
+    install(snapshot);
   });
 }
 
@@ -151,12 +189,14 @@ std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Parti
   waitset.attach(ready, 1);
   std::optional<idl::RunConfiguration> result;
   while (!stop && !result) {
-    reader.take_each<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire, const dds_sample_info_t&) {
+    reader.take_each<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
+                                                   const dds_sample_info_t& info) {
       idl::RunConfiguration configuration;
       if (const auto rejection = idl::from_wire(wire, configuration)) {
         spdlog::warn("run configuration rejected ({}): {}", rejection->reason, rejection->detail);
         return;
       }
+      configuration.publisher_participant = reader.writer_participant(info.publication_handle);
       result = std::move(configuration);
     });
     if (!result) waitset.wait(200ms);

@@ -243,6 +243,8 @@ void validate(const RunConfig& config) {
   if (s.max_ratio_error_steps() < 1) sc.fail("max_ratio_error_steps", 0, ">= 1");
   sc.positive("heartbeat_interval_s", s.heartbeat_interval_s());
   if (s.heartbeats_missed_for_lost() < 1) sc.fail("heartbeats_missed_for_lost", 0, ">= 1");
+  if (s.max_actors() < 1) sc.fail("max_actors", 0, ">= 1");
+  if (s.max_envs_per_actor() < 1) sc.fail("max_envs_per_actor", 0, ">= 1");
   if (config.total_steps() < 1) Checker{"run"}.fail("total_steps", 0, ">= 1");
 }
 

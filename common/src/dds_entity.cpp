@@ -108,6 +108,19 @@ bool Reader::wait_for_writers(std::uint32_t count, std::chrono::nanoseconds time
                          [&] { return matched_writers() >= count; });
 }
 
+std::string Reader::writer_participant(dds_instance_handle_t publication) const {
+  dds_builtintopic_endpoint_t* endpoint = dds_get_matched_publication_data(get(), publication);
+  if (endpoint == nullptr) return {};
+  static const char* kHex = "0123456789abcdef";
+  std::string guid;
+  for (unsigned char byte : endpoint->participant_key.v) {
+    guid += kHex[byte >> 4];
+    guid += kHex[byte & 15];
+  }
+  dds_builtintopic_free_endpoint(endpoint);
+  return guid;
+}
+
 void Reader::return_loan(void** samples, std::int32_t count) const noexcept {
   if (count > 0) dds_return_loan(get(), samples, count);
 }

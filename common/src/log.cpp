@@ -17,4 +17,21 @@ void setup_logging(const std::string& role, const std::string& id, const std::st
   spdlog::set_default_logger(logger);
 }
 
+bool RateLimitedLog::warn(const std::string& key, const std::string& text) {
+  const auto now = std::chrono::steady_clock::now();
+  Entry& e = entries_[key];
+  if (e.logged && now - e.last < period_) {
+    ++e.held_back;
+    return false;
+  }
+  if (e.held_back > 0)
+    spdlog::warn("{} ({} more of '{}' since the previous line)", text, e.held_back, key);
+  else
+    spdlog::warn("{}", text);
+  e.last = now;
+  e.held_back = 0;
+  e.logged = true;
+  return true;
+}
+
 }  // namespace l2f

@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "l2f/actor/dds_adapters.hpp"
+#include "l2f/config.hpp"
 #include "l2f/evaluator/selection.hpp"
 #include "l2f/idl/policy.hpp"
 #include "l2f/idl/reporter.hpp"
@@ -76,45 +77,30 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
   spdlog::info("following run {}: {} benchmark every {} training steps", run->run_id,
                benchmark_name(benchmark.benchmark), options.every_steps);
 
-  const auto topic = idl::policy_topic(participant);
-  const dds::Reader reader(participant, topic, idl::policy_qos());
-  const dds::ReadCondition ready(reader);
-  const dds::WaitSet waitset(participant);
-  waitset.attach(ready, 1);
+  // The actors' policy reader: the run and its learner pinned, versions and training steps
+  // rising per participant, rejections counted and logged. Its newest snapshot is always the
+  // learner's newest, so a snapshot that is not due now never blocks a later one that is.
+  actor::DdsPolicySource policies(participant,
+                                  environment_parameters<float>(benchmark.environment).actor_observation_size());
+  policies.follow_run(*run);
 
   std::filesystem::create_directories(options.run_directory);
   JsonLines log(options.run_directory + "/evaluations.jsonl");
   std::optional<BestPolicyKeeper> keeper;
   if (options.keep_best && benchmark.benchmark == Benchmark::kHover) keeper.emplace(options.run_directory, run->run_id);
-  std::optional<policy::PolicySnapshot> newest;
-  std::uint64_t evaluated_version = 0, last_evaluated_step = 0, evaluations = 0, rejected = 0;
+  std::uint64_t evaluated_version = 0, last_evaluated_step = 0, evaluations = 0;
   bool evaluated_any = false;
   while (!stop) {
-    // Keep only the newest verified snapshot of this run; older ones that arrived meanwhile
-    // are skipped (newest first, one evaluation in flight).
-    reader.take_each<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire,
-                                                       const dds_sample_info_t&) {
-      policy::PolicySnapshot snapshot;
-      if (idl::from_wire(wire, snapshot) || snapshot.run_id() != run->run_id) {
-        ++rejected;
-        return;
-      }
-      try {
-        policy::verify_snapshot(snapshot);
-      } catch (const policy::SnapshotError& e) {
-        ++rejected;
-        spdlog::warn("policy version {} rejected: {}", snapshot.policy_version(), e.what());
-        return;
-      }
-      if (!newest || snapshot.policy_version() > newest->policy_version()) newest = std::move(snapshot);
-    });
+    const auto newest = policies.latest_snapshot();
     const bool due = newest && newest->policy_version() > evaluated_version &&
                      (!evaluated_any || newest->training_step() >= last_evaluated_step + options.every_steps);
     if (!due) {
       reporter.heartbeat("waiting_for_policy", evaluated_version, last_evaluated_step);
-      waitset.wait(200ms);
+      policies.wait(200ms);
       continue;
     }
+    std::uint64_t rejected = 0;
+    for (const auto& [reason, count] : policies.rejections()) rejected += count;
     const policy::PolicySnapshot snapshot = *newest;
     reporter.heartbeat("evaluating", snapshot.policy_version(), snapshot.training_step(), true);
     nlohmann::json result = run_benchmark(snapshot, benchmark);

@@ -15,19 +15,6 @@
 #include "l2f/log.hpp"
 #include "l2f/shutdown.hpp"
 
-namespace {
-
-// The checkpoint a --resume continues from: run-dir/checkpoint.pb, else the newest periodic one.
-std::string resume_checkpoint(const std::string& run_dir) {
-  const std::string final_path = run_dir + "/checkpoint.pb";
-  if (std::filesystem::exists(final_path)) return final_path;
-  const auto periodic = l2f::learner::list_periodic_checkpoints(run_dir + "/checkpoints");
-  if (periodic.empty()) throw std::runtime_error("--resume: no checkpoint in " + run_dir);
-  return periodic.back();
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   CLI::App app{"l2f-learner: ingests transitions from any number of actors, trains TD3 at the paper's update ratio "
                "and publishes policies, metrics and checkpoints over DDS"};
@@ -60,7 +47,7 @@ int main(int argc, char** argv) {
     l2f::config::RunConfig config;
     std::string checkpoint;
     if (resume) {
-      checkpoint = resume_checkpoint(run_dir);
+      checkpoint = l2f::learner::choose_resume_checkpoint(run_dir);
       // The domain comes from the stored config unless the flag names one.
       config = l2f::learner::read_checkpoint(checkpoint, nullptr).config();
     } else {

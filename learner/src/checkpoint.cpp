@@ -4,8 +4,11 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -134,6 +137,23 @@ void assign(Repeated* out, const Eigen::VectorXf& v) {
   for (Eigen::Index i = 0; i < v.size(); ++i) out->Add(v[i]);
 }
 
+// The first non-finite value of `values` as "what[i] = value", or empty.
+template <typename Repeated>
+std::string first_non_finite(const Repeated& values, const std::string& what) {
+  for (int i = 0; i < values.size(); ++i)
+    if (!std::isfinite(values.Get(i))) return what + "[" + std::to_string(i) + "] = " + std::to_string(values.Get(i));
+  return {};
+}
+
+std::string non_finite_in(const checkpoint::Network& n, const std::string& what) {
+  return first_non_finite(n.parameters(), what + ".parameters");
+}
+
+std::string non_finite_in(const checkpoint::AdamState& a, const std::string& what) {
+  auto bad = first_non_finite(a.first_moment(), what + ".first_moment");
+  return bad.empty() ? first_non_finite(a.second_moment(), what + ".second_moment") : bad;
+}
+
 void sync_directory(const std::string& path) {
   const std::string dir = std::filesystem::path(path).parent_path().string();
   File d(dir.empty() ? "." : dir, O_RDONLY | O_DIRECTORY);
@@ -181,6 +201,8 @@ void restore_network(const checkpoint::Network& stored, nn::Mlp<float>& network,
     throw CheckpointError("checkpoint " + what + " network has another architecture than the config's (" +
                           std::to_string(stored.parameters_size()) + " parameters stored, " +
                           std::to_string(network.parameter_count()) + " expected)");
+  if (const auto bad = non_finite_in(stored, what); !bad.empty())
+    throw CheckpointError("checkpoint " + what + " network is not finite: " + bad);
   network.parameters() = to_vector(stored.parameters());
 }
 
@@ -196,6 +218,8 @@ void restore_adam(const checkpoint::AdamState& stored, nn::Adam<float>& adam, co
       stored.second_moment_size() != adam.second_moment().size())
     throw CheckpointError("checkpoint " + what + " optimizer has " + std::to_string(stored.first_moment_size()) +
                           " moments, expected " + std::to_string(adam.first_moment().size()));
+  if (const auto bad = non_finite_in(stored, what); !bad.empty())
+    throw CheckpointError("checkpoint " + what + " optimizer state is not finite: " + bad);
   adam.restore(to_vector(stored.first_moment()), to_vector(stored.second_moment()), stored.step_count());
 }
 
@@ -233,8 +257,23 @@ void restore_td3(const checkpoint::Td3State& stored, Td3& td3) {
   td3.set_update_counts(stored.critic_updates(), stored.actor_updates());
 }
 
+std::string non_finite_in(const checkpoint::Td3State& td3) {
+  std::string bad = non_finite_in(td3.actor(), "td3.actor");
+  if (bad.empty()) bad = non_finite_in(td3.actor_target(), "td3.actor_target");
+  for (int i = 0; bad.empty() && i < td3.critics_size(); ++i)
+    bad = non_finite_in(td3.critics(i), "td3.critics[" + std::to_string(i) + "]");
+  for (int i = 0; bad.empty() && i < td3.critic_targets_size(); ++i)
+    bad = non_finite_in(td3.critic_targets(i), "td3.critic_targets[" + std::to_string(i) + "]");
+  if (bad.empty()) bad = non_finite_in(td3.actor_optimizer(), "td3.actor_optimizer");
+  for (int i = 0; bad.empty() && i < td3.critic_optimizers_size(); ++i)
+    bad = non_finite_in(td3.critic_optimizers(i), "td3.critic_optimizers[" + std::to_string(i) + "]");
+  return bad;
+}
+
 void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
                       const CheckpointWriteOptions& options) {
+  if (const auto bad = non_finite_in(header.td3()); !bad.empty())
+    throw CheckpointError("refusing to write checkpoint " + path + ": " + bad);
   header.set_format_version(kCheckpointFormatVersion);
   header.set_has_replay(replay != nullptr);
   std::string bytes;
@@ -294,6 +333,7 @@ checkpoint::CheckpointHeader read_checkpoint(
   if (header.format_version() != kCheckpointFormatVersion)
     reader.fail("of format version " + std::to_string(header.format_version()) + ", this code reads " +
                 std::to_string(kCheckpointFormatVersion));
+  if (const auto bad = non_finite_in(header.td3()); !bad.empty()) reader.fail("not finite: header " + bad);
 
   ReplayBuffer* replay = replay_for(header);
   std::uint64_t replay_bytes = 0, replay_records = 0;
@@ -350,6 +390,27 @@ checkpoint::CheckpointHeader read_checkpoint(
   char extra;
   if (file.read_some(&extra, 1) != 0) reader.fail("corrupt: bytes after the end record");
   return header;
+}
+
+std::string choose_resume_checkpoint(const std::string& run_directory) {
+  std::vector<std::string> candidates;
+  const std::string final_path = run_directory + "/checkpoint.pb";
+  if (std::filesystem::exists(final_path)) candidates.push_back(final_path);
+  const auto periodic = list_periodic_checkpoints(run_directory + "/checkpoints");
+  candidates.insert(candidates.end(), periodic.rbegin(), periodic.rend());
+  if (candidates.empty()) throw CheckpointError("no checkpoint in " + run_directory);
+  std::string refused;
+  for (const auto& path : candidates) {
+    try {
+      read_checkpoint(path, nullptr);
+      if (!refused.empty()) spdlog::warn("resuming from {} instead (the newest good checkpoint)", path);
+      return path;
+    } catch (const CheckpointError& e) {
+      spdlog::warn("cannot resume from {}: {}", path, e.what());
+      refused += "\n  " + std::string(e.what());
+    }
+  }
+  throw CheckpointError("no good checkpoint in " + run_directory + ":" + refused);
 }
 
 std::vector<std::string> list_periodic_checkpoints(const std::string& directory) {

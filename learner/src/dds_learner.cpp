@@ -21,7 +21,8 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
   out.clear();
   while (out.size() < max_batches) {
     const std::size_t before = out.size();
-    reader_.take_each<l2f_wire_TransitionBatch>([&](const l2f_wire_TransitionBatch& wire, const dds_sample_info_t&) {
+    reader_.take_each<l2f_wire_TransitionBatch>([&](const l2f_wire_TransitionBatch& wire,
+                                                    const dds_sample_info_t& info) {
       IncomingBatch batch;
       if (!spare_.empty()) {
         batch = std::move(spare_.back());
@@ -29,10 +30,11 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
       }
       if (const auto rejection = idl::from_wire(wire, batch.header, batch.steps)) {
         ++rejections_[rejection->reason];
-        spdlog::warn("transition batch rejected ({}): {}", rejection->reason, rejection->detail);
+        log_.warn(rejection->reason, "transition sample rejected (" + rejection->reason + "): " + rejection->detail);
         spare_.push_back(std::move(batch));
         return;
       }
+      batch.writer = info.publication_handle;
       out.push_back(std::move(batch));
     });
     if (out.size() == before) break;

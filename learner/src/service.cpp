@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -12,28 +13,100 @@
 
 namespace l2f::learner {
 
-std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeader& header) {
-  auto reject = [&](const std::string& reason) -> std::optional<std::string> {
-    ++rejections_[reason];
-    return reason;
-  };
+std::uint64_t wall_clock_ns() {
+  return static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count());
+}
+
+BatchValidator::Limits BatchValidator::limits_for(const config::ServiceConfig& service) {
+  Limits limits;
+  const std::uint64_t per_batch = std::max<std::uint32_t>(service.transitions_per_batch(), 1);
+  limits.max_sequence_jump = (std::uint64_t{service.checkpoints_kept()} + 1) * service.checkpoint_interval_steps() /
+                                 per_batch +
+                             1000;
+  limits.writer_silence = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(2 * service.heartbeat_interval_s()));
+  return limits;
+}
+
+std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeader& header, std::uint64_t writer) {
+  return check(header, writer, Clock::now(), wall_clock_ns());
+}
+
+std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeader& header, std::uint64_t writer,
+                                                 Clock::time_point now, std::uint64_t wall_ns) {
   if (header.run_id != run_id_) return reject("foreign_run");
   if (header.environment_hash != environment_hash_) return reject("environment_mismatch");
+  if (header.actor_incarnation > wall_ns && header.actor_incarnation - wall_ns > limits_.max_clock_ahead_ns)
+    return reject("implausible_incarnation");
   auto [it, first] = streams_.try_emplace(header.actor_id,
-                                          Stream{header.actor_incarnation, header.batch_sequence_number});
+                                          Stream{header.actor_incarnation, header.batch_sequence_number, writer, now});
   Stream& stream = it->second;
   if (!first) {
-    if (header.actor_incarnation < stream.incarnation) return reject("stale_incarnation");
-    if (header.actor_incarnation > stream.incarnation) {
-      // The actor process was restarted: its numbering starts again at 0.
+    if (writer != stream.writer && stream.writer != 0) {
+      // Another DDS writer claims the actor id: a conflict while the stream's writer is live,
+      // else a restarted actor process taking its stream over from where it stands.
+      if (stream.contender != writer || stream.contender_since == Clock::time_point{}) {
+        stream.contender = writer;
+        stream.contender_since = now;
+      }
+      if (stream.last_batch > stream.contender_since) {
+        // The stream's writer is live: it sent after this one appeared.
+        stream.contender_since = now;
+        return reject("stream_conflict");
+      }
+      if (now - std::max(stream.last_batch, resumed_at_) < limits_.writer_silence) return std::string(kHeld);
       ++actor_restarts_;
-      stream = Stream{header.actor_incarnation, 0};
+      stream = Stream{header.actor_incarnation, header.batch_sequence_number, writer, now};
+    } else {
+      if (header.actor_incarnation < stream.incarnation) return reject("stale_incarnation");
+      if (header.actor_incarnation > stream.incarnation) {
+        // The actor process was restarted: its numbering starts again at 0.
+        ++actor_restarts_;
+        stream = Stream{header.actor_incarnation, 0, stream.writer, now};
+      }
+      if (header.batch_sequence_number < stream.next_sequence) return reject("out_of_order");
+      const std::uint64_t jump = header.batch_sequence_number - stream.next_sequence;
+      if (jump <= limits_.max_sequence_jump)
+        sequence_gaps_ += jump;
+      else if (writer == 0)
+        return reject("sequence_jump");
+      else
+        ++sequence_resyncs_;
+      stream.writer = writer;
     }
-    if (header.batch_sequence_number < stream.next_sequence) return reject("out_of_order");
-    sequence_gaps_ += header.batch_sequence_number - stream.next_sequence;
   }
   stream.next_sequence = header.batch_sequence_number + 1;
+  stream.last_batch = now;
   return std::nullopt;
+}
+
+void BatchValidator::ingest_round(Clock::time_point now) {
+  // Ingest that paused for a while (updates, a checkpoint) counts a writer's silence afresh:
+  // its batches may be waiting behind a stranger's in the reader.
+  if (now - last_round_ > limits_.writer_silence / 2) resumed_at_ = now;
+  last_round_ = now;
+}
+
+std::vector<std::string> BatchValidator::restore(const std::map<std::uint32_t, Stream>& streams, std::uint64_t gaps,
+                                                 std::uint32_t max_actors, std::uint64_t wall_ns) {
+  std::vector<std::string> dropped;
+  streams_.clear();
+  for (const auto& [actor, stream] : streams) {
+    const bool ahead = stream.incarnation > wall_ns && stream.incarnation - wall_ns > limits_.max_clock_ahead_ns;
+    if (ahead || actor >= max_actors) {
+      dropped.push_back("actor " + std::to_string(actor) + " (incarnation " + std::to_string(stream.incarnation) +
+                        ", next batch " + std::to_string(stream.next_sequence) + ")");
+      continue;
+    }
+    Stream restored = stream;
+    restored.writer = 0;
+    restored.last_batch = {};
+    streams_[actor] = restored;
+  }
+  sequence_gaps_ = gaps;
+  return dropped;
 }
 
 namespace {
@@ -70,12 +143,14 @@ LearnerService::LearnerService(const LearnerOptions& options, TransitionSource& 
       critic_schedule_{options.config.td3().critic_warmup_steps(), options.config.td3().critic_update_interval_steps()},
       actor_schedule_{options.config.td3().actor_warmup_steps(), options.config.td3().actor_update_interval_steps()},
       limiter_(critic_schedule_, options.config.service().max_ratio_error_steps()),
-      validator_(run_id_, environment_hash_) {
+      validator_(run_id_, environment_hash_, BatchValidator::limits_for(options.config.service())),
+      bounds_(idl::transition_bounds(options.config)) {
   const auto parameters = environment_parameters<float>(config_.environment());
   td3_ = std::make_unique<Td3>(config_.td3(), parameters.actor_observation_size(), layout::kCriticObservationSize,
                                seed_, workers_);
   replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters.action_history_length);
   next_checkpoint_step_ = config_.service().checkpoint_interval_steps();
+  keep_last_good();
 }
 
 LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path,
@@ -94,6 +169,7 @@ LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const
           }(),
           source, publisher, reporter) {
   restore_td3(header.td3(), *td3_);
+  keep_last_good();
   const auto& s = header.service();
   inserted_ = s.inserted_steps();
   policy_version_ = s.policy_version();
@@ -101,7 +177,10 @@ LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const
   std::map<std::uint32_t, BatchValidator::Stream> streams;
   for (const auto& stream : s.actor_streams())
     streams[stream.actor_id()] = BatchValidator::Stream{stream.incarnation(), stream.next_batch_sequence_number()};
-  validator_.restore(streams, s.sequence_gaps());
+  for (const auto& dropped :
+       validator_.restore(streams, s.sequence_gaps(), config_.service().max_actors(), wall_clock_ns()))
+    spdlog::warn("checkpoint stream of {} is implausible: not restored (the actor's next batch starts afresh)",
+                 dropped);
   actor_updates_at_last_publish_ = td3_->actor_updates();
   const std::uint64_t interval = config_.service().checkpoint_interval_steps();
   next_checkpoint_step_ = interval ? (inserted_ / interval + 1) * interval : 0;
@@ -145,7 +224,41 @@ std::unique_ptr<LearnerService> LearnerService::resume(const std::string& checkp
 
 LearnerService::~LearnerService() = default;
 
+bool LearnerService::networks_finite() const {
+  if (!td3_->actor().parameters().allFinite() || !td3_->actor_target().parameters().allFinite()) return false;
+  for (int i = 0; i < 2; ++i)
+    if (!td3_->critic(i).parameters().allFinite() || !td3_->critic_target(i).parameters().allFinite()) return false;
+  return true;
+}
+
+void LearnerService::keep_last_good() { save_td3(*td3_, &last_good_); }
+
+void LearnerService::roll_back(const std::string& why) {
+  ++divergences_;
+  ++rollbacks_since_good_;
+  restore_td3(last_good_, *td3_);
+  actor_updates_at_last_publish_ = td3_->actor_updates();
+  if (rollbacks_since_good_ > kMaxRollbacks) {
+    halted_ = true;
+    spdlog::error("diverged ({}) {} times without a good policy in between: updates stop; the last published policy "
+                  "and checkpoint stay the last good ones",
+                  why, rollbacks_since_good_);
+  } else {
+    spdlog::error("diverged ({}): rolled back to the last good state ({} critic / {} actor updates)", why,
+                  td3_->critic_updates(), td3_->actor_updates());
+  }
+  reporter_.heartbeat("diverged", policy_version_, inserted_);
+}
+
 policy::PolicySnapshot LearnerService::publish_policy() {
+  if (!networks_finite()) {
+    roll_back("non-finite network parameters before publishing");
+    policy::PolicySnapshot nothing;
+    nothing.set_policy_version(0);
+    return nothing;
+  }
+  keep_last_good();
+  rollbacks_since_good_ = 0;
   policy::SnapshotInfo info;
   info.run_id = run_id_;
   info.policy_version = ++policy_version_;
@@ -169,28 +282,56 @@ policy::PolicySnapshot LearnerService::publish_policy() {
 }
 
 void LearnerService::ingest(std::vector<IncomingBatch>& batches) {
-  for (auto& batch : batches) {
-    if (validator_.check(batch.header)) {
-      rejected_steps_ += batch.steps.size();
+  validator_.ingest_round(BatchValidator::Clock::now());
+  // Held batches first, in the order they arrived (they may be held again).
+  if (!held_.empty()) {
+    std::deque<IncomingBatch> waiting;
+    waiting.swap(held_);
+    for (auto& batch : waiting) ingest(batch);
+  }
+  for (auto& batch : batches) ingest(batch);
+}
+
+void LearnerService::ingest(IncomingBatch& batch) {
+  // The steps first: a batch whose content is refused leaves the actor's stream as it was.
+  if (const auto rejection = idl::check_steps(bounds_, batch.header, batch.steps)) {
+    validator_.count_rejection(rejection->reason);
+    rejected_steps_ += batch.steps.size();
+    rejection_log_.warn(rejection->reason, "transition batch of actor " + std::to_string(batch.header.actor_id) +
+                                               " rejected (" + rejection->reason + "): " + rejection->detail);
+    return;
+  }
+  if (auto reason = validator_.check(batch.header, batch.writer)) {
+    if (*reason == BatchValidator::kHeld) {
+      if (held_.size() < kMaxHeldBatches) {
+        held_.push_back(std::move(batch));
+        return;
+      }
+      reason = "stream_conflict";
+      validator_.count_rejection(*reason);
+    }
+    rejected_steps_ += batch.steps.size();
+    rejection_log_.warn(*reason, "transition batch " + std::to_string(batch.header.batch_sequence_number) +
+                                     " of actor " + std::to_string(batch.header.actor_id) + " rejected (" + *reason +
+                                     ")");
+    return;
+  }
+  policy_lag_sum_ += static_cast<double>(policy_version_ - std::min(policy_version_, batch.header.policy_version));
+  ++policy_lag_count_;
+  for (const auto& step : batch.steps) {
+    // The step target is exact: what arrives past it is not trained on.
+    if (inserted_ >= total_steps_) {
+      ++surplus_steps_;
       continue;
     }
-    policy_lag_sum_ += static_cast<double>(policy_version_ - std::min(policy_version_, batch.header.policy_version));
-    ++policy_lag_count_;
-    for (const auto& step : batch.steps) {
-      // The step target is exact: what arrives past it is not trained on.
-      if (inserted_ >= total_steps_) {
-        ++surplus_steps_;
-        continue;
-      }
-      if (!replay_->add(step)) {
-        ++rejected_steps_;
-        continue;
-      }
-      ++inserted_;
-      if (step.terminated || step.truncated) {
-        ++episodes_;
-        episode_steps_sum_ += step.step_in_episode + 1.0;
-      }
+    if (!replay_->add(step)) {
+      ++rejected_steps_;
+      continue;
+    }
+    ++inserted_;
+    if (step.terminated || step.truncated) {
+      ++episodes_;
+      episode_steps_sum_ += step.step_in_episode + 1.0;
     }
   }
 }
@@ -202,7 +343,7 @@ bool LearnerService::updates_done() const {
 
 void LearnerService::report(bool force) {
   const bool warming_up = inserted_ < config_.td3().critic_warmup_steps();
-  reporter_.heartbeat(warming_up ? "warmup" : "training", policy_version_, inserted_);
+  reporter_.heartbeat(halted_ ? "diverged" : warming_up ? "warmup" : "training", policy_version_, inserted_);
   const double period = config_.service().metrics_interval_s();
   const double dt = seconds_since(last_report_);
   if (!force && dt < period) return;
@@ -227,6 +368,7 @@ void LearnerService::report(bool force) {
       {"policy_lag_versions", policy_lag_count_ ? policy_lag_sum_ / static_cast<double>(policy_lag_count_) : nan},
       {"sequence_gaps", static_cast<double>(validator_.sequence_gaps())},
       {"rejected_steps", static_cast<double>(rejected_steps_)},
+      {"divergences", static_cast<double>(divergences_)},
       {"wall_s", wall_before_s_ + seconds_since(started_)},
       {"time_updates_s", time_.updates_s},
       {"time_ingest_s", time_.ingest_s},
@@ -237,7 +379,11 @@ void LearnerService::report(bool force) {
   for (const auto& [actor, stream] : validator_.streams())
     values.emplace_back("batches_from_actor_" + std::to_string(actor), static_cast<double>(stream.next_sequence));
   values.emplace_back("actor_restarts", static_cast<double>(validator_.actor_restarts()));
+  values.emplace_back("sequence_resyncs", static_cast<double>(validator_.sequence_resyncs()));
   values.emplace_back("surplus_steps", static_cast<double>(surplus_steps_));
+  // Steps the replay buffer refused (order within an episode), by reason.
+  for (const auto& [reason, count] : replay_->rejections().as_map())
+    if (count > 0) values.emplace_back("rejected_steps_replay_" + reason, static_cast<double>(count));
   for (const auto& [reason, count] : source_.wire_rejections())
     values.emplace_back("rejected_samples_" + reason, static_cast<double>(count));
   reporter_.metrics(inserted_, values);
@@ -270,10 +416,14 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
   while (!stop) {
     bool worked = false;
     // Due updates first, a bounded number per round so that ingest and metrics stay live.
-    for (int k = 0; k < 32 && replay_->sampleable() > 0; ++k) {
+    for (int k = 0; k < 32 && replay_->sampleable() > 0 && !halted_; ++k) {
       bool updated = false, critic_updated = false;
       if (limiter_.can_update(inserted_, td3_->critic_updates())) {
         const auto stats = td3_->update_critic(*replay_);
+        if (!std::isfinite(stats.loss[0]) || !std::isfinite(stats.loss[1])) {
+          roll_back("critic loss " + std::to_string(stats.loss[0]) + ", " + std::to_string(stats.loss[1]));
+          break;
+        }
         critic_loss_sum_ += 0.5 * (stats.loss[0] + stats.loss[1]);
         ++critic_loss_count_;
         updated = critic_updated = true;
@@ -283,6 +433,10 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
         // (Fujimoto et al.'s TD3), which also trained better than a fresh batch there.
         const auto stats = critic_updated && td3_->actor_may_reuse_critic_batch() ? td3_->update_actor_on_critic_batch()
                                                                                   : td3_->update_actor(*replay_);
+        if (!std::isfinite(stats.loss)) {
+          roll_back("actor loss " + std::to_string(stats.loss));
+          break;
+        }
         actor_loss_sum_ += stats.loss;
         ++actor_loss_count_;
         updated = true;
@@ -309,6 +463,7 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
     }
     report(false);
     if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && !run_directory_.empty()) {
+      if (!networks_finite()) roll_back("non-finite network parameters before a checkpoint");
       const auto path = write_periodic_checkpoint(run_directory_ + "/checkpoints", inserted_,
                                                   config_.service().checkpoints_kept(), checkpoint_header(),
                                                   config_.service().checkpoint_replay() ? replay_.get() : nullptr);
@@ -345,12 +500,15 @@ checkpoint::CheckpointHeader LearnerService::checkpoint_header() const {
 }
 
 void LearnerService::write_checkpoint(const std::string& path) const {
+  if (!networks_finite())
+    throw CheckpointError("the learner's networks are not finite: " + path + " is not written");
   learner::write_checkpoint(path, checkpoint_header(), config_.service().checkpoint_replay() ? replay_.get() : nullptr);
 }
 
 void LearnerService::write_final_files() {
   if (run_directory_.empty()) return;
   std::filesystem::create_directories(run_directory_);
+  if (!networks_finite()) roll_back("non-finite network parameters at the end of the run");
   const auto snapshot = publish_policy();
   policy::save_snapshot(snapshot, run_directory_ + "/policy.pb");
   write_checkpoint(run_directory_ + "/checkpoint.pb");

@@ -9,11 +9,13 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "l2f/environment.hpp"
+#include "l2f/policy.hpp"
 
 namespace l2f::learner {
 namespace {
@@ -203,6 +205,86 @@ TEST(Checkpoint, PeriodicCheckpointsKeepTheNewest) {
   EXPECT_NE(kept[0].find("checkpoint-000000000300.pb"), std::string::npos) << kept[0];
   EXPECT_NE(kept[2].find("checkpoint-000000002000.pb"), std::string::npos) << kept[2];
   EXPECT_EQ(read_checkpoint(kept[2], nullptr).td3().critic_updates(), 2000u);
+}
+
+// A checkpoint file framed by hand as checkpoint.proto documents it (magic, then
+// [type][bytes][CRC-32][payload] records), so that even state write_checkpoint refuses can be
+// put on disk with valid CRCs.
+std::string hand_framed_checkpoint(const checkpoint::CheckpointHeader& header) {
+  auto record = [](std::uint32_t type, const std::string& payload) {
+    std::string out;
+    auto put = [&](std::uint32_t v) {
+      for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
+    };
+    put(type);
+    put(static_cast<std::uint32_t>(payload.size()));
+    put(policy::crc32(payload.data(), payload.size()));
+    return out + payload;
+  };
+  checkpoint::CheckpointHeader h = header;
+  h.set_format_version(kCheckpointFormatVersion);
+  h.set_has_replay(false);
+  checkpoint::CheckpointTrailer trailer;
+  trailer.set_replay_bytes(0);
+  trailer.set_replay_records(0);
+  return std::string("L2FCKPT1") + record(1, h.SerializeAsString()) + record(3, trailer.SerializeAsString());
+}
+
+TEST(Checkpoint, NonFiniteStateIsRefusedNamingTheRecord) {
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 10, 1);
+  const std::string dir = temp_dir();
+  const std::string path = dir + "/nan.pb";
+  auto header = header_of(td3);
+  write_bytes(path, hand_framed_checkpoint(header));
+  EXPECT_TRUE(error_of([&] { read_checkpoint(path, nullptr); }).empty()) << "the hand-framed good file reads";
+
+  header.mutable_td3()->mutable_actor()->set_parameters(5, std::nanf(""));
+  EXPECT_NE(error_of([&] { write_checkpoint(path + ".w", header, nullptr); }).find("td3.actor.parameters[5] = nan"),
+            std::string::npos)
+      << "write_checkpoint must refuse NaN state";
+  EXPECT_FALSE(fs::exists(path + ".w"));
+  write_bytes(path, hand_framed_checkpoint(header));
+  const std::string error = error_of([&] { read_checkpoint(path, nullptr); });
+  EXPECT_NE(error.find("td3.actor.parameters[5] = nan"), std::string::npos) << error;
+  EXPECT_NE(error.find(path), std::string::npos) << error;
+
+  auto optimizer = header_of(td3);
+  optimizer.mutable_td3()->mutable_critic_optimizers(1)->set_second_moment(3, INFINITY);
+  write_bytes(path, hand_framed_checkpoint(optimizer));
+  EXPECT_NE(error_of([&] { read_checkpoint(path, nullptr); }).find("td3.critic_optimizers[1].second_moment[3] = inf"),
+            std::string::npos);
+  // The restore functions refuse it too, whoever calls them.
+  EXPECT_NE(error_of([&] { restore_td3(header.td3(), td3); }).find("actor network is not finite"), std::string::npos);
+}
+
+TEST(Checkpoint, DamagedFinalCheckpointFallsBackToTheNewestGoodPeriodicOne) {
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 11, 1);
+  const std::string run = temp_dir() + "/fallback-run";
+  fs::remove_all(run);
+  fs::create_directories(run);
+  for (std::uint64_t step : {1000, 2000, 3000}) {
+    td3.set_update_counts(step, 0);
+    write_periodic_checkpoint(run + "/checkpoints", step, 3, header_of(td3), nullptr, CheckpointWriteOptions{false});
+  }
+  td3.set_update_counts(3500, 0);
+  write_checkpoint(run + "/checkpoint.pb", header_of(td3), nullptr, CheckpointWriteOptions{false});
+  EXPECT_EQ(choose_resume_checkpoint(run), run + "/checkpoint.pb");
+
+  std::string bytes = read_bytes(run + "/checkpoint.pb");
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x01);
+  write_bytes(run + "/checkpoint.pb", bytes);
+  // The newest periodic one holds a NaN (valid CRCs): the one before it is chosen.
+  auto poisoned = header_of(td3);
+  poisoned.mutable_td3()->mutable_critics(0)->set_parameters(0, std::nanf(""));
+  write_bytes(run + "/checkpoints/checkpoint-000000003000.pb", hand_framed_checkpoint(poisoned));
+  const auto chosen = choose_resume_checkpoint(run);
+  EXPECT_NE(chosen.find("checkpoint-000000002000.pb"), std::string::npos) << chosen;
+  EXPECT_EQ(read_checkpoint(chosen, nullptr).td3().critic_updates(), 2000u);
+
+  for (const auto& p : list_periodic_checkpoints(run + "/checkpoints")) write_bytes(p, "damaged");
+  const std::string error = error_of([&] { choose_resume_checkpoint(run); });
+  EXPECT_NE(error.find("no good checkpoint"), std::string::npos) << error;
+  EXPECT_NE(error.find("checkpoint-000000001000.pb"), std::string::npos) << "every refusal is listed: " << error;
 }
 
 }  // namespace

@@ -4,9 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <map>
+#include <thread>
 
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
@@ -38,8 +42,13 @@ class FakeSource final : public TransitionSource {
     }
     return out.size();
   }
-  void wait(std::chrono::milliseconds) override { ++waits; }
+  void wait(std::chrono::milliseconds) override {
+    ++waits;
+    if (on_wait) on_wait();
+  }
   int waits = 0;
+  // Runs on the service's thread whenever it waits for data.
+  std::function<void()> on_wait;
 };
 class FakePublisher final : public PolicyPublisher {
  public:
@@ -48,7 +57,8 @@ class FakePublisher final : public PolicyPublisher {
 };
 class FakeReporter final : public LearnerReporter {
  public:
-  void heartbeat(const std::string&, std::uint64_t, std::uint64_t) override {}
+  void heartbeat(const std::string& state, std::uint64_t, std::uint64_t) override { ++states[state]; }
+  std::map<std::string, int> states;
   void metrics(std::uint64_t, const std::vector<std::pair<std::string, double>>& v) override { last = v; }
   std::vector<std::pair<std::string, double>> last;
 };
@@ -167,6 +177,232 @@ TEST(BatchValidator, RestartedActorStartsANewStream) {
   EXPECT_FALSE(v.check(h));
   EXPECT_EQ(v.sequence_gaps(), 3u) << "batches 0, 1, 2 of the third incarnation";
   EXPECT_EQ(v.rejections().at("stale_incarnation"), 1u);
+}
+
+// The attack of a stranger claiming actor 3's stream with an incarnation and a sequence number
+// at the top of the range: refused, and the real actor's batches go on being taken.
+TEST(BatchValidator, ImplausibleIncarnationAndSequenceJumpsCannotTakeAStream) {
+  BatchValidator v("run-a", 42);
+  auto h = header_of_actor_3();
+  h.actor_incarnation = wall_clock_ns() - 1'000'000'000ull;
+  for (std::uint64_t k = 0; k < 5; ++k) {
+    h.batch_sequence_number = k;
+    ASSERT_FALSE(v.check(h));
+  }
+  auto attack = h;
+  attack.actor_incarnation = ~std::uint64_t{0};
+  attack.batch_sequence_number = ~std::uint64_t{0} - 255;
+  EXPECT_EQ(v.check(attack).value_or(""), "implausible_incarnation");
+  attack.actor_incarnation = h.actor_incarnation;
+  EXPECT_EQ(v.check(attack).value_or(""), "sequence_jump");
+  for (std::uint64_t k = 5; k < 10; ++k) {
+    h.batch_sequence_number = k;
+    EXPECT_FALSE(v.check(h)) << "real batch " << k << " after the attack";
+  }
+  EXPECT_EQ(v.sequence_gaps(), 0u);
+  EXPECT_EQ(v.actor_restarts(), 0u);
+  EXPECT_EQ(v.streams().at(3).incarnation, h.actor_incarnation);
+  EXPECT_EQ(v.rejections().at("implausible_incarnation"), 1u);
+  EXPECT_EQ(v.rejections().at("sequence_jump"), 1u);
+}
+
+TEST(BatchValidator, LimitsFollowTheServiceConfig) {
+  config::ServiceConfig service;
+  service.set_checkpoint_interval_steps(64000);
+  service.set_checkpoints_kept(3);
+  service.set_transitions_per_batch(64);
+  service.set_heartbeat_interval_s(0.25);
+  const auto limits = BatchValidator::limits_for(service);
+  EXPECT_EQ(limits.max_sequence_jump, 4u * 1000u + 1000u) << "a resume from the oldest kept checkpoint, plus slack";
+  EXPECT_EQ(limits.writer_silence, std::chrono::milliseconds(500));
+}
+
+// Two DDS writers claim actor 3: the second is a conflict while the first is live, and takes
+// the stream over (a restarted actor process) only once the first has gone silent.
+TEST(BatchValidator, SecondWriterIsAConflictUntilTheFirstIsSilent) {
+  BatchValidator::Limits limits;
+  limits.writer_silence = std::chrono::seconds(1);
+  BatchValidator v("run-a", 42, limits);
+  const auto t0 = BatchValidator::Clock::now();
+  const std::uint64_t wall = wall_clock_ns();
+  auto real = header_of_actor_3();
+  real.actor_incarnation = wall - 5'000'000'000ull;
+  auto stranger = real;
+  stranger.actor_incarnation = wall;
+  stranger.batch_sequence_number = 0;
+  for (std::uint64_t k = 0; k < 3; ++k) {
+    real.batch_sequence_number = k;
+    ASSERT_FALSE(v.check(real, 11, t0 + std::chrono::milliseconds(100 * k), wall));
+  }
+  // Writer 11 was heard 100 ms ago: writer 99's batch waits to see whether 11 is still live.
+  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(300), wall).value_or(""), BatchValidator::kHeld);
+  real.batch_sequence_number = 3;
+  EXPECT_FALSE(v.check(real, 11, t0 + std::chrono::milliseconds(400), wall)) << "the live writer keeps its stream";
+  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(450), wall).value_or(""), "stream_conflict");
+  EXPECT_EQ(v.streams().at(3).writer, 11u);
+  // Writer 11 silent for more than a second: writer 99 (a restarted actor) takes over.
+  stranger.batch_sequence_number = 5;
+  EXPECT_FALSE(v.check(stranger, 99, t0 + std::chrono::milliseconds(1500), wall));
+  EXPECT_EQ(v.streams().at(3).writer, 99u);
+  EXPECT_EQ(v.streams().at(3).next_sequence, 6u);
+  EXPECT_EQ(v.actor_restarts(), 1u);
+  EXPECT_EQ(v.sequence_gaps(), 0u) << "a takeover starts where the new writer stands";
+  EXPECT_EQ(v.rejections().at("stream_conflict"), 1u);
+}
+
+// After a resume the actor's DDS writer binds its stream with the stored incarnation, however
+// far its numbering ran on while no learner trained on it: a resync, not gaps, not a refusal.
+TEST(BatchValidator, ResumedStreamIsBoundByItsActorsWriterAcrossAJump) {
+  BatchValidator::Limits limits;
+  limits.max_sequence_jump = 100;
+  BatchValidator v("run-a", 42, limits);
+  const std::uint64_t wall = wall_clock_ns();
+  v.restore({{3, BatchValidator::Stream{wall - 1000, 50}}}, 0, 256, wall);
+  auto h = header_of_actor_3();
+  h.actor_incarnation = wall - 1000;
+  h.batch_sequence_number = 200'050;
+  EXPECT_FALSE(v.check(h, 17));
+  EXPECT_EQ(v.streams().at(3).writer, 17u);
+  EXPECT_EQ(v.sequence_resyncs(), 1u);
+  EXPECT_EQ(v.sequence_gaps(), 0u);
+  h.batch_sequence_number = 200'052;
+  EXPECT_FALSE(v.check(h, 17));
+  EXPECT_EQ(v.sequence_gaps(), 1u);
+  // An unknown writer may not jump that far.
+  h.batch_sequence_number = 400'000;
+  EXPECT_EQ(v.check(h, 0).value_or(""), BatchValidator::kHeld) << "another writer while 17 was just heard";
+}
+
+TEST(BatchValidator, RestoreDropsImplausibleStreams) {
+  BatchValidator v("run-a", 42);
+  const std::uint64_t wall = wall_clock_ns();
+  std::map<std::uint32_t, BatchValidator::Stream> streams;
+  streams[0] = BatchValidator::Stream{wall - 1000, 17};
+  streams[1] = BatchValidator::Stream{~std::uint64_t{0}, ~std::uint64_t{0} - 255};
+  streams[300] = BatchValidator::Stream{wall - 1000, 3};
+  const auto dropped = v.restore(streams, 0, 256, wall);
+  ASSERT_EQ(dropped.size(), 2u);
+  EXPECT_EQ(v.streams().size(), 1u);
+  EXPECT_EQ(v.streams().at(0).next_sequence, 17u);
+  // A fresh actor 1 is taken at once.
+  auto h = header_of_actor_3();
+  h.actor_id = 1;
+  h.actor_incarnation = wall;
+  EXPECT_FALSE(v.check(h));
+}
+
+// Finite but absurd steps (the attack batch) are refused by reason before they reach
+// the replay buffer, and training goes on with finite losses.
+TEST(LearnerService, AbsurdStepsAreRefusedByReasonAndTrainingGoesOn) {
+  ServiceUnderTest t("absurd-run");
+  auto batches = actor_batches("absurd-run", t.hash, 0, 4000, 50);
+  auto poisoned = [&](std::uint64_t sequence, const std::function<void(StepRecord&)>& change) {
+    IncomingBatch b = batches[1];
+    b.header.actor_id = 1;
+    b.header.batch_sequence_number = sequence;
+    for (auto& step : b.steps) {
+      step.actor_id = 1;
+      change(step);
+    }
+    return b;
+  };
+  t.source.queue.push_back(poisoned(0, [](StepRecord& s) { s.reward = -1e30f; }));
+  t.source.queue.push_back(poisoned(1, [](StepRecord& s) { s.critic_observation[2] = 1e30f; }));
+  t.source.queue.push_back(poisoned(2, [](StepRecord& s) { s.actor_state[4] = 1000; }));
+  t.source.queue.push_back(poisoned(3, [](StepRecord& s) { s.actor_state[13] = 1e9f; }));
+  t.source.queue.push_back(poisoned(4, [](StepRecord& s) { s.reward = 1e6f; }));
+  t.source.queue.push_back(poisoned(5, [](StepRecord& s) { s.action[0] = 2; }));
+  for (auto& b : batches) t.source.queue.push_back(std::move(b));
+  ASSERT_TRUE(t.run());
+  const auto& service = *t.service;
+  EXPECT_EQ(service.rejected_steps(), 6u * 50u);
+  EXPECT_EQ(service.validator().rejections().at("reward_not_constant"), 2u);
+  EXPECT_EQ(service.validator().rejections().at("out_of_bounds"), 3u);
+  EXPECT_EQ(service.validator().rejections().at("action_range"), 1u);
+  EXPECT_EQ(service.validator().streams().count(1), 0u) << "refused batches open no stream";
+  EXPECT_EQ(service.inserted_steps(), 4000u);
+  double critic_loss = std::nan("");
+  for (const auto& [key, value] : t.reporter.last)
+    if (key == "critic_loss") critic_loss = value;
+  EXPECT_TRUE(std::isfinite(critic_loss)) << "critic loss " << critic_loss;
+  EXPECT_LT(critic_loss, 1000) << "critic loss of a constant reward of 1 (values below 1 / (1 - gamma) = 100)";
+}
+
+// A learner driven to non-finite losses (a learning rate of 1e30) publishes and checkpoints
+// only finite networks, reports "diverged", rolls back and finally stops updating.
+TEST(LearnerService, DivergenceIsNeverPublishedRollsBackAndHalts) {
+  LearnerOptions options;
+  options.config = small_config();
+  options.config.mutable_td3()->set_learning_rate(1e30);
+  options.run_id = "diverging-run";
+  options.workers = 1;
+  FakeSource source;
+  FakePublisher publisher;
+  FakeReporter reporter;
+  LearnerService service(options, source, publisher, reporter);
+  for (auto& b : actor_batches("diverging-run", config::environment_hash(options.config.environment()), 0, 4000, 50))
+    source.queue.push_back(std::move(b));
+  std::atomic<bool> stop{false};
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  source.on_wait = [&] {
+    if (service.halted() || std::chrono::steady_clock::now() > deadline) stop = true;
+  };
+  service.run(stop);
+  ASSERT_TRUE(service.halted()) << "no halt after " << service.divergences() << " divergences";
+  EXPECT_EQ(service.divergences(), static_cast<std::uint64_t>(LearnerService::kMaxRollbacks) + 1);
+  EXPECT_GE(reporter.states["diverged"], LearnerService::kMaxRollbacks + 1);
+  EXPECT_TRUE(service.networks_finite()) << "rolled back to the last good networks";
+  ASSERT_FALSE(publisher.published.empty());
+  for (const auto& snapshot : publisher.published)
+    for (const auto& layer : snapshot.layers()) {
+      for (float w : layer.weights()) ASSERT_TRUE(std::isfinite(w)) << "version " << snapshot.policy_version();
+      for (float b : layer.biases()) ASSERT_TRUE(std::isfinite(b)) << "version " << snapshot.policy_version();
+    }
+  const std::string dir = "/tmp/l2f-service-diverged-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  service.set_run_directory(dir);
+  service.write_final_files();
+  const auto stored = read_checkpoint(dir + "/checkpoint.pb", nullptr);
+  for (float p : stored.td3().critics(0).parameters()) ASSERT_TRUE(std::isfinite(p));
+  for (float p : stored.td3().actor_target().parameters()) ASSERT_TRUE(std::isfinite(p));
+  std::filesystem::remove_all(dir);
+}
+
+// A checkpoint whose stream table holds a hijacked stream resumes without it.
+TEST(LearnerService, ResumeDoesNotRestoreAPoisonedStreamTable) {
+  ServiceUnderTest t("poisoned-run", 2000);
+  t.queue("poisoned-run", t.hash, 0, 2000, 50);
+  ASSERT_TRUE(t.run());
+  const std::string dir = "/tmp/l2f-service-poisoned-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  auto header = t.service->checkpoint_header();
+  auto* stream = header.mutable_service()->mutable_actor_streams(0);
+  ASSERT_EQ(stream->actor_id(), 0u);
+  stream->set_incarnation(~std::uint64_t{0});
+  stream->set_next_batch_sequence_number(~std::uint64_t{0} - 255);
+  write_checkpoint(dir + "/checkpoint.pb", header, &t.service->replay());
+  FakeSource source2;
+  FakePublisher publisher2;
+  auto resumed = LearnerService::resume(dir + "/checkpoint.pb", 4000, source2, publisher2, t.reporter);
+  EXPECT_EQ(resumed->validator().streams().count(0), 0u) << "the poisoned stream of actor 0 was restored";
+  // A fresh actor 0 feeds the resumed learner.
+  for (auto& b : actor_batches("poisoned-run", t.hash, 0, 400, 50)) {
+    b.header.actor_incarnation = wall_clock_ns();
+    // A new process numbers its episodes above the old one's (actor_episode_base).
+    for (auto& step : b.steps) step.episode_id += 1'000'000;
+    source2.queue.push_back(std::move(b));
+  }
+  std::atomic<bool> stop{false};
+  std::thread stopper([&] {
+    while (!source2.queue.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    stop = true;
+  });
+  resumed->run(stop);
+  stopper.join();
+  EXPECT_EQ(resumed->rejected_steps(), 0u);
+  EXPECT_EQ(resumed->inserted_steps(), 2400u);
+  std::filesystem::remove_all(dir);
 }
 
 TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {

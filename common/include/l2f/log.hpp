@@ -3,6 +3,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+#include <cstdint>
+#include <map>
 #include <string>
 
 namespace l2f {
@@ -10,5 +13,25 @@ namespace l2f {
 // Sets the default spdlog logger's format and level ("trace" ... "off"); `role` and `id` name
 // the process in every line so interleaved logs of several processes stay readable.
 void setup_logging(const std::string& role, const std::string& id = "", const std::string& level = "info");
+
+// Warnings about what arrives from outside (rejected samples, conflicting streams) at a bounded
+// rate: per key (e.g. a rejection reason; keep the key set small) at most one line per
+// `period`, which also says how many were held back since the previous line. A flood of bad
+// input cannot fill the log or slow the process down.
+class RateLimitedLog {
+ public:
+  explicit RateLimitedLog(std::chrono::milliseconds period = std::chrono::seconds(1)) : period_(period) {}
+  // Logs `text` at warn level unless `key` logged less than `period` ago; returns whether it did.
+  bool warn(const std::string& key, const std::string& text);
+
+ private:
+  struct Entry {
+    std::chrono::steady_clock::time_point last{};
+    std::uint64_t held_back = 0;
+    bool logged = false;
+  };
+  std::chrono::milliseconds period_;
+  std::map<std::string, Entry> entries_;
+};
 
 }  // namespace l2f

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "l2f/actor/actor.hpp"
+#include "l2f/actor/policy_filter.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/sample.hpp"
 #include "l2f/idl/policy.hpp"
@@ -21,6 +22,7 @@
 #include "l2f/idl/status.hpp"
 #include "l2f/idl/topics.hpp"
 #include "l2f/idl/transitions.hpp"
+#include "l2f/log.hpp"
 #include "l2f/policy.hpp"
 
 namespace l2f::actor {
@@ -65,17 +67,29 @@ class DdsTransitionAdder final : public Adder {
 };
 
 // Receives policy snapshots and hands out the newest verified one. A snapshot is accepted only
-// if it converts from the wire, passes policy::verify_snapshot (checksum, sizes, test vector),
-// fits the expected observation size, belongs to the run (once the run id is known) and has a
-// higher version than the one in use; anything else is rejected and counted by reason.
+// if it converts from the wire, fits the expected observation size, passes
+// policy::verify_snapshot (checksum, sizes, test vector) and passes the PolicyFilter (run id,
+// the learner's participant, versions and training steps rising per participant); anything
+// else is rejected, counted by reason and logged at a bounded rate. It also follows the run
+// configuration topic: a learner restarted for the pinned run (a new participant) becomes the
+// one whose policies are taken.
 class DdsPolicySource final : public VariableSource {
  public:
   DdsPolicySource(const dds::Participant& participant, int observation_size);
-  void set_run_id(const std::string& run_id) { run_id_ = run_id; }
+  // The run joined: its id and the participant that published its configuration.
+  void follow_run(const idl::RunConfiguration& run);
+  void set_run_id(const std::string& run_id) { filter_.pin_run(run_id); }
   std::shared_ptr<const VersionedPolicy> latest() override;
+  // The snapshot of latest() (null before the first one).
+  std::shared_ptr<const policy::PolicySnapshot> latest_snapshot() {
+    poll();
+    return current_snapshot_;
+  }
   // Waits for the first acceptable policy; nullptr when `stop` turned true first.
   std::shared_ptr<const VersionedPolicy> wait_for_policy(const std::atomic<bool>& stop,
                                                          const std::function<void()>& tick = {});
+  // Blocks until a sample may have arrived or the timeout passes.
+  void wait(std::chrono::milliseconds timeout) const { waitset_.wait(timeout); }
   const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
   std::uint64_t accepted() const { return accepted_; }
   // Receive time of the newest accepted policy (for latency measurements).
@@ -83,14 +97,24 @@ class DdsPolicySource final : public VariableSource {
 
  private:
   void poll();
+  void install(const policy::PolicySnapshot& snapshot);
+  void reject(const std::string& reason, const std::string& detail);
+  std::string participant_of(dds_instance_handle_t publication);
   int observation_size_;
+  PolicyFilter filter_;
   std::string run_id_;
+  std::uint64_t environment_hash_ = 0;
   dds::Topic topic_;
   dds::Reader reader_;
+  dds::Topic run_config_topic_;
+  dds::Reader run_config_reader_;
   dds::ReadCondition ready_;
   dds::WaitSet waitset_;
+  std::map<dds_instance_handle_t, std::string> participants_;
   std::shared_ptr<const VersionedPolicy> current_;
+  std::shared_ptr<const policy::PolicySnapshot> current_snapshot_;
   std::map<std::string, std::uint64_t> rejections_;
+  RateLimitedLog log_;
   std::uint64_t accepted_ = 0;
   std::chrono::steady_clock::time_point accepted_at_{};
 };

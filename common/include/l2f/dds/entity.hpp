@@ -87,6 +87,9 @@ class Reader : public Entity {
   std::uint32_t matched_writers() const;
   // Blocks until at least `count` writers match or the timeout passes.
   bool wait_for_writers(std::uint32_t count, std::chrono::nanoseconds timeout) const;
+  // The GUID (32 hex digits) of the DDS participant that owns the matched writer `publication`
+  // (a sample's dds_sample_info_t::publication_handle); empty when it is not matched (any more).
+  std::string writer_participant(dds_instance_handle_t publication) const;
 
  private:
   // Returns a loan taken by dds_take (used by take_each's guard).

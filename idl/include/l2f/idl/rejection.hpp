@@ -1,5 +1,6 @@
 // Why a received sample was refused. Converters from wire samples never throw and never crash
-// on malformed input: they return a Rejection, which the process counts by `reason`.
+// on malformed input: they return a Rejection, which the process counts by `reason` and logs at
+// a bounded rate (l2f::RateLimitedLog).
 #pragma once
 
 #include <optional>
@@ -16,5 +17,18 @@ struct Rejection {
 
 // Empty when the sample was accepted.
 using RejectionOr = std::optional<Rejection>;
+
+// Reasons of the physical checks of transitions (check_steps in l2f/idl/transitions.hpp); the
+// structural reasons of each converter are listed beside its from_wire.
+namespace reason {
+inline constexpr const char* kRewardNotConstant = "reward_not_constant";
+inline constexpr const char* kOutOfBounds = "out_of_bounds";
+inline constexpr const char* kRotationNotUnit = "rotation_not_unit";
+inline constexpr const char* kActionRange = "action_range";
+inline constexpr const char* kInconsistentFlags = "inconsistent_flags";
+inline constexpr const char* kActorIdRange = "actor_id_range";
+inline constexpr const char* kEnvIdRange = "env_id_range";
+inline constexpr const char* kStepInEpisodeRange = "step_in_episode_range";
+}  // namespace reason
 
 }  // namespace l2f::idl

@@ -15,6 +15,9 @@ struct RunConfiguration {
   config::RunConfig run_config;
   // l2f::config::environment_hash(run_config.environment()); filled in by from_wire.
   std::uint64_t environment_hash = 0;
+  // The DDS participant (GUID text) that published it, i.e. the run's learner; filled in by the
+  // DDS adapter that received it (empty when unknown).
+  std::string publisher_participant;
 };
 
 // Sends the configuration as text format with the hash of its environment (computed here).

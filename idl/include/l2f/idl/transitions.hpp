@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "config.pb.h"
 #include "l2f/idl/rejection.hpp"
 #include "l2f/step_record.hpp"
 #include "transitions.h"
@@ -44,5 +45,44 @@ void to_wire(const TransitionBatchHeader& header, std::span<const learner::StepR
 // On a rejection `header` and `steps` hold unspecified values.
 RejectionOr from_wire(const l2f_wire_TransitionBatch& wire, TransitionBatchHeader& header,
                       std::vector<learner::StepRecord>& steps);
+
+// What a transition of the configured environment can hold, derived from the run configuration
+// (termination limits, initial-state ranges, noise, airframe and the reward), so the bounds
+// follow the config when airframes become data or references move. An element x_i is within
+// bounds when |x_i| <= bound_i. A step's observations are those of a state the episode had not
+// ended in (within the termination limits, or an initial state), plus the observation noise;
+// the next observations of a final step lie one simulation step past the limits at most.
+struct TransitionBounds {
+  std::array<float, 18> actor_state{};
+  std::array<float, 30> critic_observation{};
+  std::array<float, 18> next_actor_state{};
+  std::array<float, 30> next_critic_observation{};
+  // Each row of the critic's (noise-free) rotation matrix has a squared norm within this of 1
+  // (the rotation of a unit quaternion).
+  float rotation_row_tolerance = 1e-3f;
+  // The reward of a step is exactly `reward` (paper equation 1: constant), or
+  // `terminal_reward` on a terminated step.
+  float reward = 1, terminal_reward = 1;
+  std::uint32_t max_actors = 0, max_envs_per_actor = 0;
+  // step_in_episode < episode_step_limit; a truncated step is the limit's last step.
+  std::uint32_t episode_step_limit = 0;
+};
+
+// The bounds of `config`'s environment and service (max_actors, max_envs_per_actor).
+TransitionBounds transition_bounds(const config::RunConfig& config);
+
+// The physical and logical checks of decoded steps (from_wire checks only the structure).
+// Rejections, in the order checked per step (named in l2f/idl/rejection.hpp):
+//   actor_id_range          the batch's actor id >= max_actors
+//   env_id_range            env_id >= max_envs_per_actor
+//   inconsistent_flags      terminated and truncated both set
+//   step_in_episode_range   step_in_episode >= episode_step_limit, a truncated step before the
+//                           limit's last step, or a step at it that neither ends nor truncates
+//   action_range            an action element or the initial history action outside [-1, 1]
+//   reward_not_constant     a reward other than the configured constant
+//   out_of_bounds           an observation element outside its bound (the detail names it)
+//   rotation_not_unit       a critic rotation row whose squared norm is not 1 within tolerance
+RejectionOr check_steps(const TransitionBounds& bounds, const TransitionBatchHeader& header,
+                        std::span<const learner::StepRecord> steps);
 
 }  // namespace l2f::idl

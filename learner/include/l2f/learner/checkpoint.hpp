@@ -53,12 +53,20 @@ void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader head
 
 // Reads and checks the header; when the file holds a replay buffer and `replay` is not null,
 // streams it into *replay (which must have the stored capacity and history length). Every
-// record's CRC is checked and the END record must be present. Throws CheckpointError.
+// record's CRC is checked and the END record must be present; a non-finite network parameter or
+// optimizer moment is refused, naming the field (e.g. "td3.critics[1].parameters[17] = nan").
+// Throws CheckpointError. write_checkpoint refuses non-finite state the same way.
 checkpoint::CheckpointHeader read_checkpoint(const std::string& path, ReplayBuffer* replay);
 // The same, with the buffer chosen once the header is known (e.g. built from its config):
 // `replay_for` is called with the checked header and returns the buffer to fill, or null.
 checkpoint::CheckpointHeader read_checkpoint(
     const std::string& path, const std::function<ReplayBuffer*(const checkpoint::CheckpointHeader&)>& replay_for);
+
+// The checkpoint a resume of `run_directory` continues from: run_directory/checkpoint.pb, or when
+// it is missing or damaged (truncated, a CRC mismatch, not finite, ...) the newest good periodic
+// checkpoint; every one refused is logged with why, and the fallback is said. Each candidate is
+// read in full (every record's CRC). Throws CheckpointError listing why each was refused.
+std::string choose_resume_checkpoint(const std::string& run_directory);
 
 // Writes `directory`/checkpoint-<step, 12 digits>.pb and removes all but the newest `keep` of
 // that name pattern; returns the path written.

@@ -32,6 +32,7 @@ class DdsTransitionSource final : public TransitionSource {
   dds::ReadCondition ready_;
   dds::WaitSet waitset_;
   std::map<std::string, std::uint64_t> rejections_;
+  RateLimitedLog log_;
   std::vector<IncomingBatch> spare_;
 };
 
@@ -52,8 +53,10 @@ class DdsLearnerReporter final : public LearnerReporter {
  public:
   DdsLearnerReporter(const dds::Participant& participant, double heartbeat_period_s)
       : reporter_(participant, "learner", "0", heartbeat_period_s) {}
+  // A change of state goes out at once (e.g. "diverged"), the same state once per period.
   void heartbeat(const std::string& state, std::uint64_t policy_version, std::uint64_t step) override {
-    reporter_.heartbeat(state, policy_version, step);
+    reporter_.heartbeat(state, policy_version, step, state != last_state_);
+    last_state_ = state;
   }
   void metrics(std::uint64_t step, const std::vector<std::pair<std::string, double>>& values) override {
     reporter_.publish_metrics(step, values);
@@ -62,6 +65,7 @@ class DdsLearnerReporter final : public LearnerReporter {
 
  private:
   idl::ProcessReporter reporter_;
+  std::string last_state_;
 };
 
 // The end of a run: drains the transitions reader until no actor's writer is matched while the

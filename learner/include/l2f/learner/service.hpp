@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <deque>
 #include <map>
 #include <memory>
 #include <optional>
@@ -20,6 +21,7 @@
 #include "l2f/learner/rate_limiter.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
+#include "l2f/log.hpp"
 #include "policy.pb.h"
 
 namespace l2f::learner {
@@ -27,6 +29,8 @@ namespace l2f::learner {
 struct IncomingBatch {
   idl::TransitionBatchHeader header;
   std::vector<StepRecord> steps;
+  // The DDS writer the batch came from (its publication handle); 0 when unknown.
+  std::uint64_t writer = 0;
 };
 
 class TransitionSource {
@@ -58,33 +62,94 @@ class LearnerReporter {
 // incarnation of the actor older than the newest one seen ("stale_incarnation") is rejected and
 // counted; a batch past the expected one is taken and the missing ones are counted as sequence
 // gaps. A newer incarnation (the actor process was restarted) starts a new stream at 0.
+//
+// Nothing a batch claims can take a stream away from the actor feeding it:
+//   implausible_incarnation  the incarnation (the actor's start time) lies further ahead of the
+//                            learner's clock than Limits::max_clock_ahead_ns
+//   sequence_jump            a batch of an unknown writer (0) more than
+//                            Limits::max_sequence_jump batches past the expected one (not taken,
+//                            not counted as gaps). The stream's own DDS writer, or a writer
+//                            binding a resumed stream with its incarnation, may jump further:
+//                            its batches in between went to no training (e.g. the old learner's
+//                            end-of-run drain); the jump is counted as a resync, not as gaps.
+//   stream_conflict          a batch from another DDS writer than the one feeding the stream
+//                            while that one is live: it sent a batch after the other writer's
+//                            first one arrived; the stream stays with its writer, and the
+//                            conflict is counted
+// A batch of another writer while the stream's own has been quiet for less than
+// Limits::writer_silence (of ingest time: a pause of the learner's ingest, e.g. a checkpoint,
+// does not make writers quiet) is held (check returns kHeld, not a rejection) until that tells:
+// the stream's writer sends again (conflict) or stays quiet (the new writer takes the stream
+// over from where it stands: a restarted
+// actor process), counted as a restart. Writer 0 means "unknown" (in-process sources): then
+// only the incarnation decides, as above. After a resume the streams know no writer yet; the
+// first writer whose batches fit a stream binds it.
+struct StreamLimits {
+  std::uint64_t max_sequence_jump = std::uint64_t{1} << 32;
+  std::uint64_t max_clock_ahead_ns = 60'000'000'000ull;
+  std::chrono::steady_clock::duration writer_silence = std::chrono::seconds(1);
+};
+
 class BatchValidator {
  public:
+  using Clock = std::chrono::steady_clock;
   struct Stream {
     std::uint64_t incarnation = 0;
     std::uint64_t next_sequence = 0;
+    // The DDS writer (publication handle) feeding the stream; 0 unknown.
+    std::uint64_t writer = 0;
+    Clock::time_point last_batch{};
+    // Another writer claiming the stream, and since when.
+    std::uint64_t contender = 0;
+    Clock::time_point contender_since{};
   };
-  BatchValidator(std::string run_id, std::uint64_t environment_hash)
-      : run_id_(std::move(run_id)), environment_hash_(environment_hash) {}
-  // Empty when accepted; otherwise the reason.
-  std::optional<std::string> check(const idl::TransitionBatchHeader& header);
+  // What check() returns for a batch that waits (LearnerService holds it and checks it again).
+  static constexpr const char* kHeld = "held";
+  using Limits = StreamLimits;
+  // Limits from the service config: a jump is at most what a resume from the oldest kept
+  // periodic checkpoint can skip, plus slack; a writer is silent after two heartbeat periods.
+  static Limits limits_for(const config::ServiceConfig& service);
+
+  BatchValidator(std::string run_id, std::uint64_t environment_hash, Limits limits = {})
+      : run_id_(std::move(run_id)), environment_hash_(environment_hash), limits_(limits) {}
+  // Empty when accepted; otherwise the reason. `writer` is the sample's publication handle,
+  // `now` and `wall_clock_ns` (ns since the Unix epoch) the learner's clocks.
+  std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer, Clock::time_point now,
+                                   std::uint64_t wall_clock_ns);
+  std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer = 0);
+  // Called once per round of ingest (before its batches are checked).
+  void ingest_round(Clock::time_point now);
+  // Counts a batch refused before the stream checks (its steps failed check_steps).
+  void count_rejection(const std::string& reason) { ++rejections_[reason]; }
   std::uint64_t sequence_gaps() const { return sequence_gaps_; }
   std::uint64_t actor_restarts() const { return actor_restarts_; }
+  std::uint64_t sequence_resyncs() const { return sequence_resyncs_; }
   const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
   const std::map<std::uint32_t, Stream>& streams() const { return streams_; }
-  void restore(const std::map<std::uint32_t, Stream>& streams, std::uint64_t gaps) {
-    streams_ = streams;
-    sequence_gaps_ = gaps;
-  }
+  // Restores streams of a checkpoint (without writers); a stream whose incarnation is not
+  // plausible at `wall_clock_ns`, or whose actor id is not below `max_actors`, is dropped and
+  // named in the returned list (a poisoned table must not outlive the resume).
+  std::vector<std::string> restore(const std::map<std::uint32_t, Stream>& streams, std::uint64_t gaps,
+                                   std::uint32_t max_actors, std::uint64_t wall_clock_ns);
 
  private:
+  std::optional<std::string> reject(const std::string& reason) {
+    ++rejections_[reason];
+    return reason;
+  }
   std::string run_id_;
   std::uint64_t environment_hash_;
+  Limits limits_;
+  Clock::time_point last_round_{}, resumed_at_{};
   std::map<std::uint32_t, Stream> streams_;
   std::uint64_t sequence_gaps_ = 0;
   std::uint64_t actor_restarts_ = 0;
+  std::uint64_t sequence_resyncs_ = 0;
   std::map<std::string, std::uint64_t> rejections_;
 };
+
+// ns since the Unix epoch on the system clock (an actor's incarnation is its start on that clock).
+std::uint64_t wall_clock_ns();
 
 struct LearnerOptions {
   config::RunConfig config;
@@ -111,7 +176,9 @@ class LearnerService {
   // Ingests and trains until the step target is reached and its updates are done, or `stop`.
   // Returns true when the target was reached.
   bool run(const std::atomic<bool>& stop);
-  // Publishes the current actor under the next policy version and returns it.
+  // Publishes the current actor under the next policy version and returns it. A learner whose
+  // networks are not finite publishes nothing: it rolls back (see diverged()) and returns the
+  // snapshot it would have replaced, unpublished, with policy_version 0.
   policy::PolicySnapshot publish_policy();
 
   checkpoint::CheckpointHeader checkpoint_header() const;
@@ -133,6 +200,17 @@ class LearnerService {
   std::uint64_t rejected_steps() const { return rejected_steps_; }
   const config::RunConfig& config() const { return config_; }
 
+  // Divergence guard: a non-finite loss or network parameter is never published or
+  // checkpointed. The learner rolls TD3 back to its last good state (kept in memory at every
+  // policy it published, and at the start), reports "diverged" on the status topic and counts
+  // the event; after kMaxRollbacks rollbacks without a good policy in between it stops
+  // updating for good (halted) and reports "diverged" until stopped.
+  static constexpr int kMaxRollbacks = 3;
+  std::uint64_t divergences() const { return divergences_; }
+  bool halted() const { return halted_; }
+  // Whether every network (actor, critics and their targets) is finite.
+  bool networks_finite() const;
+
   // Where the learner's wall time went in this process [s]: TD3 updates (with policy
   // publishing), taking and validating transitions, waiting with nothing to do (data starved),
   // and periodic checkpoints. Also in the metrics as time_*_s.
@@ -146,6 +224,12 @@ class LearnerService {
   LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path, std::uint64_t total_steps,
                  TransitionSource& source, PolicyPublisher& publisher, LearnerReporter& reporter, Resumed);
   void ingest(std::vector<IncomingBatch>& batches);
+  void ingest(IncomingBatch& batch);
+  // Batches of a second writer waiting for its claim on a stream to be decided (kHeld).
+  static constexpr std::size_t kMaxHeldBatches = 256;
+  std::deque<IncomingBatch> held_;
+  void roll_back(const std::string& why);
+  void keep_last_good();
   void report(bool force);
   bool updates_done() const;
 
@@ -164,6 +248,8 @@ class LearnerService {
   IntervalSchedule critic_schedule_, actor_schedule_;
   SampleToInsertLimiter limiter_;
   BatchValidator validator_;
+  idl::TransitionBounds bounds_;
+  RateLimitedLog rejection_log_;
   std::uint64_t inserted_ = 0;
   std::uint64_t rejected_steps_ = 0;
   std::uint64_t surplus_steps_ = 0;
@@ -173,6 +259,10 @@ class LearnerService {
   double wall_before_s_ = 0;
   TimeShares time_;
   bool resumed_ = false;
+  checkpoint::Td3State last_good_;
+  std::uint64_t divergences_ = 0;
+  int rollbacks_since_good_ = 0;
+  bool halted_ = false;
   std::uint64_t versions_reserved_ = 0;
   void continue_above_reserved_versions();
   std::chrono::steady_clock::time_point started_;

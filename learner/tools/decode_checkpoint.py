@@ -1,0 +1,130 @@
+#!/usr/bin/python3
+"""Decodes an l2f learner checkpoint with the shipped .proto files and the framing documented in
+learner/proto/checkpoint.proto; needs protoc and python3-protobuf (Debian: protobuf-compiler,
+python3-protobuf).
+
+  learner/tools/decode_checkpoint.py runs/<id>/checkpoint.pb            # JSON summary
+  learner/tools/decode_checkpoint.py --header-text runs/<id>/checkpoint.pb  # whole header
+
+Checks every record's CRC-32 and each replay frame's length; exits 1 naming the first problem.
+"""
+import argparse
+import importlib
+import json
+import math
+import os
+import struct
+import subprocess
+import sys
+import tempfile
+import zlib
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+RECORD_TYPES = {1: "HEADER", 2: "REPLAY", 3: "END"}
+
+
+def load_messages():
+    out = tempfile.mkdtemp(prefix="l2f-proto-")
+    protos = [os.path.join(ROOT, "common/proto/config.proto"), os.path.join(ROOT, "learner/proto/checkpoint.proto")]
+    subprocess.run(["protoc", "-I", os.path.join(ROOT, "common/proto"), "-I", os.path.join(ROOT, "learner/proto"),
+                    "--python_out", out] + protos, check=True)
+    sys.path.insert(0, out)
+    return importlib.import_module("checkpoint_pb2")
+
+
+def records(data):
+    if data[:8] != b"L2FCKPT1":
+        raise ValueError("not an l2f checkpoint (bad magic)")
+    at, index = 8, 0
+    while at < len(data):
+        if at + 12 > len(data):
+            raise ValueError(f"record {index}: truncated inside a record header")
+        kind, size, crc = struct.unpack_from("<III", data, at)
+        if kind not in RECORD_TYPES:
+            raise ValueError(f"record {index}: unknown type {kind}")
+        payload = data[at + 12:at + 12 + size]
+        if len(payload) != size:
+            raise ValueError(f"record {index}: truncated payload")
+        if zlib.crc32(payload) & 0xFFFFFFFF != crc:
+            raise ValueError(f"record {index} ({RECORD_TYPES[kind]}): CRC-32 mismatch")
+        yield RECORD_TYPES[kind], payload
+        at += 12 + size
+        index += 1
+
+
+def replay_stream(frames):
+    stream = bytearray()
+    for i, frame in enumerate(frames):
+        if len(frame) < 12:
+            raise ValueError(f"replay frame {i}: shorter than its framing")
+        (n,) = struct.unpack_from("<I", frame, 0)
+        if n + 12 != len(frame):
+            raise ValueError(f"replay frame {i}: says {n} payload bytes, record holds {len(frame) - 12}")
+        stream += frame[4:4 + n]
+    if stream[:8] != b"L2FREPLY" or stream[-8:] != b"L2FREND.":
+        raise ValueError("replay stream without its magic or end marker")
+    names = ["format_version", "history_length"]
+    values = list(struct.unpack_from("<II", stream, 8))
+    names += ["capacity", "size", "total_added", "final_front_id", "final_states", "sampleable", "streams",
+              "episodes_cut_short"]
+    values += list(struct.unpack_from("<8Q", stream, 16))
+    return dict(zip(names, values)) | {"stream_bytes": len(stream)}
+
+
+def network_summary(network):
+    parameters = list(network.parameters)
+    return {"input_size": network.input_size, "output_sizes": list(network.output_sizes),
+            "parameters": len(parameters), "finite": all(math.isfinite(p) for p in parameters)}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoint")
+    parser.add_argument("--header-text", action="store_true", help="print the whole header in text format")
+    args = parser.parse_args()
+    pb = load_messages()
+    with open(args.checkpoint, "rb") as f:
+        data = f.read()
+    try:
+        parts = list(records(data))
+        if not parts or parts[0][0] != "HEADER":
+            raise ValueError("the first record is not the header")
+        if parts[-1][0] != "END":
+            raise ValueError("no END record (truncated)")
+        header = pb.CheckpointHeader.FromString(parts[0][1])
+        trailer = pb.CheckpointTrailer.FromString(parts[-1][1])
+        replay = [payload for kind, payload in parts if kind == "REPLAY"]
+        if trailer.replay_records != len(replay) or trailer.replay_bytes != sum(len(r) for r in replay):
+            raise ValueError("the END record's counts differ from the REPLAY records")
+    except ValueError as e:
+        print(f"{args.checkpoint}: {e}", file=sys.stderr)
+        return 1
+    if args.header_text:
+        print(header)
+        return 0
+    td3 = header.td3
+    summary = {"format_version": header.format_version, "records": len(parts), "replay_records": len(replay),
+               "td3": {"critic_updates": td3.critic_updates, "actor_updates": td3.actor_updates,
+                       "actor": network_summary(td3.actor), "actor_target": network_summary(td3.actor_target),
+                       "critics": [network_summary(c) for c in td3.critics]}}
+    if header.HasField("service"):
+        s = header.service
+        summary["service"] = {"run_id": s.run_id, "inserted_steps": s.inserted_steps,
+                              "policy_version": s.policy_version, "sequence_gaps": s.sequence_gaps,
+                              "actor_streams": [{"actor_id": a.actor_id, "incarnation": a.incarnation,
+                                                 "next_batch_sequence_number": a.next_batch_sequence_number}
+                                                for a in s.actor_streams]}
+    if header.HasField("trainer"):
+        summary["trainer"] = {"run_id": header.trainer.run_id, "environment_steps": header.trainer.environment_steps}
+    if replay:
+        try:
+            summary["replay"] = replay_stream(replay)
+        except ValueError as e:
+            print(f"{args.checkpoint}: {e}", file=sys.stderr)
+            return 1
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
