@@ -35,6 +35,7 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
         return;
       }
       batch.writer = info.publication_handle;
+      batch.written_ns = info.source_timestamp > 0 ? static_cast<std::uint64_t>(info.source_timestamp) : 0;
       out.push_back(std::move(batch));
     });
     if (out.size() == before) break;

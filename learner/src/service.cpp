@@ -35,25 +35,33 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
 }
 
 std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeader& header, std::uint64_t writer,
-                                                 Clock::time_point now, std::uint64_t wall_ns) {
+                                                 Clock::time_point now, std::uint64_t wall_ns,
+                                                 std::uint64_t written_ns) {
   if (header.run_id != run_id_) return reject("foreign_run");
   if (header.environment_hash != environment_hash_) return reject("environment_mismatch");
   if (header.actor_incarnation > wall_ns && header.actor_incarnation - wall_ns > limits_.max_clock_ahead_ns)
     return reject("implausible_incarnation");
-  auto [it, first] = streams_.try_emplace(header.actor_id,
-                                          Stream{header.actor_incarnation, header.batch_sequence_number, writer, now});
+  auto [it, first] = streams_.try_emplace(header.actor_id, Stream{header.actor_incarnation,
+                                                                  header.batch_sequence_number, writer, now});
   Stream& stream = it->second;
+  if (first) stream.last_written_ns = written_ns;
   if (!first) {
     if (writer != stream.writer && stream.writer != 0) {
       // Another DDS writer claims the actor id: a conflict while the stream's writer is live,
       // else a restarted actor process taking its stream over from where it stands.
+      const std::uint64_t claimed_ns = written_ns ? std::min(written_ns, wall_ns) : 0;
       if (stream.contender != writer || stream.contender_since == Clock::time_point{}) {
         stream.contender = writer;
         stream.contender_since = now;
+        stream.contender_written_ns = claimed_ns;
       }
-      if (stream.last_batch > stream.contender_since) {
-        // The stream's writer is live: it sent after this one appeared.
+      const bool stamped = stream.contender_written_ns != 0 && stream.last_written_ns != 0;
+      const bool writer_live = stamped ? stream.last_written_ns > stream.contender_written_ns
+                                       : stream.last_batch > stream.contender_since;
+      if (writer_live) {
+        // The stream's writer wrote after this one's claim: both are live.
         stream.contender_since = now;
+        stream.contender_written_ns = claimed_ns;
         return reject("stream_conflict");
       }
       if (now - std::max(stream.last_batch, resumed_at_) < limits_.writer_silence) return std::string(kHeld);
@@ -76,6 +84,7 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
         ++sequence_resyncs_;
       stream.writer = writer;
     }
+    stream.last_written_ns = written_ns;
   }
   stream.next_sequence = header.batch_sequence_number + 1;
   stream.last_batch = now;
@@ -301,7 +310,8 @@ void LearnerService::ingest(IncomingBatch& batch) {
                                                " rejected (" + rejection->reason + "): " + rejection->detail);
     return;
   }
-  if (auto reason = validator_.check(batch.header, batch.writer)) {
+  if (auto reason = validator_.check(batch.header, batch.writer, BatchValidator::Clock::now(), wall_clock_ns(),
+                                     batch.written_ns)) {
     if (*reason == BatchValidator::kHeld) {
       if (held_.size() < kMaxHeldBatches) {
         held_.push_back(std::move(batch));

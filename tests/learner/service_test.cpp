@@ -250,6 +250,75 @@ TEST(BatchValidator, SecondWriterIsAConflictUntilTheFirstIsSilent) {
   EXPECT_EQ(v.rejections().at("stream_conflict"), 1u);
 }
 
+// A killed actor's last batches may be taken after its restarted process's first one: they
+// were written before it (DDS source timestamps), so they are no conflict. The new writer's
+// batches wait until the old writer has been silent, then take the stream over in order:
+// nothing of either process is refused.
+TEST(BatchValidator, KilledWritersBacklogAfterTheRestartedOnesFirstBatchIsNoConflict) {
+  BatchValidator::Limits limits;
+  limits.writer_silence = std::chrono::seconds(1);
+  BatchValidator v("run-a", 42, limits);
+  const auto t0 = BatchValidator::Clock::now();
+  const std::uint64_t wall = wall_clock_ns();
+  const std::uint64_t ms = 1'000'000ull;
+  auto old_process = header_of_actor_3();
+  old_process.actor_incarnation = wall - 5000 * ms;
+  auto restarted = old_process;
+  restarted.actor_incarnation = wall - 200 * ms;
+  for (std::uint64_t k = 0; k < 3; ++k) {
+    old_process.batch_sequence_number = k;
+    ASSERT_FALSE(v.check(old_process, 11, t0 + std::chrono::milliseconds(10 * k), wall, wall - (400 - k) * ms));
+  }
+  restarted.batch_sequence_number = 0;
+  EXPECT_EQ(v.check(restarted, 99, t0 + std::chrono::milliseconds(40), wall, wall - 100 * ms).value_or(""),
+            BatchValidator::kHeld);
+  // The killed writer's queued batches, written before the restart, arrive after it.
+  for (std::uint64_t k = 3; k < 6; ++k) {
+    old_process.batch_sequence_number = k;
+    EXPECT_FALSE(v.check(old_process, 11, t0 + std::chrono::milliseconds(50 + k), wall, wall - (400 - k) * ms))
+        << "queued batch " << k << " of the killed writer";
+  }
+  EXPECT_EQ(v.check(restarted, 99, t0 + std::chrono::milliseconds(500), wall, wall - 100 * ms).value_or(""),
+            BatchValidator::kHeld)
+      << "the old writer was heard less than the silence bound ago";
+  EXPECT_FALSE(v.check(restarted, 99, t0 + std::chrono::milliseconds(1100), wall, wall - 100 * ms));
+  restarted.batch_sequence_number = 1;
+  EXPECT_FALSE(v.check(restarted, 99, t0 + std::chrono::milliseconds(1110), wall, wall - 90 * ms));
+  EXPECT_EQ(v.streams().at(3).writer, 99u);
+  EXPECT_EQ(v.streams().at(3).next_sequence, 2u);
+  EXPECT_EQ(v.actor_restarts(), 1u);
+  EXPECT_EQ(v.sequence_gaps(), 0u);
+  EXPECT_TRUE(v.rejections().empty()) << "rejections: " << v.rejections().size();
+}
+
+// With source timestamps, a writer that writes after a stranger's claim is live however the
+// batches are ordered on arrival, and a stranger's stamp from the future counts as its arrival.
+TEST(BatchValidator, StrangerIsAConflictByWhenTheLiveWriterWrote) {
+  BatchValidator::Limits limits;
+  limits.writer_silence = std::chrono::seconds(1);
+  BatchValidator v("run-a", 42, limits);
+  const auto t0 = BatchValidator::Clock::now();
+  const std::uint64_t wall = wall_clock_ns();
+  const std::uint64_t ms = 1'000'000ull;
+  auto real = header_of_actor_3();
+  real.actor_incarnation = wall - 5000 * ms;
+  auto stranger = real;
+  stranger.actor_incarnation = wall;
+  stranger.batch_sequence_number = 0;
+  real.batch_sequence_number = 0;
+  ASSERT_FALSE(v.check(real, 11, t0, wall, wall - 300 * ms));
+  // Stamped an hour ahead: taken as written at its arrival (wall).
+  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(10), wall, wall + 3'600'000 * ms).value_or(""),
+            BatchValidator::kHeld);
+  real.batch_sequence_number = 1;
+  EXPECT_FALSE(v.check(real, 11, t0 + std::chrono::milliseconds(20), wall, wall + 5 * ms));
+  EXPECT_EQ(v.check(stranger, 99, t0 + std::chrono::milliseconds(30), wall, wall + 3'600'000 * ms).value_or(""),
+            "stream_conflict");
+  EXPECT_EQ(v.streams().at(3).writer, 11u);
+  EXPECT_EQ(v.actor_restarts(), 0u);
+  EXPECT_EQ(v.rejections().at("stream_conflict"), 1u);
+}
+
 // After a resume the actor's DDS writer binds its stream with the stored incarnation, however
 // far its numbering ran on while no learner trained on it: a resync, not gaps, not a refusal.
 TEST(BatchValidator, ResumedStreamIsBoundByItsActorsWriterAcrossAJump) {

@@ -31,6 +31,9 @@ struct IncomingBatch {
   std::vector<StepRecord> steps;
   // The DDS writer the batch came from (its publication handle); 0 when unknown.
   std::uint64_t writer = 0;
+  // When that writer wrote it: the sample's DDS source timestamp [ns since the Unix epoch];
+  // 0 when unknown.
+  std::uint64_t written_ns = 0;
 };
 
 class TransitionSource {
@@ -73,9 +76,14 @@ class LearnerReporter {
 //                            its batches in between went to no training (e.g. the old learner's
 //                            end-of-run drain); the jump is counted as a resync, not as gaps.
 //   stream_conflict          a batch from another DDS writer than the one feeding the stream
-//                            while that one is live: it sent a batch after the other writer's
-//                            first one arrived; the stream stays with its writer, and the
-//                            conflict is counted
+//                            while that one is live: it wrote a batch after the other writer
+//                            wrote its first one (DDS source timestamps; a contender's stamp is
+//                            taken no later than its arrival, so a forged future stamp buys
+//                            nothing). Arrival order does not decide: a killed actor's last
+//                            batches may still be queued when its restarted process's first
+//                            batch arrives, and they were written before it. The stream stays
+//                            with its writer, and the conflict is counted. Without timestamps
+//                            (0) arrival order decides
 // A batch of another writer while the stream's own has been quiet for less than
 // Limits::writer_silence (of ingest time: a pause of the learner's ingest, e.g. a checkpoint,
 // does not make writers quiet) is held (check returns kHeld, not a rejection) until that tells:
@@ -99,9 +107,13 @@ class BatchValidator {
     // The DDS writer (publication handle) feeding the stream; 0 unknown.
     std::uint64_t writer = 0;
     Clock::time_point last_batch{};
-    // Another writer claiming the stream, and since when.
+    // Source timestamp of the writer's newest batch [ns since the Unix epoch]; 0 unknown.
+    std::uint64_t last_written_ns = 0;
+    // Another writer claiming the stream, since when (arrival), and when it wrote its newest
+    // claim [ns since the Unix epoch; 0 unknown].
     std::uint64_t contender = 0;
     Clock::time_point contender_since{};
+    std::uint64_t contender_written_ns = 0;
   };
   // What check() returns for a batch that waits (LearnerService holds it and checks it again).
   static constexpr const char* kHeld = "held";
@@ -112,10 +124,11 @@ class BatchValidator {
 
   BatchValidator(std::string run_id, std::uint64_t environment_hash, Limits limits = {})
       : run_id_(std::move(run_id)), environment_hash_(environment_hash), limits_(limits) {}
-  // Empty when accepted; otherwise the reason. `writer` is the sample's publication handle,
-  // `now` and `wall_clock_ns` (ns since the Unix epoch) the learner's clocks.
+  // Empty when accepted; otherwise the reason. `writer` is the sample's publication handle and
+  // `written_ns` its source timestamp (0 unknown), `now` and `wall_clock_ns` (ns since the Unix
+  // epoch) the learner's clocks.
   std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer, Clock::time_point now,
-                                   std::uint64_t wall_clock_ns);
+                                   std::uint64_t wall_clock_ns, std::uint64_t written_ns = 0);
   std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer = 0);
   // Called once per round of ingest (before its batches are checked).
   void ingest_round(Clock::time_point now);
