@@ -6,7 +6,10 @@
 # allocation on, so growth between them is anything else growing), and each actor's growth from
 # its first to its last sample; and the update ratio: critic updates per step at the end and the
 # largest update backlog (steps ahead of the ratio) the learner reported, which its limiter keeps
-# within service.max_ratio_error_steps. Loopback DDS like every script.
+# within service.max_ratio_error_steps; and after the replay buffer filled (the first learner
+# sample with steps_ingested >= td3.replay_capacity of the config): when, the learner's resident
+# MB then, at the end and at most since, i.e. whether anything still grows once replay is
+# full. Loopback DDS like every script.
 #   bench/load.sh [--actors A] [--envs N] [--steps S] [--seconds T] [--config F] [--out DIR]
 # --seconds T: stop the run after T seconds (deploy/train.sh's SIGTERM path: every process stops,
 # the learner checkpoints; no final evaluation) instead of at the step target.
@@ -62,9 +65,12 @@ if (( status != 0 )); then
   tail -n 20 "$out/train.log" >&2
   exit 1
 fi
-python3 - "$samples" "$out/run/metrics.jsonl" "$start" "$end" "$actors" "$envs" <<'PY'
-import json, sys
-samples_path, metrics_path, start, end, actors, envs = sys.argv[1:]
+python3 - "$samples" "$out/run/metrics.jsonl" "$start" "$end" "$actors" "$envs" "$config" <<'PY'
+import json, re, sys
+samples_path, metrics_path, start, end, actors, envs, config = sys.argv[1:]
+capacity = re.search(r"replay_capacity:\s*(\d+)", open(config).read())
+capacity = int(capacity.group(1)) if capacity else 1000000  # the schema default (config.proto)
+full_at = None
 samples = {}
 for line in open(samples_path):
     t, role, pid, kb = line.split("\t")
@@ -78,11 +84,20 @@ for line in open(metrics_path):
         continue
     if j.get("role") == "learner" and "values" in j:
         last = j["values"]
+        if full_at is None and (last.get("steps_ingested") or 0) >= capacity:
+            full_at = j.get("time_s")
         if isinstance(last.get("update_backlog"), (int, float)):
             backlog_max = max(backlog_max or 0, last["update_backlog"])
 learner = samples.get("learner", [])
 fractions = {str(int(f * 100)): round(learner[min(len(learner) - 1, int(f * (len(learner) - 1)))][1], 1)
              for f in (0.25, 0.5, 0.75, 1.0)} if learner else {}
+after_fill = None
+if full_at is not None and learner:
+    tail = [mb for t, mb in learner if t >= full_at]
+    if tail:
+        after_fill = {"buffer_full_at_s": round(full_at - float(start), 1), "at_fill_mb": round(tail[0], 1),
+                      "end_mb": round(tail[-1], 1), "max_mb": round(max(tail), 1),
+                      "growth_mb": round(tail[-1] - tail[0], 1)}
 actor_growth = {r: round(v[-1][1] - v[0][1], 1) for r, v in sorted(samples.items()) if r.startswith("actor")}
 print(json.dumps({
     "actors": int(actors), "envs": int(envs), "wall_s": round(float(end) - float(start), 2),
@@ -91,6 +106,7 @@ print(json.dumps({
     "critic_updates_per_step": last.get("critic_updates_per_step"), "update_backlog_max": backlog_max,
     "learner_resident_mb": fractions,
     "learner_resident_max_mb": round(max(mb for _, mb in learner), 1) if learner else None,
+    "replay_capacity": capacity, "learner_after_buffer_full": after_fill,
     "actor_resident_growth_mb": actor_growth,
     "actor_resident_max_mb": round(max((mb for r, v in samples.items() if r.startswith("actor") for _, mb in v), default=0), 1),
 }))

@@ -103,3 +103,31 @@ l2f_as_role() {
   fi
   exec "$@"
 }
+
+# The sanitizer build (deploy/test.sh --sanitize, fuzz/run.sh): one clang-14 build in
+# build-asan/ with AddressSanitizer and UndefinedBehaviorSanitizer, the test suites and the
+# libFuzzer targets (every library carries libFuzzer's coverage instrumentation, which costs the
+# suites little). -O1 -g1: readable reports with line numbers, a quicker build; neither the
+# parsers nor the tests' short trainings need more.
+# l2f_sanitizer_build: configures it when needed and prints its path.
+l2f_sanitizer_build() {
+  local build="$L2F_ROOT/build-asan"
+  command -v clang++-14 >/dev/null || l2f_die "the sanitizer build needs clang-14 (deploy/setup.sh installs it)"
+  if [[ ! -f "$build/CMakeCache.txt" ]] || ! grep -q '^CMAKE_CXX_COMPILER:.*clang++-14' "$build/CMakeCache.txt"; then
+    rm -rf "$build"
+    mkdir -p "$build"
+    # shellcheck disable=SC2086
+    CC=clang-14 CXX=clang++-14 cmake -S "$L2F_ROOT" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
+      -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g1" -DL2F_NATIVE=OFF \
+      -DL2F_SANITIZE=address,undefined -DL2F_BUILD_FUZZ=ON -DL2F_BUILD_TESTS=ON -DL2F_BUILD_BENCH=OFF \
+      ${L2F_CMAKE_ARGS:-} > "$build/cmake.log" 2>&1 || { cat "$build/cmake.log" >&2; l2f_die "configuring $build failed"; }
+  fi
+  echo "$build"
+}
+# l2f_sanitizer_env: what the sanitized processes (and the children of multi-process tests, who
+# inherit it) run with. Leaks are not checked: l2f-learner's documented exit without DDS
+# teardown and Cyclone's exit-time allocations are not defects.
+l2f_sanitizer_env() {
+  export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1:strict_string_checks=1"
+  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+}

@@ -3,8 +3,8 @@
 #   deploy/test.sh [-- CTEST_ARGUMENTS...]
 # e.g. deploy/test.sh -- -R deploy_ for the deploy suites only; --help, --version.
 #   deploy/test.sh --sanitize [-- CTEST_ARGUMENTS...]  the suite under AddressSanitizer and
-#     UndefinedBehaviorSanitizer, built in build-asan/ (after setup.sh installed the packages);
-#     a sanitizer report fails the test it happens in
+#     UndefinedBehaviorSanitizer, built with clang-14 in build-asan/ (after setup.sh installed the
+#     packages; the fuzz targets share that build); a sanitizer report fails the test it happens in
 #   deploy/test.sh --fuzz SECONDS  every libFuzzer target for SECONDS each (fuzz/run.sh; clang-14,
 #     libclang-rt-14-dev, libfuzzer-14-dev)
 set -euo pipefail
@@ -25,19 +25,10 @@ done
 jobs="$(nproc 2>/dev/null || echo 2)"
 build="$L2F_ROOT/build"
 if [[ $sanitize -eq 1 ]]; then
-  build="$L2F_ROOT/build-asan"
-  if [[ ! -f "$build/CMakeCache.txt" ]]; then
-    # shellcheck disable=SC2086
-    cmake -S "$L2F_ROOT" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DL2F_SANITIZE=address,undefined \
-      -DL2F_BUILD_BENCH=OFF ${L2F_CMAKE_ARGS:-} > "$L2F_ROOT/build-asan.cmake.log" 2>&1 \
-      || { cat "$L2F_ROOT/build-asan.cmake.log"; exit 1; }
-  fi
+  build="$(l2f_sanitizer_build)"
   echo "test: building the ASan/UBSan suites in $build"
   cmake --build "$build" -j "$jobs" > "$build/build.log" 2>&1 || { grep -m 20 -A5 "error" "$build/build.log"; exit 1; }
-  # The multi-process tests' children inherit these. Leaks are not checked: l2f-learner's
-  # documented exit without DDS teardown and Cyclone's exit-time allocations are not defects.
-  export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1:strict_string_checks=1"
-  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+  l2f_sanitizer_env
 fi
 echo "test: running the suites (ctest, $jobs at a time)"
 ctest --test-dir "$build" --output-on-failure -j "$jobs" "${ctest_args[@]}"

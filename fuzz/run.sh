@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer target for a time box each and keeps what it finds in the corpus.
 #   fuzz/run.sh [SECONDS]     # default 60 s per target (CI: fuzz/run.sh 20)
-# Builds in build-fuzz/ with clang 14, ASan and UBSan (Debian: clang-14, libclang-rt-14-dev,
-# libfuzzer-14-dev). The corpus lives in fuzz/corpus/<target>/ (seeded from real data by
+# Builds in build-asan/ with clang 14, ASan and UBSan (Debian: clang-14, libclang-rt-14-dev,
+# libfuzzer-14-dev), the build deploy/test.sh --sanitize tests. The corpus lives in fuzz/corpus/<target>/ (seeded from real data by
 # l2f-fuzz-make-seeds when empty); new inputs that add coverage are merged back into it, so
 # commit fuzz/corpus after a longer run (e.g. fuzz/run.sh 3600). A finding (crash, leak,
-# timeout, sanitizer report) leaves its input in build-fuzz/findings/<target>/ and makes the
+# timeout, sanitizer report) leaves its input in build-asan/findings/<target>/ and makes the
 # script exit 1 after the remaining targets ran.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -15,13 +15,8 @@ case "$seconds" in
   --version) echo "run.sh $(cat VERSION) (commit $(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown))"; exit 0 ;;
   *[!0-9]*|"") echo "run.sh: '$seconds' is not a number of seconds (see --help)" >&2; exit 2 ;;
 esac
-build=build-fuzz
-if [ ! -f "$build/CMakeCache.txt" ]; then
-  # -O1: sanitizer reports stay readable and the build is quicker; the parsers are not hot.
-  CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Fuzz -DCMAKE_CXX_FLAGS_FUZZ=-O1 \
-    -DCMAKE_C_FLAGS_FUZZ=-O1 -DL2F_NATIVE=OFF -DL2F_BUILD_FUZZ=ON -DL2F_BUILD_TESTS=OFF -DL2F_BUILD_BENCH=OFF \
-    -DL2F_SANITIZE=address,undefined >/dev/null
-fi
+source deploy/common.sh
+build="$(l2f_sanitizer_build)"
 targets=$(cd fuzz && ls fuzz_*.cpp | sed 's/\.cpp$//')
 # shellcheck disable=SC2086
 cmake --build "$build" -j "$(nproc)" --target l2f-fuzz-make-seeds $targets >/dev/null
@@ -29,8 +24,9 @@ seeds=$(mktemp -d)
 trap 'rm -rf "$seeds"' EXIT
 "$build/bin/l2f-fuzz-make-seeds" "$seeds"
 failed=0
-export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
-export ASAN_OPTIONS=detect_leaks=1
+l2f_sanitizer_env
+# A fuzz target owns its process: leaks in the parsers are findings.
+export ASAN_OPTIONS="${ASAN_OPTIONS/detect_leaks=0/detect_leaks=1}"
 for target in $targets; do
   corpus="fuzz/corpus/$target"
   findings="$build/findings/$target"

@@ -121,11 +121,11 @@ int main(int argc, char** argv) {
     }
     if (learner_finished)
       spdlog::info("the learner finished the run: stopping");
-    else
-      adder.flush();
+    else if (!adder.finish(std::chrono::seconds(5)))
+      spdlog::warn("the learner did not acknowledge the last batches within 5 s: they may be lost");
     reporter.heartbeat("stopped", policy->version, step * static_cast<std::uint64_t>(envs), true);
-    spdlog::info("stopped after {} steps ({} batches sent)", step * static_cast<std::uint64_t>(envs),
-                 adder.batches_sent());
+    spdlog::info("stopped after {} steps ({} batches sent, {} steps not sent)", step * static_cast<std::uint64_t>(envs),
+                 adder.batches_sent(), adder.unsent_steps());
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

@@ -1,5 +1,7 @@
 #include "l2f/actor/dds_adapters.hpp"
 
+#include <optional>
+
 #include <spdlog/spdlog.h>
 
 #include <thread>
@@ -51,16 +53,35 @@ void DdsTransitionAdder::flush() {
     writer_.wait_for_readers(1, 200ms);
     if (on_blocked_) on_blocked_();
   }
-  // Back-pressure: the write times out while the learner's resources are full; retry.
-  while (!writer_.try_write(sample_.get())) {
-    if (stop_) break;
+  // Back-pressure: the write times out while the learner's resources are full; retry. Once the
+  // actor is stopping, for at most kStopWriteTimeout more: the last batch is still worth its
+  // steps, but a learner that takes nothing must not keep the process from exiting.
+  constexpr auto kStopWriteTimeout = std::chrono::seconds(5);
+  std::optional<std::chrono::steady_clock::time_point> stopping_since;
+  bool written = false;
+  while (!(written = writer_.try_write(sample_.get()))) {
+    if (stop_) {
+      const auto now = std::chrono::steady_clock::now();
+      if (!stopping_since) stopping_since = now;
+      if (now - *stopping_since > kStopWriteTimeout) break;
+    }
     if (on_blocked_) on_blocked_();
   }
   blocked_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  if (stop_ && writer_.matched_readers() == 0) return;
+  // A batch not written (or written to no learner) is not counted as sent.
+  if (!written || (stop_ && writer_.matched_readers() == 0)) {
+    unsent_steps_ += pending_.size();
+    pending_.clear();
+    return;
+  }
   ++sequence_;
   steps_sent_ += pending_.size();
   pending_.clear();
+}
+
+bool DdsTransitionAdder::finish(std::chrono::milliseconds timeout) {
+  flush();
+  return writer_.wait_for_acks(timeout);
 }
 
 std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::PolicySnapshot& snapshot) {

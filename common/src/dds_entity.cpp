@@ -63,6 +63,10 @@ Topic::Topic(const Participant& participant, const dds_topic_descriptor_t& descr
 Writer::Writer(const Participant& participant, const Topic& topic, const Qos& qos)
     : Entity(check(dds_create_writer(participant.get(), topic.get(), qos.get(), nullptr), "dds_create_writer")) {}
 
+bool Writer::wait_for_acks(std::chrono::milliseconds timeout) const {
+  return dds_wait_for_acks(get(), DDS_MSECS(timeout.count())) == DDS_RETCODE_OK;
+}
+
 void Writer::write(const void* sample) const { check(dds_write(get(), sample), "dds_write"); }
 
 void Writer::write(const void* sample, dds_time_t source_timestamp) const {

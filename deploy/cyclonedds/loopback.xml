@@ -30,6 +30,13 @@
       </Peers>
     </Discovery>
     <Internal>
+      <!-- Samples larger than this are dropped on receipt (and not sent), with a warning in
+           Cyclone's log: the largest l2f sample is a batch of idl::kMaxStepsPerBatch (16384)
+           steps, about 7 MB with every final observation; a 46 MB batch from outside must not
+           sit unacknowledged in the reader and stall its writer. Cyclone 0.10.2 tells the
+           reader nothing; the learner counts such a batch as the gap in its actor's sequence
+           (docs/reference/DDS-NOTES.md). -->
+      <MaxSampleSize>16MB</MaxSampleSize>
       <!-- A writer blocks when its unacknowledged data passes WhcHigh (default 500 kB): a few MB
            keep a fast actor streaming transitions while the learner acknowledges. -->
       <Watermarks>

@@ -34,13 +34,38 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
         spare_.push_back(std::move(batch));
         return;
       }
-      batch.writer = info.publication_handle;
+      batch.writer = writer_identity(info.publication_handle);
       batch.written_ns = info.source_timestamp > 0 ? static_cast<std::uint64_t>(info.source_timestamp) : 0;
       out.push_back(std::move(batch));
     });
     if (out.size() == before) break;
   }
   return out.size();
+}
+
+std::uint64_t DdsTransitionSource::writer_identity(dds_instance_handle_t publication) {
+  // A writer's publication handle is that of its proxy on this side, and a writer rediscovered
+  // after its participant's lease expired (a cut link) gets a new one: the stream rules must
+  // see the same writer, so it is named by its GUID (FNV-1a of the 16 bytes; 0 stays "unknown").
+  if (const auto known = writer_guids_.find(publication); known != writer_guids_.end()) return known->second;
+  dds_builtintopic_endpoint_t* endpoint = dds_get_matched_publication_data(reader_.get(), publication);
+  if (endpoint == nullptr) return publication;
+  std::uint64_t hash = 14695981039346656037ull;
+  for (unsigned char byte : endpoint->key.v) hash = (hash ^ byte) * 1099511628211ull;
+  dds_builtintopic_free_endpoint(endpoint);
+  if (hash == 0) hash = 1;
+  // Bounded: publications come and go with actor processes; a fresh lookup is cheap.
+  if (writer_guids_.size() >= 4096) writer_guids_.clear();
+  writer_guids_.emplace(publication, hash);
+  return hash;
+}
+
+std::map<std::string, std::uint64_t> DdsTransitionSource::wire_rejections() const {
+  auto counts = rejections_;
+  dds_sample_lost_status_t lost{};
+  if (dds_get_sample_lost_status(reader_.get(), &lost) == DDS_RETCODE_OK && lost.total_count > 0)
+    counts["dds_sample_lost"] = lost.total_count;
+  return counts;
 }
 
 void DdsTransitionSource::wait(std::chrono::milliseconds timeout) { waitset_.wait(timeout); }

@@ -461,9 +461,13 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
       break;
     }
     if (inserted_ < total_steps_ && limiter_.can_insert(inserted_, td3_->critic_updates())) {
-      if (source_.take(batches, 16) > 0) {
+      // Held batches are checked again even when nothing new arrived: the last batches of a
+      // writer taking a stream over may be all there is.
+      const std::size_t held_before = held_.size();
+      if (source_.take(batches, 16) > 0 || held_before > 0) {
+        const bool arrived = !batches.empty();
         ingest(batches);
-        worked = true;
+        worked = arrived || held_.size() < held_before;
       }
     }
     charge(time_.ingest_s);

@@ -158,6 +158,14 @@ class MonitorLog {
     refresh();
     return status_version_.count(role) ? status_version_[role] : -1;
   }
+  // Every metric of `role` whose name contains `part`, as "name=value" (for failure messages).
+  std::string metrics_containing(const std::string& role, const std::string& part) {
+    refresh();
+    std::string out;
+    for (const auto& [name, value] : metrics_[role])
+      if (name.find(part) != std::string::npos) out += " " + name + "=" + std::to_string(value);
+    return out;
+  }
   int lost_reports(const std::string& role) {
     refresh();
     return lost_[role];
@@ -201,11 +209,16 @@ class MonitorLog {
   std::map<std::string, int> lost_;
 };
 
-// "stopped after N steps (B batches sent)" from the actor's log.
-std::optional<std::pair<double, double>> actor_totals(const std::string& log) {
+// "stopped after N steps (B batches sent, U steps not sent)" from the actor's log.
+struct ActorTotals {
+  double simulated_steps, batches_sent, unsent_steps;
+};
+std::optional<ActorTotals> actor_totals(const std::string& log) {
   std::smatch match;
-  if (!std::regex_search(log, match, std::regex(R"(stopped after ([0-9]+) steps \(([0-9]+) batches sent\))"))) return {};
-  return std::make_pair(std::stod(match[1]), std::stod(match[2]));
+  if (!std::regex_search(log, match,
+                         std::regex(R"(stopped after ([0-9]+) steps \(([0-9]+) batches sent, ([0-9]+) steps not sent\))")))
+    return {};
+  return ActorTotals{std::stod(match[1]), std::stod(match[2]), std::stod(match[3])};
 }
 
 TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePolicy) {
@@ -282,11 +295,13 @@ TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePoli
   EXPECT_EQ(*actor_code, 0) << logs();
   const auto totals = actor_totals(actor.log());
   ASSERT_TRUE(totals.has_value()) << "no totals in the actor's log" << logs();
-  const auto [simulated_steps, batches_sent] = *totals;
+  const auto [simulated_steps, batches_sent, unsent_steps] = *totals;
+  EXPECT_EQ(unsent_steps, 0) << "the actor could not write its last batch when it stopped" << logs();
   // The learner has seen the last batch when its stream reaches the actor's count.
   ASSERT_TRUE(seen.wait_for([&] { return seen.metric("learner/0", "batches_from_actor_0") >= batches_sent; }, 30s))
       << "the learner's stream of actor 0 ends at " << seen.metric("learner/0", "batches_from_actor_0") << " of "
-      << batches_sent << " batches sent" << logs();
+      << batches_sent << " batches sent; the learner's counts:" << seen.metrics_containing("learner/0", "rejected")
+      << seen.metrics_containing("learner/0", "actor_") << seen.metrics_containing("learner/0", "seq") << logs();
   std::this_thread::sleep_for(1s);  // one more metrics period: the last batch's steps counted
   const double ingested = seen.metric("learner/0", "steps_ingested");
   const double rejected = seen.metric("learner/0", "rejected_steps", 0);

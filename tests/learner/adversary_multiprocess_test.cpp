@@ -11,7 +11,11 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <limits>
+#include <map>
+#include <optional>
+#include <stdexcept>
 #include <string>
 #include <thread>
 
@@ -52,6 +56,39 @@ class Adversary {
     ASSERT_TRUE(transitions_.wait_for_readers(1, 10s)) << "no learner matched the adversary's transitions writer";
     while (!transitions_.try_write(batch_.get())) std::this_thread::sleep_for(10ms);
   }
+  // Sends on a second writer of this participant (as a further actor would): with `copies` > 0
+  // the batch is `copies` copies of steps[0] (not terminal), however far past the IDL
+  // converter's limit, the wire sample filled by hand as an outsider would. A writer of its own,
+  // so that a sample never acknowledged cannot hold up the adversary's other batches.
+  void send_as_other_actor(const idl::TransitionBatchHeader& header, const std::vector<StepRecord>& steps,
+                           std::uint32_t copies = 0) {
+    if (!other_) other_.emplace(participant_, transitions_topic_, idl::transitions_qos());
+    ASSERT_TRUE(other_->wait_for_readers(1, 10s));
+    if (copies == 0) {
+      idl::to_wire(header, steps, *batch_);
+      while (!other_->try_write(batch_.get())) std::this_thread::sleep_for(10ms);
+      return;
+    }
+    ASSERT_FALSE(steps[0].terminated || steps[0].truncated);
+    idl::to_wire(header, std::vector<StepRecord>{steps[0]}, *batch_);
+    auto& wire = batch_->steps;
+    ASSERT_EQ(wire._length, 1u);
+    ASSERT_EQ(wire._buffer[0].final_observation._length, 0u);
+    l2f_wire_TransitionStep one = wire._buffer[0];
+    // The copies share nothing that the sample's release would free twice.
+    if (one.final_observation._release) dds_free(one.final_observation._buffer);
+    one.final_observation._buffer = nullptr;
+    one.final_observation._maximum = 0;
+    one.final_observation._release = false;
+    dds_free(wire._buffer);
+    wire._buffer = static_cast<l2f_wire_TransitionStep*>(dds_alloc(sizeof(l2f_wire_TransitionStep) * copies));
+    for (std::uint32_t i = 0; i < copies; ++i) wire._buffer[i] = one;
+    wire._length = wire._maximum = copies;
+    wire._release = true;
+    (void)other_->try_write(batch_.get());
+    // Back to a sample of ordinary size.
+    idl::to_wire(header, std::vector<StepRecord>{steps[0]}, *batch_);
+  }
   // Waits until `readers` policy readers (actor, evaluator, listener) matched, so that none
   // misses the burst.
   bool wait_for_policy_readers(std::uint32_t readers) { return policies_.wait_for_readers(readers, 20s); }
@@ -64,6 +101,7 @@ class Adversary {
   dds::Participant participant_;
   dds::Topic transitions_topic_, policy_topic_;
   dds::Writer transitions_, policies_;
+  std::optional<dds::Writer> other_;
   dds::OwnedSample<l2f_wire_TransitionBatch> batch_;
   dds::OwnedSample<l2f_msg_dds__PolicySnapshot_> policy_;
 };
@@ -83,6 +121,19 @@ std::vector<StepRecord> real_steps(const config::RunConfig& config, std::uint32_
   return adder.steps;
 }
 
+// deploy/cyclonedds/loopback.xml with Internal/MaxSampleSize at Cyclone's default.
+std::string outsider_configuration() {
+  std::ifstream file(std::string(L2F_SOURCE_DIR) + "/deploy/cyclonedds/loopback.xml");
+  std::string xml((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+  const std::string bound = "<MaxSampleSize>16MB</MaxSampleSize>";
+  const auto at = xml.find(bound);
+  if (at == std::string::npos) throw std::runtime_error("loopback.xml has no " + bound);
+  xml.replace(at, bound.size(), "<MaxSampleSize>2147483647B</MaxSampleSize>");
+  // An XML declaration is not allowed inside a configuration string.
+  if (xml.rfind("<?xml", 0) == 0) xml.erase(0, xml.find("?>") + 2);
+  return xml;
+}
+
 std::uint64_t now_ns() {
   return static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
@@ -95,6 +146,11 @@ TEST(Adversary, RejectedByReasonTrainingGoesOnAndNobodyIsLockedOut) {
   const std::string config_path = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);
 
+  // This process is the outsider: its domain has the loopback configuration without the
+  // sample-size bound (an adversary's own Cyclone sends what it likes). The children read
+  // deploy/cyclonedds/loopback.xml as every l2f process does.
+  const dds_entity_t outsider_domain = dds_create_domain(kDomain, outsider_configuration().c_str());
+  ASSERT_GT(outsider_domain, 0) << dds_strretcode(outsider_domain);
   test::DdsListener listener(kDomain);
   auto learner = std::make_unique<test::ChildProcess>(
       std::vector<std::string>{test::binary("l2f-learner"), "--config", config_path, "--run-dir", run_dir, "--steps",
@@ -157,6 +213,24 @@ TEST(Adversary, RejectedByReasonTrainingGoesOnAndNobodyIsLockedOut) {
     adversary.send(attack_header(0xFFFFFFFFu, 0), steps);
     ++expected["actor_id_range"];
   }
+
+  // 5: a 200,000-step batch (46 MB) between two valid batches of a further actor 7. Cyclone
+  // drops it on receipt (Internal/MaxSampleSize of deploy/cyclonedds/loopback.xml) and tells the
+  // application nothing (0.10.2 raises no SAMPLE_LOST for it), so the learner counts it where it
+  // can: as the gap it leaves in actor 7's batch sequence. Without the bound it is never
+  // acknowledged and blocks every later batch of its writer.
+  const auto actor7 = real_steps(run->run_config, 7);
+  const std::vector<StepRecord> first_half(actor7.begin(), actor7.begin() + 16), second_half(actor7.begin() + 16, actor7.end());
+  auto actor7_header = attack_header(7, 0);
+  adversary.send_as_other_actor(actor7_header, first_half);
+  actor7_header.batch_sequence_number = 1;
+  adversary.send_as_other_actor(actor7_header, second_half, 200'000);
+  actor7_header.batch_sequence_number = 2;
+  adversary.send_as_other_actor(actor7_header, second_half);
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "batches_from_actor_7", 0) >= 3; }, 30s))
+      << "actor 7's batch after the oversized one did not arrive; learner log:\n" << learner->log();
+  EXPECT_TRUE(listener.wait_for([&] { return listener.metric("learner", "0", "sequence_gaps", 0) >= 1; }, 10s))
+      << "the oversized batch was lost without a count";
 
   // 2: the stream hijack of actor 0: an incarnation and a sequence number at the top of the
   // range, then a plausible incarnation from this second participant while actor 0 is live.
@@ -223,7 +297,8 @@ TEST(Adversary, RejectedByReasonTrainingGoesOnAndNobodyIsLockedOut) {
   const double critic_loss = listener.metric("learner", "0", "critic_loss", std::nan(""));
   EXPECT_TRUE(std::isfinite(critic_loss) && critic_loss < 1000) << "critic loss " << critic_loss;
   EXPECT_EQ(listener.metric("learner", "0", "divergences"), 0);
-  EXPECT_EQ(listener.metric("learner", "0", "sequence_gaps"), 0) << "the hijack left gaps in actor 0's stream";
+  EXPECT_EQ(listener.metric("learner", "0", "sequence_gaps"), 1)
+      << "gaps other than actor 7's oversized batch (the hijack left gaps in actor 0's stream?)";
   EXPECT_EQ(listener.metric("learner", "0", "actor_restarts"), 0) << "the hijack was taken as a restart";
   EXPECT_EQ(listener.metric("learner", "0", "batches_from_actor_5", -1), -1) << "refused batches opened a stream";
   EXPECT_TRUE(listener.wait_for([&] { return listener.status_policy_version("actor", "0") > actor_version_before + 2; }, 60s))

@@ -44,9 +44,16 @@ class DdsTransitionAdder final : public Adder {
   void set_policy_version(std::uint64_t version);
   void add(const learner::StepRecord& step) override;
   void flush() override;
+  // At the end of the actor: flushes, then waits up to `timeout` until the learner acknowledged
+  // every batch (a batch written just before the process exits is otherwise lost whenever the
+  // learner had not yet matched this writer, e.g. right after a cut link); returns whether it did.
+  bool finish(std::chrono::milliseconds timeout);
 
   std::uint64_t batches_sent() const { return sequence_; }
   std::uint64_t steps_sent() const { return steps_sent_; }
+  // Steps of batches that could not be written when the actor stopped (no learner, or one that
+  // took nothing for kStopWriteTimeout).
+  std::uint64_t unsent_steps() const { return unsent_steps_; }
   // Time spent blocked by back-pressure or waiting for a learner [s].
   double blocked_s() const { return blocked_s_; }
   const dds::Writer& writer() const { return writer_; }
@@ -58,6 +65,7 @@ class DdsTransitionAdder final : public Adder {
   idl::TransitionBatchHeader header_;
   std::vector<learner::StepRecord> pending_;
   std::uint64_t sequence_ = 0;
+  std::uint64_t unsent_steps_ = 0;
   std::uint64_t steps_sent_ = 0;
   double blocked_s_ = 0;
   std::function<void()> on_blocked_;

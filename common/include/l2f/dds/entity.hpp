@@ -63,6 +63,9 @@ class Writer : public Entity {
   bool try_write(const void* sample) const;
   // Readers currently matched.
   std::uint32_t matched_readers() const;
+  // Blocks until every matched reliable reader acknowledged what was written, or the timeout
+  // passes; returns whether they did.
+  bool wait_for_acks(std::chrono::milliseconds timeout) const;
   // Blocks (waitset on the publication-matched status) until at least `count` readers match or
   // the timeout passes; returns whether they matched.
   bool wait_for_readers(std::uint32_t count, std::chrono::nanoseconds timeout) const;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <map>
+#include <unordered_map>
 #include <string>
 
 #include "l2f/dds/entity.hpp"
@@ -18,7 +19,10 @@ class DdsTransitionSource final : public TransitionSource {
   explicit DdsTransitionSource(const dds::Participant& participant);
   std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) override;
   void wait(std::chrono::milliseconds timeout) override;
-  std::map<std::string, std::uint64_t> wire_rejections() const override { return rejections_; }
+  // Decoding refusals by reason, plus dds_sample_lost: samples Cyclone DDS reports as lost to
+  // the reader. (SAMPLE_REJECTED is not a loss on this KEEP_ALL reliable topic: a sample refused
+  // for the reader's resource limits is not acknowledged and comes again; that is back-pressure.)
+  std::map<std::string, std::uint64_t> wire_rejections() const override;
   const dds::Reader& reader() const { return reader_; }
   // After the run: takes and discards whatever has arrived; returns whether no actor's writer is
   // matched any more (they stop on the learner's "finished" heartbeat, or are stopped by the
@@ -27,6 +31,8 @@ class DdsTransitionSource final : public TransitionSource {
   bool drain();
 
  private:
+  // The identity of the writer of a sample (IncomingBatch::writer): its GUID, hashed.
+  std::uint64_t writer_identity(dds_instance_handle_t publication);
   dds::Topic topic_;
   dds::Reader reader_;
   dds::ReadCondition ready_;
@@ -34,6 +40,7 @@ class DdsTransitionSource final : public TransitionSource {
   std::map<std::string, std::uint64_t> rejections_;
   RateLimitedLog log_;
   std::vector<IncomingBatch> spare_;
+  std::unordered_map<dds_instance_handle_t, std::uint64_t> writer_guids_;
 };
 
 class DdsPolicyPublisher final : public PolicyPublisher {

@@ -29,7 +29,7 @@ namespace l2f::learner {
 struct IncomingBatch {
   idl::TransitionBatchHeader header;
   std::vector<StepRecord> steps;
-  // The DDS writer the batch came from (its publication handle); 0 when unknown.
+  // The DDS writer the batch came from (a hash of its GUID, stable across rediscovery); 0 unknown.
   std::uint64_t writer = 0;
   // When that writer wrote it: the sample's DDS source timestamp [ns since the Unix epoch];
   // 0 when unknown.
@@ -104,7 +104,7 @@ class BatchValidator {
   struct Stream {
     std::uint64_t incarnation = 0;
     std::uint64_t next_sequence = 0;
-    // The DDS writer (publication handle) feeding the stream; 0 unknown.
+    // The DDS writer (GUID hash, IncomingBatch::writer) feeding the stream; 0 unknown.
     std::uint64_t writer = 0;
     Clock::time_point last_batch{};
     // Source timestamp of the writer's newest batch [ns since the Unix epoch]; 0 unknown.
@@ -124,7 +124,7 @@ class BatchValidator {
 
   BatchValidator(std::string run_id, std::uint64_t environment_hash, Limits limits = {})
       : run_id_(std::move(run_id)), environment_hash_(environment_hash), limits_(limits) {}
-  // Empty when accepted; otherwise the reason. `writer` is the sample's publication handle and
+  // Empty when accepted; otherwise the reason. `writer` is the sample's writer identity and
   // `written_ns` its source timestamp (0 unknown), `now` and `wall_clock_ns` (ns since the Unix
   // epoch) the learner's clocks.
   std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer, Clock::time_point now,
