@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <malloc.h>
 
 #include "l2f/cli.hpp"
 #include "l2f/config.hpp"
@@ -16,6 +17,15 @@
 #include "l2f/shutdown.hpp"
 
 int main(int argc, char** argv) {
+  // Bounded memory once the replay buffer is full. With glibc's defaults the resident size
+  // crept up for minutes after that (bench/load.sh, 8 x 8 actors, 100k buffer: 68.6 -> 94.1 MB
+  // in 160 s): the mmap threshold rises after each large free, so MB-sized transient buffers
+  // (transition samples taken on DDS threads, checkpoint records) stay in per-thread heaps,
+  // freed on another thread than the one that allocated them. One heap and a fixed threshold:
+  // 65-87 MB, falling back after each checkpoint, over 220 s (figures in the DDS-Security issue
+  // notes).
+  mallopt(M_ARENA_MAX, 1);
+  mallopt(M_MMAP_THRESHOLD, 128 * 1024);
   CLI::App app{"l2f-learner: ingests transitions from any number of actors, trains TD3 at the paper's update ratio "
                "and publishes policies, metrics and checkpoints over DDS"};
   std::string config_path, run_dir, log_level = "info";
