@@ -295,7 +295,9 @@ TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePoli
   EXPECT_EQ(*actor_code, 0) << logs();
   const auto totals = actor_totals(actor.log());
   ASSERT_TRUE(totals.has_value()) << "no totals in the actor's log" << logs();
-  const auto [simulated_steps, batches_sent, unsent_steps] = *totals;
+  // Plain variables, not structured bindings: lambdas below capture them (clang 14 forbids that).
+  const double simulated_steps = totals->simulated_steps, batches_sent = totals->batches_sent,
+               unsent_steps = totals->unsent_steps;
   EXPECT_EQ(unsent_steps, 0) << "the actor could not write its last batch when it stopped" << logs();
   // The learner has seen the last batch when its stream reaches the actor's count.
   ASSERT_TRUE(seen.wait_for([&] { return seen.metric("learner/0", "batches_from_actor_0") >= batches_sent; }, 30s))

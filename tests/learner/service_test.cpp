@@ -250,26 +250,43 @@ TEST(BatchValidator, SecondWriterIsAConflictUntilTheFirstIsSilent) {
   EXPECT_EQ(v.rejections().at("stream_conflict"), 1u);
 }
 
+// Actor 3's stream fed by writer 11 (incarnation 5 s old), and a second writer's header for
+// actor 3 (incarnation `second_age_ms` old); silence bound 1 s; clocks as the tests set them.
+class TwoWritersOfActor3 : public ::testing::Test {
+ protected:
+  static BatchValidator::Limits one_second_silence() {
+    BatchValidator::Limits limits;
+    limits.writer_silence = std::chrono::seconds(1);
+    return limits;
+  }
+  idl::TransitionBatchHeader second_writer(std::uint64_t age_ms) const {
+    auto h = first;
+    h.actor_incarnation = wall - age_ms * ms;
+    h.batch_sequence_number = 0;
+    return h;
+  }
+  static constexpr std::uint64_t ms = 1'000'000ull;
+  BatchValidator v{"run-a", 42, one_second_silence()};
+  const BatchValidator::Clock::time_point t0 = BatchValidator::Clock::now();
+  const std::uint64_t wall = wall_clock_ns();
+  idl::TransitionBatchHeader first = [this] {
+    auto h = header_of_actor_3();
+    h.actor_incarnation = wall - 5000 * ms;
+    return h;
+  }();
+};
+
 // A killed actor's last batches may be taken after its restarted process's first one: they
 // were written before it (DDS source timestamps), so they are no conflict. The new writer's
 // batches wait until the old writer has been silent, then take the stream over in order:
 // nothing of either process is refused.
-TEST(BatchValidator, KilledWritersBacklogAfterTheRestartedOnesFirstBatchIsNoConflict) {
-  BatchValidator::Limits limits;
-  limits.writer_silence = std::chrono::seconds(1);
-  BatchValidator v("run-a", 42, limits);
-  const auto t0 = BatchValidator::Clock::now();
-  const std::uint64_t wall = wall_clock_ns();
-  const std::uint64_t ms = 1'000'000ull;
-  auto old_process = header_of_actor_3();
-  old_process.actor_incarnation = wall - 5000 * ms;
-  auto restarted = old_process;
-  restarted.actor_incarnation = wall - 200 * ms;
+TEST_F(TwoWritersOfActor3, KilledWritersBacklogAfterTheRestartedOnesFirstBatchIsNoConflict) {
+  auto& old_process = first;
+  auto restarted = second_writer(200);
   for (std::uint64_t k = 0; k < 3; ++k) {
     old_process.batch_sequence_number = k;
     ASSERT_FALSE(v.check(old_process, 11, t0 + std::chrono::milliseconds(10 * k), wall, wall - (400 - k) * ms));
   }
-  restarted.batch_sequence_number = 0;
   EXPECT_EQ(v.check(restarted, 99, t0 + std::chrono::milliseconds(40), wall, wall - 100 * ms).value_or(""),
             BatchValidator::kHeld);
   // The killed writer's queued batches, written before the restart, arrive after it.
@@ -293,18 +310,9 @@ TEST(BatchValidator, KilledWritersBacklogAfterTheRestartedOnesFirstBatchIsNoConf
 
 // With source timestamps, a writer that writes after a stranger's claim is live however the
 // batches are ordered on arrival, and a stranger's stamp from the future counts as its arrival.
-TEST(BatchValidator, StrangerIsAConflictByWhenTheLiveWriterWrote) {
-  BatchValidator::Limits limits;
-  limits.writer_silence = std::chrono::seconds(1);
-  BatchValidator v("run-a", 42, limits);
-  const auto t0 = BatchValidator::Clock::now();
-  const std::uint64_t wall = wall_clock_ns();
-  const std::uint64_t ms = 1'000'000ull;
-  auto real = header_of_actor_3();
-  real.actor_incarnation = wall - 5000 * ms;
-  auto stranger = real;
-  stranger.actor_incarnation = wall;
-  stranger.batch_sequence_number = 0;
+TEST_F(TwoWritersOfActor3, StrangerIsAConflictByWhenTheLiveWriterWrote) {
+  auto& real = first;
+  const auto stranger = second_writer(0);
   real.batch_sequence_number = 0;
   ASSERT_FALSE(v.check(real, 11, t0, wall, wall - 300 * ms));
   // Stamped an hour ahead: taken as written at its arrival (wall).
