@@ -80,6 +80,27 @@ int main(int argc, char** argv) {
     const auto metrics_period = std::chrono::duration<double>(config.service().metrics_interval_s());
     auto last_metrics = Clock::now();
     std::uint64_t steps_at_last_metrics = 0, step = 0;
+    // One metrics sample: what the actor did since the last one.
+    auto publish_metrics = [&](Clock::time_point now, std::uint64_t total_steps) {
+      const double dt = std::chrono::duration<double>(now - last_metrics).count();
+      const auto stats = actor.take_statistics();
+      std::vector<std::pair<std::string, double>> values{
+          {"steps_per_s", dt > 0 ? static_cast<double>(total_steps - steps_at_last_metrics) / dt : 0.0},
+          {"episodes", static_cast<double>(stats.episodes)},
+          {"mean_episode_steps", stats.episodes ? stats.mean_episode_steps() : std::nan("")},
+          {"terminated", static_cast<double>(stats.terminated)},
+          {"truncated", static_cast<double>(stats.truncated)},
+          {"policy_version", static_cast<double>(policy->version)},
+          {"batches_sent", static_cast<double>(adder.batches_sent())},
+          {"blocked_s", adder.blocked_s()}};
+      for (const auto& [reason, count] : policies.rejections())
+        values.emplace_back("policy_rejected_" + reason, static_cast<double>(count));
+      reporter.publish_metrics(total_steps, values);
+      spdlog::info("{} steps, {:.0f} steps/s, policy {}, {} episodes of mean length {:.1f}", total_steps,
+                   values[0].second, policy->version, stats.episodes, stats.mean_episode_steps());
+      last_metrics = now;
+      steps_at_last_metrics = total_steps;
+    };
     while (!stop && (max_steps == 0 || step < max_steps)) {
       if (step % 64 == 0 && learner_watch.learner_finished()) {
         learner_finished = true;
@@ -98,31 +119,14 @@ int main(int argc, char** argv) {
       steps_done = total_steps;
       reporter.heartbeat("running", policy->version, total_steps);
       const auto now = Clock::now();
-      if (now - last_metrics >= metrics_period) {
-        const double dt = std::chrono::duration<double>(now - last_metrics).count();
-        const auto stats = actor.take_statistics();
-        std::vector<std::pair<std::string, double>> values{
-            {"steps_per_s", static_cast<double>(total_steps - steps_at_last_metrics) / dt},
-            {"episodes", static_cast<double>(stats.episodes)},
-            {"mean_episode_steps", stats.episodes ? stats.mean_episode_steps() : std::nan("")},
-            {"terminated", static_cast<double>(stats.terminated)},
-            {"truncated", static_cast<double>(stats.truncated)},
-            {"policy_version", static_cast<double>(policy->version)},
-            {"batches_sent", static_cast<double>(adder.batches_sent())},
-            {"blocked_s", adder.blocked_s()}};
-        for (const auto& [reason, count] : policies.rejections())
-          values.emplace_back("policy_rejected_" + reason, static_cast<double>(count));
-        reporter.publish_metrics(total_steps, values);
-        spdlog::info("{} steps, {:.0f} steps/s, policy {}, {} episodes of mean length {:.1f}", total_steps,
-                     values[0].second, policy->version, stats.episodes, stats.mean_episode_steps());
-        last_metrics = now;
-        steps_at_last_metrics = total_steps;
-      }
+      if (now - last_metrics >= metrics_period) publish_metrics(now, total_steps);
     }
     if (learner_finished)
       spdlog::info("the learner finished the run: stopping");
     else if (!adder.finish(std::chrono::seconds(5)))
       spdlog::warn("the learner did not acknowledge the last batches within 5 s: they may be lost");
+    // The last sample: a run shorter than the metrics period is reported too.
+    publish_metrics(Clock::now(), step * static_cast<std::uint64_t>(envs));
     reporter.heartbeat("stopped", policy->version, step * static_cast<std::uint64_t>(envs), true);
     spdlog::info("stopped after {} steps ({} batches sent, {} steps not sent)", step * static_cast<std::uint64_t>(envs),
                  adder.batches_sent(), adder.unsent_steps());

@@ -238,8 +238,12 @@ class LearnerService {
                  TransitionSource& source, PolicyPublisher& publisher, LearnerReporter& reporter, Resumed);
   void ingest(std::vector<IncomingBatch>& batches);
   void ingest(IncomingBatch& batch);
-  // Batches of a second writer waiting for its claim on a stream to be decided (kHeld).
-  static constexpr std::size_t kMaxHeldBatches = 256;
+  // Batches of a second writer waiting for its claim on a stream to be decided (kHeld). A
+  // restarted actor on an idle host writes several hundred batches a second, and the claim
+  // waits for the writer silence (two heartbeat periods): 256 overflowed within it on a quiet
+  // machine and refused the restarted actor's batches as stream_conflict. 2048 batches of at
+  // most service.transitions_per_batch steps hold seconds of it (about 30 MB at 32 steps).
+  static constexpr std::size_t kMaxHeldBatches = 2048;
   std::deque<IncomingBatch> held_;
   void roll_back(const std::string& why);
   void keep_last_good();
