@@ -1,5 +1,6 @@
 #include "l2f/dds/entity.hpp"
 
+#include <algorithm>
 #include <limits>
 #include <utility>
 
@@ -112,17 +113,29 @@ bool Reader::wait_for_writers(std::uint32_t count, std::chrono::nanoseconds time
                          [&] { return matched_writers() >= count; });
 }
 
-std::string Reader::writer_participant(dds_instance_handle_t publication) const {
+std::optional<Reader::WriterGuid> Reader::writer_guid(dds_instance_handle_t publication) const {
   dds_builtintopic_endpoint_t* endpoint = dds_get_matched_publication_data(get(), publication);
-  if (endpoint == nullptr) return {};
-  static const char* kHex = "0123456789abcdef";
-  std::string guid;
-  for (unsigned char byte : endpoint->participant_key.v) {
-    guid += kHex[byte >> 4];
-    guid += kHex[byte & 15];
-  }
+  if (endpoint == nullptr) return std::nullopt;
+  WriterGuid guid;
+  std::copy(std::begin(endpoint->key.v), std::end(endpoint->key.v), guid.writer.begin());
+  std::copy(std::begin(endpoint->participant_key.v), std::end(endpoint->participant_key.v), guid.participant.begin());
   dds_builtintopic_free_endpoint(endpoint);
   return guid;
+}
+
+std::string Reader::writer_participant(dds_instance_handle_t publication) const {
+  const auto guid = writer_guid(publication);
+  return guid ? guid->participant_hex() : std::string();
+}
+
+std::string Reader::WriterGuid::participant_hex() const {
+  static const char* kHex = "0123456789abcdef";
+  std::string hex;
+  for (unsigned char byte : participant) {
+    hex += kHex[byte >> 4];
+    hex += kHex[byte & 15];
+  }
+  return hex;
 }
 
 void Reader::return_loan(void** samples, std::int32_t count) const noexcept {

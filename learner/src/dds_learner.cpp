@@ -48,11 +48,10 @@ std::uint64_t DdsTransitionSource::writer_identity(dds_instance_handle_t publica
   // after its participant's lease expired (a cut link) gets a new one: the stream rules must
   // see the same writer, so it is named by its GUID (FNV-1a of the 16 bytes; 0 stays "unknown").
   if (const auto known = writer_guids_.find(publication); known != writer_guids_.end()) return known->second;
-  dds_builtintopic_endpoint_t* endpoint = dds_get_matched_publication_data(reader_.get(), publication);
-  if (endpoint == nullptr) return publication;
+  const auto guid = reader_.writer_guid(publication);
+  if (!guid) return publication;
   std::uint64_t hash = 14695981039346656037ull;
-  for (unsigned char byte : endpoint->key.v) hash = (hash ^ byte) * 1099511628211ull;
-  dds_builtintopic_free_endpoint(endpoint);
+  for (unsigned char byte : guid->writer) hash = (hash ^ byte) * 1099511628211ull;
   if (hash == 0) hash = 1;
   // Bounded: publications come and go with actor processes; a fresh lookup is cheap.
   if (writer_guids_.size() >= 4096) writer_guids_.clear();

@@ -41,8 +41,12 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
   if (header.environment_hash != environment_hash_) return reject("environment_mismatch");
   if (header.actor_incarnation > wall_ns && header.actor_incarnation - wall_ns > limits_.max_clock_ahead_ns)
     return reject("implausible_incarnation");
+  // Ingest time: the learner's clock less its pauses between ingest rounds (ingest_round).
+  const Clock::time_point ingest_now = now - paused_;
+  const auto silence_ns = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(limits_.writer_silence).count());
   auto [it, first] = streams_.try_emplace(header.actor_id, Stream{header.actor_incarnation,
-                                                                  header.batch_sequence_number, writer, now});
+                                                                  header.batch_sequence_number, writer, ingest_now});
   Stream& stream = it->second;
   if (first) stream.last_written_ns = written_ns;
   if (!first) {
@@ -52,27 +56,37 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
       const std::uint64_t claimed_ns = written_ns ? std::min(written_ns, wall_ns) : 0;
       if (stream.contender != writer || stream.contender_since == Clock::time_point{}) {
         stream.contender = writer;
-        stream.contender_since = now;
+        stream.contender_since = ingest_now;
         stream.contender_written_ns = claimed_ns;
+        stream.contender_first_sequence = header.batch_sequence_number;
+        stream.contender_latest_ns = 0;
       }
+      stream.contender_latest_ns = std::max(stream.contender_latest_ns, claimed_ns);
       const bool stamped = stream.contender_written_ns != 0 && stream.last_written_ns != 0;
       const bool writer_live = stamped ? stream.last_written_ns > stream.contender_written_ns
                                        : stream.last_batch > stream.contender_since;
       if (writer_live) {
-        // The stream's writer wrote after this one's claim: both are live.
-        stream.contender_since = now;
-        stream.contender_written_ns = claimed_ns;
+        // The stream's writer wrote after this one's claim: both are live. The claim starts
+        // again with the contender's next batch.
+        stream.contender_since = Clock::time_point{};
         return reject("stream_conflict");
       }
-      if (now - std::max(stream.last_batch, resumed_at_) < limits_.writer_silence) return std::string(kHeld);
+      // Only the claim's first batch can take the stream over, so the held batches behind it
+      // follow in their order; the silence is of ingest time and, with timestamps, also of
+      // write time (the contender wrote that long after the stream's writer last did).
+      const bool quiet_long_enough =
+          ingest_now - stream.last_batch >= limits_.writer_silence &&
+          (!stamped || stream.contender_latest_ns - stream.last_written_ns >= silence_ns);
+      if (header.batch_sequence_number != stream.contender_first_sequence || !quiet_long_enough)
+        return std::string(kHeld);
       ++actor_restarts_;
-      stream = Stream{header.actor_incarnation, header.batch_sequence_number, writer, now};
+      stream = Stream{header.actor_incarnation, header.batch_sequence_number, writer, ingest_now};
     } else {
       if (header.actor_incarnation < stream.incarnation) return reject("stale_incarnation");
       if (header.actor_incarnation > stream.incarnation) {
         // The actor process was restarted: its numbering starts again at 0.
         ++actor_restarts_;
-        stream = Stream{header.actor_incarnation, 0, stream.writer, now};
+        stream = Stream{header.actor_incarnation, 0, stream.writer, ingest_now};
       }
       if (header.batch_sequence_number < stream.next_sequence) return reject("out_of_order");
       const std::uint64_t jump = header.batch_sequence_number - stream.next_sequence;
@@ -87,14 +101,16 @@ std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeade
     stream.last_written_ns = written_ns;
   }
   stream.next_sequence = header.batch_sequence_number + 1;
-  stream.last_batch = now;
+  stream.last_batch = ingest_now;
   return std::nullopt;
 }
 
 void BatchValidator::ingest_round(Clock::time_point now) {
-  // Ingest that paused for a while (updates, a checkpoint) counts a writer's silence afresh:
-  // its batches may be waiting behind a stranger's in the reader.
-  if (now - last_round_ > limits_.writer_silence / 2) resumed_at_ = now;
+  // A pause of ingest (updates, a checkpoint) does not make writers quiet: their batches wait in
+  // the reader. Of a gap between rounds, at most half the silence bound counts as ingest time,
+  // so a slow learner still decides a takeover within a few rounds.
+  const auto counted = limits_.writer_silence / 2;
+  if (last_round_ != Clock::time_point{} && now - last_round_ > counted) paused_ += now - last_round_ - counted;
   last_round_ = now;
 }
 

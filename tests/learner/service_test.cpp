@@ -298,14 +298,49 @@ TEST_F(TwoWritersOfActor3, KilledWritersBacklogAfterTheRestartedOnesFirstBatchIs
   EXPECT_EQ(v.check(restarted, 99, t0 + std::chrono::milliseconds(500), wall, wall - 100 * ms).value_or(""),
             BatchValidator::kHeld)
       << "the old writer was heard less than the silence bound ago";
-  EXPECT_FALSE(v.check(restarted, 99, t0 + std::chrono::milliseconds(1100), wall, wall - 100 * ms));
+  EXPECT_EQ(v.check(restarted, 99, t0 + std::chrono::milliseconds(1100), wall, wall - 100 * ms).value_or(""),
+            BatchValidator::kHeld)
+      << "quiet for the silence bound of ingest time, but not of write time (295 ms)";
+  // The restarted process writes on; its batch 1, written 1095 ms after the old writer's last
+  // one, waits behind batch 0 (held first), which then takes the stream over.
   restarted.batch_sequence_number = 1;
-  EXPECT_FALSE(v.check(restarted, 99, t0 + std::chrono::milliseconds(1110), wall, wall - 90 * ms));
+  const std::uint64_t later = wall + 1100 * ms;
+  EXPECT_EQ(v.check(restarted, 99, t0 + std::chrono::milliseconds(1110), later, wall + 700 * ms).value_or(""),
+            BatchValidator::kHeld)
+      << "only the claim's first batch takes the stream over";
+  restarted.batch_sequence_number = 0;
+  EXPECT_FALSE(v.check(restarted, 99, t0 + std::chrono::milliseconds(1120), later, wall - 100 * ms));
+  restarted.batch_sequence_number = 1;
+  EXPECT_FALSE(v.check(restarted, 99, t0 + std::chrono::milliseconds(1120), later, wall + 700 * ms));
   EXPECT_EQ(v.streams().at(3).writer, 99u);
   EXPECT_EQ(v.streams().at(3).next_sequence, 2u);
   EXPECT_EQ(v.actor_restarts(), 1u);
   EXPECT_EQ(v.sequence_gaps(), 0u);
   EXPECT_TRUE(v.rejections().empty()) << "rejections: " << v.rejections().size();
+}
+
+// A learner whose ingest rounds are far apart (a sanitizer build, a busy host) still hands a
+// stream to a restarted actor: of each gap between rounds half the silence bound counts, so the
+// takeover comes a few rounds after the old writer's last batch, not never.
+TEST_F(TwoWritersOfActor3, SlowLearnerStillHandsTheStreamOver) {
+  auto& old_process = first;
+  auto restarted = second_writer(100);
+  const auto round = std::chrono::seconds(2);
+  v.ingest_round(t0);
+  ASSERT_FALSE(v.check(old_process, 11, t0, wall, wall - 1000 * ms));
+  int rounds = 0;
+  std::optional<std::string> outcome = std::string(BatchValidator::kHeld);
+  while (outcome && *outcome == BatchValidator::kHeld && rounds < 10) {
+    ++rounds;
+    const auto now = t0 + rounds * round;
+    const std::uint64_t wall_now = wall + static_cast<std::uint64_t>(rounds) * 2000 * ms;
+    v.ingest_round(now);
+    outcome = v.check(restarted, 99, now, wall_now, wall_now - 10 * ms);
+  }
+  EXPECT_FALSE(outcome) << "after " << rounds << " rounds 2 s apart: " << outcome.value_or("");
+  EXPECT_EQ(rounds, 2) << "rounds until the takeover (0.5 s of ingest time each, silence 1 s)";
+  EXPECT_EQ(v.streams().at(3).writer, 99u);
+  EXPECT_EQ(v.actor_restarts(), 1u);
 }
 
 // With source timestamps, a writer that writes after a stranger's claim is live however the

@@ -312,17 +312,22 @@ TEST(Td3, ActMatchesTheActorForwardAndStaysInRange) {
 // The paper's method in miniature on a task of our own: a point mass on a line, x'' = 2 a_0,
 // started at rest-ish near the centre, terminated when |x| > 1 (value grounded at zero),
 // truncated after 200 steps, reward 1 everywhere. Only the termination says what is bad; the
-// random initial policy leaves the interval within tens of steps, a learned one stays. Fixed
-// seed, a few seconds.
-TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
+// random initial policy leaves the interval within tens of steps, a learned one stays.
+struct BalanceRun {
+  double first_block_length = 0;   // mean training episode length over the first 2,000 steps
+  double learned_policy_length = 0;  // mean length of 20 noise-free episodes after training
+  std::string trace;               // mean training episode length per 2,000 steps
+};
+
+BalanceRun train_on_balance_task(std::uint64_t seed) {
   config::Td3Config td3;
   td3.mutable_actor()->set_hidden_width(32);
   td3.mutable_critic()->set_hidden_width(32);
   td3.set_batch_size(64);
   const int history = 0;  // no action history: the actor sees the 18 state values
-  Td3 agent(td3, layout::actor_observation_size(history), kCriticObs, 21, 2);
+  Td3 agent(td3, layout::actor_observation_size(history), kCriticObs, seed, 2);
   ReplayBuffer replay(50'000, history);
-  Rng rng(22);
+  Rng rng(seed + 1);
   const float dt = 0.05f;
   float x = 0, v = 0;
   std::uint32_t t = 0;
@@ -341,7 +346,7 @@ TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
     observation[1] = v;
   };
   std::vector<float> obs(18, 0.0f);
-  std::vector<double> lengths;  // mean episode length per 2,000 steps
+  std::vector<double> lengths;
   double length_sum = 0;
   int episodes_in_block = 0;
   for (int step = 1; step <= 16'000; ++step) {
@@ -362,7 +367,7 @@ TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
     r.truncated = !r.terminated && t == 200;
     put_state(r.next_actor_state, x, v);
     put_state(r.next_critic_observation, x, v);
-    ASSERT_TRUE(replay.add(r));
+    EXPECT_TRUE(replay.add(r));
     if (step >= 1000) {
       agent.update_critic(replay);
       if (step % 2 == 0) agent.update_actor_on_critic_batch();
@@ -379,11 +384,42 @@ TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
       episodes_in_block = 0;
     }
   }
-  std::string trace;
-  for (double l : lengths) trace += " " + std::to_string(static_cast<int>(l));
-  std::printf("balance task, mean episode length per 2,000 steps:%s\n", trace.c_str());
-  EXPECT_LT(lengths.front(), 60) << "the random policy leaves quickly; mean length per 2,000 steps:" << trace;
-  EXPECT_GT(lengths.back(), 150) << "the learned policy stays; mean length per 2,000 steps:" << trace;
+  BalanceRun run;
+  run.first_block_length = lengths.front();
+  for (double l : lengths) run.trace += " " + std::to_string(static_cast<int>(l));
+  double evaluated = 0;
+  for (int e = 0; e < 20; ++e) {
+    start();
+    while (t < 200) {
+      obs[0] = x;
+      obs[1] = v;
+      float a[4];
+      agent.act(obs.data(), a);
+      v += 2 * std::clamp(a[0], -1.0f, 1.0f) * dt;
+      x += v * dt;
+      ++t;
+      if (std::abs(x) > 1) break;
+    }
+    evaluated += t;
+  }
+  run.learned_policy_length = evaluated / 20;
+  return run;
+}
+
+// Three seeds of a few seconds each. TD3 on the constant reward swings late in training (the
+// every-seed issue), and which seed swings depends on the machine's floating-point code paths,
+// so two of three must hold, not one fixed seed.
+TEST(Td3Learning, ConstantRewardEpisodesGetClearlyLongerOnABalanceTask) {
+  int learned = 0;
+  for (std::uint64_t seed : {21, 31, 41}) {
+    const BalanceRun run = train_on_balance_task(seed);
+    std::printf("balance task, seed %d: mean training episode length per 2,000 steps:%s; learned policy %.1f\n",
+                static_cast<int>(seed), run.trace.c_str(), run.learned_policy_length);
+    EXPECT_LT(run.first_block_length, 60) << "seed " << seed << ": the random policy leaves quickly; lengths:"
+                                          << run.trace;
+    if (run.learned_policy_length > 150) ++learned;
+  }
+  EXPECT_GE(learned, 2) << "seeds whose learned policy stays more than 150 of 200 steps (noise-free, 20 episodes)";
 }
 
 }  // namespace

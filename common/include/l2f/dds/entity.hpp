@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <optional>
 #include <string>
 
 #include "l2f/dds/error.hpp"
@@ -90,8 +91,17 @@ class Reader : public Entity {
   std::uint32_t matched_writers() const;
   // Blocks until at least `count` writers match or the timeout passes.
   bool wait_for_writers(std::uint32_t count, std::chrono::nanoseconds timeout) const;
-  // The GUID (32 hex digits) of the DDS participant that owns the matched writer `publication`
-  // (a sample's dds_sample_info_t::publication_handle); empty when it is not matched (any more).
+  // The GUIDs of the matched writer `publication` (a sample's
+  // dds_sample_info_t::publication_handle) and of the DDS participant that owns it; nullopt when
+  // it is not matched (any more). A handle is local to this reader, a GUID is the writer's own.
+  struct WriterGuid {
+    std::array<unsigned char, 16> writer{};
+    std::array<unsigned char, 16> participant{};
+    // The participant GUID as 32 hex digits.
+    std::string participant_hex() const;
+  };
+  std::optional<WriterGuid> writer_guid(dds_instance_handle_t publication) const;
+  // writer_guid's participant as hex; empty when not matched.
   std::string writer_participant(dds_instance_handle_t publication) const;
 
  private:

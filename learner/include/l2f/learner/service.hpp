@@ -85,12 +85,15 @@ class LearnerReporter {
 //                            with its writer, and the conflict is counted. Without timestamps
 //                            (0) arrival order decides
 // A batch of another writer while the stream's own has been quiet for less than
-// Limits::writer_silence (of ingest time: a pause of the learner's ingest, e.g. a checkpoint,
-// does not make writers quiet) is held (check returns kHeld, not a rejection) until that tells:
-// the stream's writer sends again (conflict) or stays quiet (the new writer takes the stream
-// over from where it stands: a restarted
-// actor process), counted as a restart. Writer 0 means "unknown" (in-process sources): then
-// only the incarnation decides, as above. After a resume the streams know no writer yet; the
+// Limits::writer_silence is held (check returns kHeld, not a rejection) until that tells: the
+// stream's writer sends again (conflict) or stays quiet (the new writer takes the stream over
+// from where it stands: a restarted actor process), counted as a restart. Quiet is measured twice, and both must hold: in ingest
+// time (the learner's clock, of which a gap between ingest rounds counts at most half the bound:
+// a pause of ingest, e.g. a checkpoint, does not make writers quiet, and a slow learner still
+// decides within a few rounds) and, with timestamps, in write time (the contender wrote that long
+// after the stream's writer last did, whatever the learner's speed). Only the first batch of a
+// claim can take the stream over, so the contender's held batches follow in their order.
+// Writer 0 means "unknown" (in-process sources): then only the incarnation decides, as above. After a resume the streams know no writer yet; the
 // first writer whose batches fit a stream binds it.
 struct StreamLimits {
   std::uint64_t max_sequence_jump = std::uint64_t{1} << 32;
@@ -109,11 +112,14 @@ class BatchValidator {
     Clock::time_point last_batch{};
     // Source timestamp of the writer's newest batch [ns since the Unix epoch]; 0 unknown.
     std::uint64_t last_written_ns = 0;
-    // Another writer claiming the stream, since when (arrival), and when it wrote its newest
-    // claim [ns since the Unix epoch; 0 unknown].
+    // Another writer claiming the stream: since when (arrival, ingest time), when it wrote the
+    // claim's first batch and its newest one [ns since the Unix epoch; 0 unknown], and the
+    // sequence number of the claim's first batch (the only one that can take the stream over).
     std::uint64_t contender = 0;
     Clock::time_point contender_since{};
     std::uint64_t contender_written_ns = 0;
+    std::uint64_t contender_latest_ns = 0;
+    std::uint64_t contender_first_sequence = 0;
   };
   // What check() returns for a batch that waits (LearnerService holds it and checks it again).
   static constexpr const char* kHeld = "held";
@@ -153,7 +159,8 @@ class BatchValidator {
   std::string run_id_;
   std::uint64_t environment_hash_;
   Limits limits_;
-  Clock::time_point last_round_{}, resumed_at_{};
+  Clock::time_point last_round_{};
+  Clock::duration paused_{};
   std::map<std::uint32_t, Stream> streams_;
   std::uint64_t sequence_gaps_ = 0;
   std::uint64_t actor_restarts_ = 0;
