@@ -5,6 +5,9 @@
 #   deploy/test.sh --sanitize [-- CTEST_ARGUMENTS...]  the suite under AddressSanitizer and
 #     UndefinedBehaviorSanitizer, built with clang-14 in build-asan/ (after setup.sh installed the
 #     packages; the fuzz targets share that build); a sanitizer report fails the test it happens in
+#   deploy/test.sh --sanitize-quick [SECONDS]  what CI runs under the sanitizers: the suites labelled
+#     sanitize_quick (tests/CMakeLists.txt says which and why) in build-asan/, then every fuzz
+#     target for SECONDS each (default 15)
 #   deploy/test.sh --fuzz SECONDS  every libFuzzer target for SECONDS each (fuzz/run.sh; clang-14,
 #     libclang-rt-14-dev, libfuzzer-14-dev)
 set -euo pipefail
@@ -16,6 +19,10 @@ while [[ $# -gt 0 ]]; do
     -h|--help) l2f_help; exit 0 ;;
     --version) l2f_version; exit 0 ;;
     --sanitize) sanitize=1; shift ;;
+    --sanitize-quick)
+      sanitize=2; shift
+      fuzz_seconds=15
+      if [[ $# -gt 0 && "$1" =~ ^[0-9]+$ ]]; then fuzz_seconds="$1"; shift; fi ;;
     --fuzz) [[ $# -ge 2 ]] || l2f_usage_error "--fuzz needs SECONDS"; exec "$L2F_ROOT/fuzz/run.sh" "$2" ;;
     --) shift; ctest_args=("$@"); break ;;
     *) l2f_usage_error "unknown argument '$1' (ctest arguments go after --)" ;;
@@ -24,11 +31,21 @@ done
 "$L2F_ROOT/deploy/setup.sh"
 jobs="$(nproc 2>/dev/null || echo 2)"
 build="$L2F_ROOT/build"
-if [[ $sanitize -eq 1 ]]; then
+if [[ $sanitize -ge 1 ]]; then
   build="$(l2f_sanitizer_build)"
-  echo "test: building the ASan/UBSan suites in $build"
-  cmake --build "$build" -j "$jobs" > "$build/build.log" 2>&1 || { grep -m 20 -A5 "error" "$build/build.log"; exit 1; }
+  targets=()
+  if [[ $sanitize -eq 2 ]]; then
+    targets=(--target l2f-sanitize-quick)
+    ctest_args=(-L sanitize_quick "${ctest_args[@]}")
+  fi
+  echo "test: building the ASan/UBSan suites in $build (log: $build/build.log)"
+  cmake --build "$build" -j "$jobs" "${targets[@]}" > "$build/build.log" 2>&1 ||
+    { grep -m 20 -A5 "error" "$build/build.log"; l2f_die "the sanitizer build failed"; }
   l2f_sanitizer_env
 fi
 echo "test: running the suites (ctest, $jobs at a time)"
 ctest --test-dir "$build" --output-on-failure -j "$jobs" "${ctest_args[@]}"
+if [[ $sanitize -eq 2 ]]; then
+  echo "test: fuzzing every target for $fuzz_seconds s"
+  "$L2F_ROOT/fuzz/run.sh" "$fuzz_seconds"
+fi

@@ -27,10 +27,29 @@ function(l2f_add_test source)
   add_dependencies(${target} l2f-test-dds-probe)
   set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME ${target} COMMAND ${target} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
-  set_tests_properties(${target} PROPERTIES TIMEOUT 300)
+  # A sanitized build runs several times slower: its multi-process tests get more time.
+  if(L2F_SANITIZE)
+    set_tests_properties(${target} PROPERTIES TIMEOUT 1200)
+  else()
+    set_tests_properties(${target} PROPERTIES TIMEOUT 300)
+  endif()
+  if(${target} IN_LIST L2F_SANITIZE_QUICK_TESTS)
+    set_tests_properties(${target} PROPERTIES LABELS sanitize_quick)
+  endif()
 endfunction()
+
+# The suites CI runs under ASan/UBSan (deploy/test.sh --sanitize-quick), beside the fuzz targets:
+# those of every parser and validator of outside bytes and of the pure libraries they rest on.
+# Why not all: the whole sanitized build (apps and multi-process suites too) takes about 30
+# minutes on two cores, beyond CI's budget; deploy/test.sh --sanitize runs it.
+set(L2F_SANITIZE_QUICK_TESTS
+  idl_conversion_test idl_transitions_test
+  learner_replay_buffer_test learner_checkpoint_test learner_service_test learner_td3_test
+  common_config_test common_policy_test common_quadrotor_test common_environment_test common_mlp_test
+  actor_policy_filter_test)
 
 file(GLOB L2F_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_test.cpp)
 foreach(source ${L2F_TEST_SOURCES})
   l2f_add_test(${source})
 endforeach()
+add_custom_target(l2f-sanitize-quick DEPENDS ${L2F_SANITIZE_QUICK_TESTS})

@@ -290,9 +290,9 @@ void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader head
     std::uint64_t replay_bytes = 0, replay_records = 0;
     if (replay != nullptr) {
       // Each chunk the buffer hands out becomes one record: nothing is buffered here.
-      replay->save([&](const void* data, std::size_t n) {
-        write_record(file, kReplay, data, n);
-        replay_bytes += n;
+      replay->save([&](const std::string& record) {
+        write_record(file, kReplay, record.data(), record.size());
+        replay_bytes += record.size();
         ++replay_records;
       });
     }
@@ -339,41 +339,24 @@ checkpoint::CheckpointHeader read_checkpoint(
   std::uint64_t replay_bytes = 0, replay_records = 0;
   RecordType type = reader.next();
   if (header.has_replay() && replay != nullptr) {
-    // The buffer pulls bytes; records are fetched (and checked) as it drains them.
-    std::size_t offset = 0;
-    bool ended = false;
-    auto pull = [&]() {
-      while (type == kReplay && offset == reader.payload().size()) {
+    // The buffer pulls its records one at a time; each is fetched (and its CRC checked) then.
+    bool first = true;
+    try {
+      replay->load([&]() -> std::optional<std::string_view> {
+        if (!first) type = reader.next();
+        first = false;
+        if (type == kHeader) reader.fail("corrupt: a second header record");
+        if (type != kReplay) return std::nullopt;
         replay_bytes += reader.payload().size();
         ++replay_records;
-        type = reader.next();
-        offset = 0;
-      }
-      if (type == kHeader) reader.fail("corrupt: a second header record");
-      ended = type == kEnd;
-    };
-    try {
-      replay->load([&](void* data, std::size_t n) -> std::size_t {
-        std::size_t done = 0;
-        while (done < n) {
-          pull();
-          if (ended) break;
-          const std::size_t take = std::min(n - done, reader.payload().size() - offset);
-          std::memcpy(static_cast<char*>(data) + done, reader.payload().data() + offset, take);
-          offset += take;
-          done += take;
-        }
-        return done;
+        return std::string_view(reader.payload());
       });
     } catch (const CheckpointError&) {
       throw;
     } catch (const std::exception& e) {
       throw CheckpointError("checkpoint " + path + ": replay buffer rejected: " + e.what());
     }
-    if (offset != reader.payload().size() && type == kReplay)
-      reader.fail("corrupt: replay data continues after the buffer's end");
-    pull();
-    if (!ended) reader.fail("corrupt: replay data continues after the buffer's end");
+    // load() asked past its end record and saw the record that follows the replay data.
   } else {
     while (type == kReplay) {
       replay_bytes += reader.payload().size();

@@ -4,11 +4,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <set>
 #include <stdexcept>
 #include <string>
 
 #include <sys/mman.h>
 
+#include "checkpoint.pb.h"
 #include "l2f/config.hpp"
 
 namespace l2f::learner {
@@ -27,149 +29,12 @@ bool all_finite(const std::array<float, N>& values) {
 
 bool in_unit_range(float v) { return v >= -1.0f && v <= 1.0f; }
 
-// Checksum of one checkpoint frame: 64-bit words through a multiply-xorshift chain. It detects
-// corruption and truncation, it is not a defence against forgery. The frame index is the seed,
-// so frames that are swapped, repeated or dropped fail too.
-std::uint64_t checksum_of(const std::uint8_t* data, std::size_t bytes, std::uint64_t frame_index) {
-  constexpr std::uint64_t kMultiplier = 0x9E3779B97F4A7C15ULL;
-  std::uint64_t h = (frame_index + 1) * 0xD6E8FEB86659FD93ULL ^ bytes;
-  std::size_t i = 0;
-  for (; i + 8 <= bytes; i += 8) {
-    std::uint64_t word;
-    std::memcpy(&word, data + i, 8);
-    h = (h ^ word) * kMultiplier;
-    h ^= h >> 29;
-  }
-  for (; i < bytes; ++i) {
-    h = (h ^ data[i]) * kMultiplier;
-    h ^= h >> 29;
-  }
-  h ^= h >> 32;
-  h *= 0xD6E8FEB86659FD93ULL;
-  return h ^ (h >> 32);
-}
-
-constexpr char kMagic[8] = {'L', '2', 'F', 'R', 'E', 'P', 'L', 'Y'};
-constexpr char kTrailer[8] = {'L', '2', 'F', 'R', 'E', 'N', 'D', '.'};
-constexpr std::uint32_t kFormatVersion = 1;
-constexpr std::size_t kFrameHeaderBytes = 4;
-constexpr std::size_t kFrameChecksumBytes = 8;
-
-// Logical bytes -> frames [u32 payload bytes][payload][u64 checksum], each at most kChunkBytes
-// of payload: memory beyond the buffer itself stays at one frame.
-class FrameWriter {
- public:
-  explicit FrameWriter(const std::function<void(const void*, std::size_t)>& write_chunk)
-      : write_chunk_(write_chunk), frame_(kFrameHeaderBytes) {}
-
-  void put(const void* data, std::size_t bytes) {
-    const auto* p = static_cast<const std::uint8_t*>(data);
-    while (bytes > 0) {
-      const std::size_t used = frame_.size() - kFrameHeaderBytes;
-      const std::size_t n = std::min(bytes, ReplayBuffer::kChunkBytes - used);
-      frame_.insert(frame_.end(), p, p + n);
-      p += n;
-      bytes -= n;
-      if (used + n == ReplayBuffer::kChunkBytes) flush();
-    }
-  }
-  template <typename T>
-  void put_value(const T& value) {
-    put(&value, sizeof(T));
-  }
-  void flush() {
-    const std::size_t used = frame_.size() - kFrameHeaderBytes;
-    if (used == 0) return;
-    const auto length = static_cast<std::uint32_t>(used);
-    std::memcpy(frame_.data(), &length, kFrameHeaderBytes);
-    const std::uint64_t checksum = checksum_of(frame_.data() + kFrameHeaderBytes, used, frames_);
-    const auto* c = reinterpret_cast<const std::uint8_t*>(&checksum);
-    frame_.insert(frame_.end(), c, c + kFrameChecksumBytes);
-    write_chunk_(frame_.data(), frame_.size());
-    ++frames_;
-    frame_.resize(kFrameHeaderBytes);
-  }
-
- private:
-  const std::function<void(const void*, std::size_t)>& write_chunk_;
-  std::vector<std::uint8_t> frame_;  // header, payload so far; grows to one full frame at most
-  std::uint64_t frames_ = 0;
-};
-
-class FrameReader {
- public:
-  explicit FrameReader(const std::function<std::size_t(void*, std::size_t)>& read_exact)
-      : read_exact_(read_exact) {}
-
-  void get(void* data, std::size_t bytes, const char* what) {
-    auto* p = static_cast<std::uint8_t*>(data);
-    while (bytes > 0) {
-      if (position_ == length_) next_frame(what);
-      const std::size_t n = std::min(bytes, length_ - position_);
-      std::memcpy(p, payload_.data() + position_, n);
-      position_ += n;
-      p += n;
-      bytes -= n;
-    }
-  }
-  template <typename T>
-  T get_value(const char* what) {
-    T value;
-    get(&value, sizeof(T), what);
-    return value;
-  }
-  // The replay data must end exactly at a frame end (the caller's stream may go on after it).
-  bool at_frame_end() const { return position_ == length_; }
-
- private:
-  void read_fully(void* data, std::size_t bytes, const char* what) {
-    const std::size_t got = read_exact_(data, bytes);
-    if (got != bytes)
-      throw std::runtime_error("replay checkpoint truncated: frame " + std::to_string(frames_) + " (" + what +
-                               ") ended after " + std::to_string(got) + " of " + std::to_string(bytes) + " bytes");
-  }
-  void next_frame(const char* what) {
-    std::uint32_t length = 0;
-    read_fully(&length, kFrameHeaderBytes, what);
-    if (length == 0 || length > ReplayBuffer::kChunkBytes)
-      throw std::runtime_error("replay checkpoint corrupt: frame " + std::to_string(frames_) + " (" + what +
-                               ") has length " + std::to_string(length) + ", expected 1.." +
-                               std::to_string(ReplayBuffer::kChunkBytes));
-    payload_.resize(length + kFrameChecksumBytes);
-    read_fully(payload_.data(), length + kFrameChecksumBytes, what);
-    std::uint64_t stored = 0;
-    std::memcpy(&stored, payload_.data() + length, kFrameChecksumBytes);
-    if (stored != checksum_of(payload_.data(), length, frames_))
-      throw std::runtime_error("replay checkpoint corrupt: checksum mismatch in frame " + std::to_string(frames_) +
-                               " (" + what + ")");
-    ++frames_;
-    length_ = length;
-    position_ = 0;
-  }
-
-  const std::function<std::size_t(void*, std::size_t)>& read_exact_;
-  std::vector<std::uint8_t> payload_;
-  std::size_t length_ = 0;
-  std::size_t position_ = 0;
-  std::uint64_t frames_ = 0;
-};
-
-template <typename Vector>
-void put_array(FrameWriter& writer, const Vector& values, std::size_t count) {
-  writer.put(values.data(), count * sizeof(typename Vector::value_type));
-}
-template <typename Vector>
-void get_array(FrameReader& reader, Vector& values, std::size_t count, const char* what) {
-  reader.get(values.data(), count * sizeof(typename Vector::value_type), what);
-}
-
-// The rejection counters in their checkpoint order.
-template <typename Counts>
-auto rejection_fields(Counts& r) {
-  return std::array{&r.non_finite,   &r.action_out_of_range,    &r.terminated_and_truncated,
-                    &r.episode_start_missing, &r.step_gap,      &r.step_repeat,
-                    &r.step_after_episode_end, &r.stale_episode, &r.history_action_mismatch};
-}
+constexpr std::uint32_t kFormatVersion = 2;
+// Entries per record: about 4 MiB each (a slot is 240 bytes serialized, a final state 192).
+constexpr std::size_t kSlotsPerRecord = 16384;
+constexpr std::size_t kIndicesPerRecord = 1 << 20;
+constexpr std::size_t kFinalStatesPerRecord = 20000;
+constexpr std::size_t kStreamsPerRecord = 65536;
 
 [[noreturn]] void corrupt(const std::string& message) {
   throw std::runtime_error("replay checkpoint corrupt: " + message);
@@ -177,8 +42,28 @@ auto rejection_fields(Counts& r) {
 
 }  // namespace
 
-std::uint64_t ReplayBuffer::frame_checksum(const void* payload, std::size_t bytes, std::uint64_t frame_index) {
-  return checksum_of(static_cast<const std::uint8_t*>(payload), bytes, frame_index);
+namespace {
+// Each reason's name and counter.
+constexpr std::array<std::pair<const char*, std::uint64_t RejectionCounts::*>, 9> kReasons{{
+    {"non_finite", &RejectionCounts::non_finite},
+    {"action_out_of_range", &RejectionCounts::action_out_of_range},
+    {"terminated_and_truncated", &RejectionCounts::terminated_and_truncated},
+    {"episode_start_missing", &RejectionCounts::episode_start_missing},
+    {"step_gap", &RejectionCounts::step_gap},
+    {"step_repeat", &RejectionCounts::step_repeat},
+    {"step_after_episode_end", &RejectionCounts::step_after_episode_end},
+    {"stale_episode", &RejectionCounts::stale_episode},
+    {"history_action_mismatch", &RejectionCounts::history_action_mismatch},
+}};
+}  // namespace
+
+bool RejectionCounts::set(const std::string& reason, std::uint64_t count) {
+  for (const auto& [name, counter] : kReasons)
+    if (reason == name) {
+      this->*counter = count;
+      return true;
+    }
+  return false;
 }
 
 std::uint64_t RejectionCounts::total() const {
@@ -187,15 +72,9 @@ std::uint64_t RejectionCounts::total() const {
 }
 
 std::map<std::string, std::uint64_t> RejectionCounts::as_map() const {
-  return {{"non_finite", non_finite},
-          {"action_out_of_range", action_out_of_range},
-          {"terminated_and_truncated", terminated_and_truncated},
-          {"episode_start_missing", episode_start_missing},
-          {"step_gap", step_gap},
-          {"step_repeat", step_repeat},
-          {"step_after_episode_end", step_after_episode_end},
-          {"stale_episode", stale_episode},
-          {"history_action_mismatch", history_action_mismatch}};
+  std::map<std::string, std::uint64_t> counts;
+  for (const auto& [name, counter] : kReasons) counts[name] = this->*counter;
+  return counts;
 }
 
 ReplayBuffer::ReplayBuffer(std::size_t capacity, int action_history_length)
@@ -551,47 +430,91 @@ void ReplayBuffer::clear() {
   episodes_cut_short_ = 0;
 }
 
-// Layout: magic, version, shape and counters; the per-slot arrays of the stored slots; the
-// sampleable set in its order; the final states; the streams; a trailer.
-void ReplayBuffer::save(const std::function<void(const void* data, std::size_t bytes)>& write_chunk) const {
-  FrameWriter writer(write_chunk);
-  writer.put(kMagic, sizeof(kMagic));
-  writer.put_value(kFormatVersion);
-  writer.put_value(static_cast<std::uint32_t>(history_length_));
-  writer.put_value(static_cast<std::uint64_t>(capacity_));
-  writer.put_value(static_cast<std::uint64_t>(size_));
-  writer.put_value(total_added_);
-  writer.put_value(final_front_id_);
-  writer.put_value(static_cast<std::uint64_t>(final_states_.size()));
-  writer.put_value(static_cast<std::uint64_t>(sampleable_.size()));
-  writer.put_value(static_cast<std::uint64_t>(streams_.size()));
-  writer.put_value(episodes_cut_short_);
-  writer.put_value(static_cast<std::uint32_t>(rejection_fields(rejections_).size()));
-  for (const std::uint64_t* count : rejection_fields(rejections_)) writer.put_value(*count);
-
-  put_array(writer, states_, size_ * kStateSize);
-  put_array(writer, slots_, size_);
-  put_array(writer, initial_history_actions_, size_);
-  put_array(writer, sampleable_position_, size_);
-  put_array(writer, sampleable_, sampleable_.size());
-  for (const FinalState& state : final_states_) writer.put(state.data(), sizeof(FinalState));
-  for (const auto& [key, s] : streams_) {
-    writer.put_value(key);
-    writer.put_value(s.episode_id);
-    writer.put_value(s.next_step);
-    writer.put_value(static_cast<std::uint8_t>(s.open));
-    writer.put_value(static_cast<std::uint8_t>(s.has_last));
-    writer.put_value(s.initial_history_action);
-    writer.put_value(s.last_sequence);
+// Records (checkpoint.proto, ReplayRecord): the header, the per-slot arrays of slots 0 .. size - 1,
+// the sampleable set in its order, the final states, the streams, the end.
+void ReplayBuffer::save(const std::function<void(const std::string& record)>& write_record) const {
+  checkpoint::ReplayRecord record;
+  std::string bytes;
+  const auto emit = [&] {
+    if (!record.SerializeToString(&bytes)) throw std::runtime_error("cannot serialize a replay record");
+    write_record(bytes);
+    record.Clear();
+  };
+  auto* h = record.mutable_header();
+  h->set_format_version(kFormatVersion);
+  h->set_action_history_length(static_cast<std::uint32_t>(history_length_));
+  h->set_capacity(capacity_);
+  h->set_size(size_);
+  h->set_total_added(total_added_);
+  h->set_final_front_id(final_front_id_);
+  h->set_final_states(final_states_.size());
+  h->set_sampleable(sampleable_.size());
+  h->set_streams(streams_.size());
+  h->set_episodes_cut_short(episodes_cut_short_);
+  for (const auto& [reason, count] : rejections_.as_map()) {
+    auto* entry = h->add_rejections();
+    entry->set_reason(reason);
+    entry->set_count(count);
   }
-  writer.put(kTrailer, sizeof(kTrailer));
-  writer.flush();
+  emit();
+  for (std::size_t first = 0; first < size_; first += kSlotsPerRecord) {
+    const std::size_t n = std::min(kSlotsPerRecord, size_ - first);
+    auto* c = record.mutable_slots();
+    c->set_first_slot(first);
+    c->mutable_states()->Add(states_.begin() + static_cast<std::ptrdiff_t>(first * kStateSize),
+                             states_.begin() + static_cast<std::ptrdiff_t>((first + n) * kStateSize));
+    for (std::size_t k = first; k < first + n; ++k) {
+      const Slot& slot = slots_[k];
+      for (float a : slot.action) c->add_actions(a);
+      c->add_rewards(slot.reward);
+      c->add_flags(slot.flags);
+      c->add_back(slot.back);
+      c->add_run(slot.run);
+      c->add_history_steps(slot.history_steps);
+      c->add_next(slot.next);
+      c->add_initial_history_actions(initial_history_actions_[k]);
+      c->add_sampleable_positions(sampleable_position_[k]);
+    }
+    emit();
+  }
+  for (std::size_t first = 0; first < sampleable_.size(); first += kIndicesPerRecord) {
+    const std::size_t n = std::min(kIndicesPerRecord, sampleable_.size() - first);
+    auto* c = record.mutable_sampleable();
+    c->set_first_position(first);
+    c->mutable_slots()->Add(sampleable_.begin() + static_cast<std::ptrdiff_t>(first),
+                            sampleable_.begin() + static_cast<std::ptrdiff_t>(first + n));
+    emit();
+  }
+  for (std::size_t first = 0; first < final_states_.size(); first += kFinalStatesPerRecord) {
+    const std::size_t n = std::min(kFinalStatesPerRecord, final_states_.size() - first);
+    auto* c = record.mutable_final_states();
+    for (std::size_t k = first; k < first + n; ++k)
+      c->mutable_values()->Add(final_states_[k].begin(), final_states_[k].end());
+    emit();
+  }
+  auto stream = streams_.begin();
+  for (std::size_t first = 0; first < streams_.size(); first += kStreamsPerRecord) {
+    auto* c = record.mutable_streams();
+    for (std::size_t k = 0; k < kStreamsPerRecord && stream != streams_.end(); ++k, ++stream) {
+      auto* out = c->add_streams();
+      out->set_key(stream->first);
+      out->set_episode_id(stream->second.episode_id);
+      out->set_next_step(stream->second.next_step);
+      out->set_open(stream->second.open);
+      out->set_has_last(stream->second.has_last);
+      out->set_initial_history_action(stream->second.initial_history_action);
+      out->set_last_sequence(stream->second.last_sequence);
+    }
+    emit();
+  }
+  record.set_end(true);
+  emit();
 }
 
-void ReplayBuffer::load(const std::function<std::size_t(void* data, std::size_t bytes)>& read_exact) {
+void ReplayBuffer::load(const std::function<std::optional<std::string_view>()>& next_record) {
   clear();
   try {
-    load_unchecked(read_exact);
+    load_records(next_record);
   } catch (...) {
     clear();
     throw;
@@ -599,73 +522,122 @@ void ReplayBuffer::load(const std::function<std::size_t(void* data, std::size_t 
 }
 
 // Reads straight into the per-slot arrays, then checks every index so that no later add() or
-// sample() can step outside them, whatever the bytes were.
-void ReplayBuffer::load_unchecked(const std::function<std::size_t(void* data, std::size_t bytes)>& read_exact) {
-  FrameReader reader(read_exact);
-  char magic[sizeof(kMagic)];
-  reader.get(magic, sizeof(magic), "header");
-  if (std::memcmp(magic, kMagic, sizeof(kMagic)) != 0) corrupt("not a replay buffer checkpoint (bad magic)");
-  const auto version = reader.get_value<std::uint32_t>("header");
-  if (version != kFormatVersion)
-    corrupt("format version " + std::to_string(version) + ", this build reads " + std::to_string(kFormatVersion));
-  const auto history_length = reader.get_value<std::uint32_t>("header");
-  const auto capacity = reader.get_value<std::uint64_t>("header");
-  if (history_length != static_cast<std::uint32_t>(history_length_) || capacity != capacity_)
-    throw std::runtime_error("replay checkpoint has capacity " + std::to_string(capacity) +
-                             " and action history length " + std::to_string(history_length) +
+// sample() can step outside them, whatever the records held.
+void ReplayBuffer::load_records(const std::function<std::optional<std::string_view>()>& next_record) {
+  checkpoint::ReplayRecord record;
+  std::uint64_t records = 0;
+  // The next record, which must hold `part`.
+  const auto next = [&](checkpoint::ReplayRecord::PartCase part, const char* what) {
+    const auto bytes = next_record();
+    if (!bytes)
+      throw std::runtime_error("replay checkpoint truncated: record " + std::to_string(records) + " (" + what +
+                               ") is missing");
+    if (!record.ParseFromArray(bytes->data(), static_cast<int>(bytes->size())))
+      corrupt("record " + std::to_string(records) + " (" + what + ") does not parse");
+    if (record.part_case() != part) corrupt("record " + std::to_string(records) + " is not the expected " + what);
+    ++records;
+  };
+  next(checkpoint::ReplayRecord::kHeader, "header");
+  const checkpoint::ReplayHeader h = record.header();
+  if (h.format_version() != kFormatVersion)
+    corrupt("format version " + std::to_string(h.format_version()) + ", this build reads " +
+            std::to_string(kFormatVersion));
+  if (h.action_history_length() != static_cast<std::uint32_t>(history_length_) || h.capacity() != capacity_)
+    throw std::runtime_error("replay checkpoint has capacity " + std::to_string(h.capacity()) +
+                             " and action history length " + std::to_string(h.action_history_length()) +
                              ", this buffer " + std::to_string(capacity_) + " and " +
                              std::to_string(history_length_));
-  const auto size = reader.get_value<std::uint64_t>("header");
-  const auto total_added = reader.get_value<std::uint64_t>("header");
-  const auto final_front_id = reader.get_value<std::uint64_t>("header");
-  const auto final_count = reader.get_value<std::uint64_t>("header");
-  const auto sampleable_count = reader.get_value<std::uint64_t>("header");
-  const auto stream_count = reader.get_value<std::uint64_t>("header");
-  const auto episodes_cut_short = reader.get_value<std::uint64_t>("header");
-  const auto reasons = reader.get_value<std::uint32_t>("header");
-  if (size != std::min<std::uint64_t>(total_added, capacity_))
-    corrupt("size " + std::to_string(size) + " with " + std::to_string(total_added) + " steps added");
-  if (final_count > size || sampleable_count > size)
-    corrupt(std::to_string(final_count) + " final states and " + std::to_string(sampleable_count) +
-            " sampleable transitions for " + std::to_string(size) + " steps");
+  if (h.size() != std::min<std::uint64_t>(h.total_added(), capacity_))
+    corrupt("size " + std::to_string(h.size()) + " with " + std::to_string(h.total_added()) + " steps added");
+  if (h.final_states() > h.size() || h.sampleable() > h.size())
+    corrupt(std::to_string(h.final_states()) + " final states and " + std::to_string(h.sampleable()) +
+            " sampleable transitions for " + std::to_string(h.size()) + " steps");
   RejectionCounts rejections;
-  if (reasons != rejection_fields(rejections).size())
-    corrupt(std::to_string(reasons) + " rejection reasons, expected " +
-            std::to_string(rejection_fields(rejections).size()));
-  for (std::uint64_t* counter : rejection_fields(rejections)) *counter = reader.get_value<std::uint64_t>("header");
+  if (static_cast<std::size_t>(h.rejections_size()) != kReasons.size())
+    corrupt(std::to_string(h.rejections_size()) + " rejection reasons, expected " + std::to_string(kReasons.size()));
+  std::set<std::string> reasons_seen;
+  for (const auto& entry : h.rejections())
+    if (!reasons_seen.insert(entry.reason()).second || !rejections.set(entry.reason(), entry.count()))
+      corrupt("unknown or repeated rejection reason '" + entry.reason() + "'");
 
-  const auto n = static_cast<std::size_t>(size);
-  get_array(reader, states_, n * kStateSize, "states");
-  get_array(reader, slots_, n, "steps");
-  get_array(reader, initial_history_actions_, n, "initial history actions");
-  get_array(reader, sampleable_position_, n, "sampleable positions");
-  sampleable_.resize(static_cast<std::size_t>(sampleable_count));
-  get_array(reader, sampleable_, sampleable_.size(), "sampleable set");
-  for (std::uint64_t i = 0; i < final_count; ++i) {
-    FinalState state;
-    reader.get(state.data(), sizeof(FinalState), "final states");
-    final_states_.push_back(state);
+  const auto n = static_cast<std::size_t>(h.size());
+  for (std::size_t first = 0; first < n;) {
+    next(checkpoint::ReplayRecord::kSlots, "slots");
+    const auto& c = record.slots();
+    const auto k = static_cast<std::size_t>(c.flags_size());
+    if (c.first_slot() != first || k == 0 || k > n - first) corrupt("slot records out of order");
+    const auto sized = [k](int entries, std::size_t per_slot) { return static_cast<std::size_t>(entries) == k * per_slot; };
+    if (!sized(c.states_size(), kStateSize) || !sized(c.actions_size(), kAction) || !sized(c.rewards_size(), 1) ||
+        !sized(c.back_size(), 1) || !sized(c.run_size(), 1) || !sized(c.history_steps_size(), 1) ||
+        !sized(c.next_size(), 1) || !sized(c.initial_history_actions_size(), 1) ||
+        !sized(c.sampleable_positions_size(), 1))
+      corrupt("slot record at slot " + std::to_string(first) + " has fields of different lengths");
+    std::copy(c.states().begin(), c.states().end(), states_.begin() + static_cast<std::ptrdiff_t>(first * kStateSize));
+    for (std::size_t i = 0; i < k; ++i) {
+      Slot& slot = slots_[first + i];
+      const auto j = static_cast<int>(i);
+      for (int a = 0; a < kAction; ++a) slot.action[static_cast<std::size_t>(a)] = c.actions(j * kAction + a);
+      slot.reward = c.rewards(j);
+      if (c.flags(j) > 0xFF || c.run(j) > 0xFF || c.history_steps(j) > 0xFFFF) corrupt("slot field out of range");
+      slot.flags = static_cast<std::uint8_t>(c.flags(j));
+      slot.back = c.back(j);
+      slot.run = static_cast<std::uint8_t>(c.run(j));
+      slot.history_steps = static_cast<std::uint16_t>(c.history_steps(j));
+      slot.next = c.next(j);
+      initial_history_actions_[first + i] = c.initial_history_actions(j);
+      sampleable_position_[first + i] = c.sampleable_positions(j);
+    }
+    first += k;
   }
-  for (std::uint64_t i = 0; i < stream_count; ++i) {
-    const auto key = reader.get_value<std::uint64_t>("streams");
-    Stream s;
-    s.episode_id = reader.get_value<std::uint64_t>("streams");
-    s.next_step = reader.get_value<std::uint32_t>("streams");
-    s.open = reader.get_value<std::uint8_t>("streams") != 0;
-    s.has_last = reader.get_value<std::uint8_t>("streams") != 0;
-    s.initial_history_action = reader.get_value<float>("streams");
-    s.last_sequence = reader.get_value<std::uint64_t>("streams");
-    if (s.has_last && s.last_sequence >= total_added) corrupt("stream last step beyond the steps added");
-    if (!streams_.emplace(key, s).second) corrupt("stream listed twice");
+  sampleable_.reserve(static_cast<std::size_t>(h.sampleable()));
+  while (sampleable_.size() < h.sampleable()) {
+    next(checkpoint::ReplayRecord::kSampleable, "sampleable set");
+    const auto& c = record.sampleable();
+    if (c.first_position() != sampleable_.size() || c.slots_size() == 0 ||
+        static_cast<std::uint64_t>(c.slots_size()) > h.sampleable() - sampleable_.size())
+      corrupt("sampleable records out of order");
+    sampleable_.insert(sampleable_.end(), c.slots().begin(), c.slots().end());
   }
-  char trailer[sizeof(kTrailer)];
-  reader.get(trailer, sizeof(trailer), "trailer");
-  if (std::memcmp(trailer, kTrailer, sizeof(kTrailer)) != 0 || !reader.at_frame_end())
-    corrupt("bad trailer");
+  while (final_states_.size() < h.final_states()) {
+    next(checkpoint::ReplayRecord::kFinalStates, "final states");
+    const auto& values = record.final_states().values();
+    const auto k = static_cast<std::size_t>(values.size()) / kStateSize;
+    if (k == 0 || k * kStateSize != static_cast<std::size_t>(values.size()) ||
+        k > h.final_states() - final_states_.size())
+      corrupt("final-state record of " + std::to_string(values.size()) + " values");
+    for (std::size_t i = 0; i < k; ++i) {
+      FinalState state;
+      std::copy(values.begin() + static_cast<int>(i * kStateSize), values.begin() + static_cast<int>((i + 1) * kStateSize),
+                state.begin());
+      final_states_.push_back(state);
+    }
+  }
+  while (streams_.size() < h.streams()) {
+    next(checkpoint::ReplayRecord::kStreams, "streams");
+    const auto& list = record.streams().streams();
+    if (list.empty() || static_cast<std::uint64_t>(list.size()) > h.streams() - streams_.size())
+      corrupt("stream record of " + std::to_string(list.size()) + " streams");
+    for (const auto& stored : list) {
+      Stream s;
+      s.episode_id = stored.episode_id();
+      s.next_step = stored.next_step();
+      s.open = stored.open();
+      s.has_last = stored.has_last();
+      s.initial_history_action = stored.initial_history_action();
+      s.last_sequence = stored.last_sequence();
+      if (s.has_last && s.last_sequence >= h.total_added()) corrupt("stream last step beyond the steps added");
+      if (!streams_.emplace(stored.key(), s).second) corrupt("stream listed twice");
+    }
+  }
+  next(checkpoint::ReplayRecord::kEnd, "end");
+  if (!record.end()) corrupt("end record without its mark");
+  if (next_record()) corrupt("a record after the end");
+  const std::uint64_t total_added = h.total_added(), final_front_id = h.final_front_id();
+  const std::uint64_t final_count = h.final_states();
 
   // Structure: links inside the stored slots, final states referenced in arrival order, the
   // sampleable set a bijection with the slots that say they are in it.
-  const std::size_t oldest = size < capacity_ ? 0 : slot_of(total_added);
+  const std::size_t oldest = n < capacity_ ? 0 : slot_of(total_added);
   std::uint64_t final_seen = 0;
   std::size_t in_set = 0;
   for (std::size_t k = 0; k < n; ++k) {
@@ -695,7 +667,7 @@ void ReplayBuffer::load_unchecked(const std::function<std::size_t(void* data, st
   size_ = n;
   total_added_ = total_added;
   final_front_id_ = final_front_id;
-  episodes_cut_short_ = episodes_cut_short;
+  episodes_cut_short_ = h.episodes_cut_short();
   rejections_ = rejections;
 }
 

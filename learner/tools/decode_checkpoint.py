@@ -52,23 +52,28 @@ def records(data):
         index += 1
 
 
-def replay_stream(frames):
-    stream = bytearray()
-    for i, frame in enumerate(frames):
-        if len(frame) < 12:
-            raise ValueError(f"replay frame {i}: shorter than its framing")
-        (n,) = struct.unpack_from("<I", frame, 0)
-        if n + 12 != len(frame):
-            raise ValueError(f"replay frame {i}: says {n} payload bytes, record holds {len(frame) - 12}")
-        stream += frame[4:4 + n]
-    if stream[:8] != b"L2FREPLY" or stream[-8:] != b"L2FREND.":
-        raise ValueError("replay stream without its magic or end marker")
-    names = ["format_version", "history_length"]
-    values = list(struct.unpack_from("<II", stream, 8))
-    names += ["capacity", "size", "total_added", "final_front_id", "final_states", "sampleable", "streams",
-              "episodes_cut_short"]
-    values += list(struct.unpack_from("<8Q", stream, 16))
-    return dict(zip(names, values)) | {"stream_bytes": len(stream)}
+def replay_summary(pb, payloads):
+    """Parses every REPLAY payload as a ReplayRecord and checks their order (checkpoint.proto)."""
+    parts = [pb.ReplayRecord.FromString(p) for p in payloads]
+    kinds = [r.WhichOneof("part") for r in parts]
+    if not kinds or kinds[0] != "header" or kinds[-1] != "end":
+        raise ValueError("replay records do not start with a header and finish with an end record")
+    order = ["header", "slots", "sampleable", "final_states", "streams", "end"]
+    if [order.index(k) for k in kinds] != sorted(order.index(k) for k in kinds):
+        raise ValueError("replay records out of order: " + ", ".join(kinds))
+    h = parts[0].header
+    slots = sum(len(r.slots.flags) for r in parts if r.WhichOneof("part") == "slots")
+    sampleable = sum(len(r.sampleable.slots) for r in parts if r.WhichOneof("part") == "sampleable")
+    finals = sum(len(r.final_states.values) // 48 for r in parts if r.WhichOneof("part") == "final_states")
+    streams = sum(len(r.streams.streams) for r in parts if r.WhichOneof("part") == "streams")
+    if (slots, sampleable, finals, streams) != (h.size, h.sampleable, h.final_states, h.streams):
+        raise ValueError("replay records hold other counts than their header says")
+    rewards = [x for r in parts if r.WhichOneof("part") == "slots" for x in r.slots.rewards]
+    return {"format_version": h.format_version, "action_history_length": h.action_history_length,
+            "capacity": h.capacity, "size": h.size, "total_added": h.total_added, "sampleable": h.sampleable,
+            "final_states": h.final_states, "streams": h.streams, "episodes_cut_short": h.episodes_cut_short,
+            "rejections": {e.reason: e.count for e in h.rejections},
+            "mean_reward": sum(rewards) / len(rewards) if rewards else None}
 
 
 def network_summary(network):
@@ -118,8 +123,8 @@ def main():
         summary["trainer"] = {"run_id": header.trainer.run_id, "environment_steps": header.trainer.environment_steps}
     if replay:
         try:
-            summary["replay"] = replay_stream(replay)
-        except ValueError as e:
+            summary["replay"] = replay_summary(pb, replay)
+        except Exception as e:  # a payload that does not parse raises protobuf's DecodeError
             print(f"{args.checkpoint}: {e}", file=sys.stderr)
             return 1
     print(json.dumps(summary, indent=1))

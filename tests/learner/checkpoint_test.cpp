@@ -7,9 +7,12 @@
 #include "../support/synthetic_replay.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -131,6 +134,39 @@ TEST(Checkpoint, FileRoundTripStreamsTheReplayBuffer) {
   EXPECT_LT(fs::file_size(small), fs::file_size(path) / 4);
   // A reader that does not want the buffer skips it.
   EXPECT_TRUE(read_checkpoint(path, nullptr).has_replay());
+}
+
+// An outsider reads a checkpoint with the shipped .proto files and the framing that
+// checkpoint.proto documents: learner/tools/decode_checkpoint.py (python3-protobuf, protoc)
+// reports what the learner stored, replay records included. Debian's python3, where
+// deploy/setup.sh installs python3-protobuf.
+TEST(Checkpoint, ShippedDecoderReadsEveryRecord) {
+  Rng rng(3);
+  const ReplayBuffer replay = synthetic_replay(5000, 7000, rng);
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 4, 2);
+  const std::string path = temp_dir() + "/decoded.pb";
+  write_checkpoint(path, header_of(td3), &replay, CheckpointWriteOptions{false});
+  const std::string command = std::string("/usr/bin/python3 ") + L2F_SOURCE_DIR + "/learner/tools/decode_checkpoint.py " + path;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string out;
+  char buffer[4096];
+  for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) out.append(buffer, n);
+  ASSERT_EQ(::pclose(pipe), 0) << "decode_checkpoint.py failed: " << out;
+  const auto json = nlohmann::json::parse(out);
+  EXPECT_EQ(json["format_version"], kCheckpointFormatVersion);
+  EXPECT_EQ(json["replay"]["size"], replay.size()) << out;
+  EXPECT_EQ(json["replay"]["total_added"], replay.total_added());
+  EXPECT_EQ(json["replay"]["sampleable"], replay.sampleable());
+  EXPECT_EQ(json["replay"]["capacity"], 5000);
+  EXPECT_EQ(json["replay"]["rejections"].size(), replay.rejections().as_map().size());
+  EXPECT_EQ(json["td3"]["actor"]["parameters"], td3.actor().parameter_count());
+
+  // A damaged replay record is named, not decoded.
+  auto bytes = read_bytes(path);
+  bytes[bytes.size() / 2] ^= 0x40;
+  write_bytes(path, bytes);
+  EXPECT_NE(std::system((command + " >/dev/null 2>&1").c_str()), 0) << "a flipped byte must fail the CRC";
 }
 
 TEST(Checkpoint, CorruptAndTruncatedFilesAreRejected) {

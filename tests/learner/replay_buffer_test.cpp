@@ -441,24 +441,18 @@ TEST(ReplayBuffer, BatchIsSizedOnceAndSampleThrowsWhenEmpty) {
   EXPECT_THROW(buffer.gather(outside, batch), std::out_of_range);
 }
 
-// A buffer's bytes, written in its chunks.
-std::vector<std::uint8_t> save_bytes(const ReplayBuffer& buffer, std::size_t* largest_chunk = nullptr) {
-  std::vector<std::uint8_t> bytes;
-  buffer.save([&](const void* data, std::size_t n) {
-    const auto* p = static_cast<const std::uint8_t*>(data);
-    bytes.insert(bytes.end(), p, p + n);
-    if (largest_chunk) *largest_chunk = std::max(*largest_chunk, n);
-  });
-  return bytes;
+// A buffer's records, as save() hands them out.
+std::vector<std::string> save_records(const ReplayBuffer& buffer) {
+  std::vector<std::string> records;
+  buffer.save([&](const std::string& record) { records.push_back(record); });
+  return records;
 }
 
-void load_bytes(ReplayBuffer& buffer, const std::vector<std::uint8_t>& bytes) {
-  std::size_t position = 0;
-  buffer.load([&](void* data, std::size_t n) {
-    const std::size_t k = std::min(n, bytes.size() - position);
-    if (k > 0) std::memcpy(data, bytes.data() + position, k);
-    position += k;
-    return k;
+void load_records(ReplayBuffer& buffer, const std::vector<std::string>& records) {
+  std::size_t next = 0;
+  buffer.load([&]() -> std::optional<std::string_view> {
+    if (next == records.size()) return std::nullopt;
+    return std::string_view(records[next++]);
   });
 }
 
@@ -481,7 +475,7 @@ void expect_same_samples(const ReplayBuffer& a, const ReplayBuffer& b, std::uint
 }
 
 TEST(ReplayBuffer, SaveLoadRoundTripSamplesIdenticallyAndContinuesIdentically) {
-  // 40,000 slots x ~233 bytes: three 4 MB frames.
+  // 40,000 slots: three slot records.
   const std::size_t capacity = 40000;
   StepSource::Options options;
   options.actors = 3;
@@ -495,13 +489,14 @@ TEST(ReplayBuffer, SaveLoadRoundTripSamplesIdenticallyAndContinuesIdentically) {
   bad.reward = std::numeric_limits<float>::quiet_NaN();
   EXPECT_FALSE(original.add(bad));
 
-  std::size_t largest_chunk = 0;
-  const std::vector<std::uint8_t> bytes = save_bytes(original, &largest_chunk);
-  EXPECT_LE(largest_chunk, ReplayBuffer::kChunkBytes + 12) << "one write_chunk call";
-  EXPECT_GT(bytes.size(), 2 * ReplayBuffer::kChunkBytes) << "the test should cover several frames";
+  const std::vector<std::string> records = save_records(original);
+  std::size_t largest = 0;
+  for (const auto& record : records) largest = std::max(largest, record.size());
+  EXPECT_LE(largest, std::size_t{5} << 20) << "largest record [bytes]: writing holds one record at a time";
+  EXPECT_GE(records.size(), 6u) << "header, three slot records, sampleable, final states, streams, end";
 
   ReplayBuffer restored(capacity, 32);
-  load_bytes(restored, bytes);
+  load_records(restored, records);
   EXPECT_EQ(restored.size(), original.size());
   EXPECT_EQ(restored.sampleable(), original.sampleable());
   EXPECT_EQ(restored.total_added(), original.total_added());
@@ -515,88 +510,90 @@ TEST(ReplayBuffer, SaveLoadRoundTripSamplesIdenticallyAndContinuesIdentically) {
   }
   EXPECT_EQ(restored.sampleable(), original.sampleable());
   expect_same_samples(original, restored, 12);
-  EXPECT_EQ(save_bytes(restored), save_bytes(original)) << "saved bytes after the same further steps";
+  EXPECT_EQ(save_records(restored), save_records(original)) << "saved records after the same further steps";
 }
 
-TEST(ReplayBuffer, CorruptOrTruncatedLoadThrowsAndLeavesBufferEmpty) {
+// Records missing, repeated, swapped or cut, or from another buffer shape: a clear error, an
+// empty buffer, and a good load afterwards still works. (A flipped byte inside a record is the
+// checkpoint file's CRC to catch; the garbage test below shows the buffer survives it anyway.)
+TEST(ReplayBuffer, MissingOrMisorderedRecordsThrowAndLeaveBufferEmpty) {
   StepSource::Options options;
   options.actors = 2;
   StepSource source(options, 8);
-  ReplayBuffer original(2000, 32);
-  for (int i = 0; i < 3000; ++i) original.add(source.next());
-  const std::vector<std::uint8_t> bytes = save_bytes(original);
+  ReplayBuffer original(40000, 32);
+  for (int i = 0; i < 45000; ++i) original.add(source.next());
+  const std::vector<std::string> records = save_records(original);
+  ASSERT_GE(records.size(), 6u);
 
-  ReplayBuffer restored(2000, 32);
-  for (std::size_t position : {std::size_t{0}, std::size_t{5}, std::size_t{20}, bytes.size() / 3,
-                               bytes.size() / 2, bytes.size() - 9, bytes.size() - 1}) {
-    std::vector<std::uint8_t> corrupted = bytes;
-    corrupted[position] ^= 0x10;
-    load_bytes(restored, bytes);
-    EXPECT_THROW(load_bytes(restored, corrupted), std::runtime_error) << "byte " << position << " flipped";
-    EXPECT_EQ(restored.size(), 0u) << "after a failed load";
-    EXPECT_EQ(restored.sampleable(), 0u) << "after a failed load";
-  }
-  for (std::size_t length : {std::size_t{0}, std::size_t{3}, std::size_t{100}, bytes.size() / 2, bytes.size() - 1}) {
-    const std::vector<std::uint8_t> truncated(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(length));
+  ReplayBuffer restored(40000, 32);
+  const auto expect_refused = [&](const std::vector<std::string>& bad, const std::string& what, const char* message) {
+    load_records(restored, records);
     try {
-      load_bytes(restored, truncated);
-      ADD_FAILURE() << "load of " << length << " of " << bytes.size() << " bytes did not throw";
+      load_records(restored, bad);
+      ADD_FAILURE() << what << " loaded";
     } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << what << ": " << e.what();
     }
+    EXPECT_EQ(restored.size(), 0u) << what << ": a failed load leaves the buffer empty";
+    EXPECT_EQ(restored.sampleable(), 0u) << what;
+  };
+  for (std::size_t length : {std::size_t{0}, std::size_t{1}, std::size_t{2}, records.size() - 1}) {
+    const std::vector<std::string> cut(records.begin(), records.begin() + static_cast<std::ptrdiff_t>(length));
+    expect_refused(cut, "the first " + std::to_string(length) + " of " + std::to_string(records.size()) + " records",
+                   "truncated");
   }
-  ReplayBuffer other_capacity(1000, 32);
+  for (std::size_t k = 1; k + 1 < records.size(); ++k) {
+    auto dropped = records;
+    dropped.erase(dropped.begin() + static_cast<std::ptrdiff_t>(k));
+    expect_refused(dropped, "record " + std::to_string(k) + " dropped", "replay checkpoint");
+    auto repeated = records;
+    repeated.insert(repeated.begin() + static_cast<std::ptrdiff_t>(k), records[k]);
+    expect_refused(repeated, "record " + std::to_string(k) + " repeated", "replay checkpoint corrupt");
+  }
+  auto swapped = records;
+  std::swap(swapped[1], swapped[2]);
+  expect_refused(swapped, "slot records swapped", "out of order");
+  auto extra = records;
+  extra.push_back(records.back());
+  expect_refused(extra, "a record after the end", "after the end");
+  auto unparsable = records;
+  unparsable[1] = "\xff\xff\xff";
+  expect_refused(unparsable, "a record that does not parse", "does not parse");
+
+  ReplayBuffer other_capacity(30000, 32);
   try {
-    load_bytes(other_capacity, bytes);
+    load_records(other_capacity, records);
     ADD_FAILURE() << "a checkpoint of another capacity loaded";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("capacity 2000"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("capacity 40000"), std::string::npos) << e.what();
   }
-  ReplayBuffer other_history(2000, 16);
-  EXPECT_THROW(load_bytes(other_history, bytes), std::runtime_error);
-  // A failed load leaves a usable buffer; a good load afterwards works.
-  load_bytes(restored, bytes);
+  ReplayBuffer other_history(40000, 16);
+  EXPECT_THROW(load_records(other_history, records), std::runtime_error);
+  load_records(restored, records);
   expect_same_samples(original, restored, 13);
 }
 
-// Frames [u32 payload bytes][payload][u64 checksum]: recomputes every checksum, so that a
-// change inside a payload reaches the structure checks of load() instead of the checksum.
-void reseal(std::vector<std::uint8_t>& bytes) {
-  std::size_t offset = 0;
-  for (std::uint64_t frame = 0; offset + 4 <= bytes.size(); ++frame) {
-    std::uint32_t length;
-    std::memcpy(&length, bytes.data() + offset, 4);
-    if (offset + 4 + length + 8 > bytes.size()) return;
-    const std::uint64_t checksum = ReplayBuffer::frame_checksum(bytes.data() + offset + 4, length, frame);
-    std::memcpy(bytes.data() + offset + 4 + length, &checksum, 8);
-    offset += 4 + length + 8;
-  }
-}
-
-TEST(ReplayBuffer, LoadOfResealedGarbageThrowsOrGivesAUsableBuffer) {
+TEST(ReplayBuffer, LoadOfGarbageRecordsThrowsOrGivesAUsableBuffer) {
   StepSource::Options options;
   options.actors = 3;
   StepSource source(options, 14);
   ReplayBuffer original(300, 32);
   for (int i = 0; i < 1000; ++i) original.add(source.next());
-  const std::vector<std::uint8_t> bytes = save_bytes(original);
-  {
-    std::vector<std::uint8_t> same = bytes;
-    reseal(same);
-    ASSERT_EQ(same, bytes) << "reseal must reproduce the checksums of an intact checkpoint";
-  }
+  const std::vector<std::string> records = save_records(original);
   Rng rng(15);
   ReplayBuffer restored(300, 32);
   Batch batch;
   int rejected = 0, loaded = 0;
   for (int trial = 0; trial < 1500; ++trial) {
-    std::vector<std::uint8_t> garbage = bytes;
+    std::vector<std::string> garbage = records;
     const int changes = 1 + static_cast<int>(rng.uniform_index(3));
-    for (int c = 0; c < changes; ++c)
-      garbage[4 + rng.uniform_index(garbage.size() - 12)] = static_cast<std::uint8_t>(rng.uniform_index(256));
-    reseal(garbage);
+    for (int c = 0; c < changes; ++c) {
+      std::string& record = garbage[rng.uniform_index(garbage.size())];
+      if (record.empty()) continue;
+      record[rng.uniform_index(record.size())] = static_cast<char>(rng.uniform_index(256));
+    }
     try {
-      load_bytes(restored, garbage);
+      load_records(restored, garbage);
     } catch (const std::runtime_error&) {
       ++rejected;
       ASSERT_EQ(restored.size(), 0u) << "trial " << trial << ": a failed load leaves the buffer empty";
@@ -611,8 +608,8 @@ TEST(ReplayBuffer, LoadOfResealedGarbageThrowsOrGivesAUsableBuffer) {
     for (int i = 0; i < 400; ++i) restored.add(more.next());
     if (restored.sampleable() > 0) restored.sample(64, rng, batch);
   }
-  std::printf("resealed garbage: %d refused, %d loaded\n", rejected, loaded);
-  EXPECT_GT(rejected, 100) << "structure checks should refuse many resealed changes";
+  std::printf("garbage records: %d refused, %d loaded\n", rejected, loaded);
+  EXPECT_GT(rejected, 100) << "structure checks should refuse many changes";
   EXPECT_GT(loaded, 100) << "changes of stored values load";
 }
 

@@ -55,7 +55,7 @@ std::string state_bytes(const Trainer& t) {
   auto header = t.checkpoint_header();
   header.mutable_trainer()->clear_wall_s();
   std::string bytes = header.SerializeAsString();
-  t.replay().save([&](const void* data, std::size_t n) { bytes.append(static_cast<const char*>(data), n); });
+  t.replay().save([&](const std::string& record) { bytes += record; });
   return bytes;
 }
 

@@ -25,7 +25,7 @@ class CheckpointError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-inline constexpr std::uint32_t kCheckpointFormatVersion = 1;
+inline constexpr std::uint32_t kCheckpointFormatVersion = 2;
 
 // Conversions between the in-memory state and its messages; restore_* throw CheckpointError
 // when the stored shapes differ from the object's.

@@ -30,8 +30,10 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "l2f/environment.hpp"
@@ -79,6 +81,8 @@ struct RejectionCounts {
   std::uint64_t total() const;
   // Reason name -> count, for metrics ("non_finite", "step_gap", ...).
   std::map<std::string, std::uint64_t> as_map() const;
+  // Sets the counter of a reason named as in as_map; false for an unknown name.
+  bool set(const std::string& reason, std::uint64_t count);
 };
 
 class ReplayBuffer {
@@ -118,21 +122,17 @@ class ReplayBuffer {
   // internal; for exhaustive passes and tests); throws std::out_of_range otherwise.
   void gather(std::span<const std::size_t> sampleable_positions, Batch& out) const;
 
-  // Streaming serialization for checkpoints, in chunks of at most kChunkBytes (plus a 12-byte
-  // frame header and checksum) so writing never doubles memory. Exact: a restored buffer samples
-  // identically to the original with the same rng state, and accepts the same further steps.
-  // Host byte order (little endian on every supported machine).
-  static constexpr std::size_t kChunkBytes = std::size_t{4} << 20;
-  void save(const std::function<void(const void* data, std::size_t bytes)>& write_chunk) const;
-  // read_exact(data, bytes) returns the bytes it read (fewer only at the end of the data).
-  // Throws std::runtime_error with a clear message on truncated or corrupt data, or on a
-  // checkpoint of another capacity or history length; the buffer is then left empty.
-  void load(const std::function<std::size_t(void* data, std::size_t bytes)>& read_exact);
-  // The checksum that ends each frame [u32 payload bytes][payload][u64 checksum] (frames count
-  // from 0): for tools and fuzzers that build checkpoints of their own. Detects corruption, not
-  // forgery; load() checks every index it reads, so even resealed garbage cannot crash it.
-  static std::uint64_t frame_checksum(const void* payload, std::size_t bytes, std::uint64_t frame_index);
-
+  // Serialization for checkpoints as a sequence of records, each one serialized
+  // l2f.checkpoint.ReplayRecord (learner/proto/checkpoint.proto says their order) of about 4 MiB,
+  // so that writing never doubles memory; the checkpoint file frames and checksums each one.
+  // Exact: a restored buffer samples identically to the original with the same rng state, and
+  // accepts the same further steps.
+  void save(const std::function<void(const std::string& record)>& write_record) const;
+  // next_record() returns the next record's bytes, nullopt after the last one. Throws
+  // std::runtime_error with a clear message on missing, malformed or inconsistent records, or
+  // on a checkpoint of another capacity or history length; the buffer is then left empty.
+  // Every index read is checked, so no bytes can make a later add() or sample() step outside.
+  void load(const std::function<std::optional<std::string_view>()>& next_record);
   std::size_t memory_bytes() const;  // bytes held, for reporting
 
  private:
@@ -169,7 +169,7 @@ class ReplayBuffer {
   void resize_batch(std::size_t batch_size, Batch& out) const;
   void write_columns(const std::uint32_t* slots, std::size_t count, std::size_t first_column, Batch& out) const;
   void clear();
-  void load_unchecked(const std::function<std::size_t(void*, std::size_t)>& read_exact);
+  void load_records(const std::function<std::optional<std::string_view>()>& next_record);
 
   std::size_t capacity_;
   int history_length_;
