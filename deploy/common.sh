@@ -124,10 +124,25 @@ l2f_sanitizer_build() {
   fi
   echo "$build"
 }
+# l2f_tsan_build: the ThreadSanitizer build (clang-14, build-tsan/); configures it when needed
+# and prints its path.
+l2f_tsan_build() {
+  local build="$L2F_ROOT/build-tsan"
+  command -v clang++-14 >/dev/null || l2f_die "the ThreadSanitizer build needs clang-14 (deploy/setup.sh installs it)"
+  if [[ ! -f "$build/CMakeCache.txt" ]]; then
+    mkdir -p "$build"
+    CC=clang-14 CXX=clang++-14 cmake -S "$L2F_ROOT" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
+      -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g1" -DL2F_NATIVE=OFF \
+      -DL2F_SANITIZE=thread -DL2F_BUILD_TESTS=ON -DL2F_BUILD_BENCH=OFF \
+      > "$build/cmake.log" 2>&1 || { cat "$build/cmake.log" >&2; rm -rf "$build"; l2f_die "configuring $build failed"; }
+  fi
+  echo "$build"
+}
 # l2f_sanitizer_env: what the sanitized processes (and the children of multi-process tests, who
 # inherit it) run with. Leaks are not checked: l2f-learner's documented exit without DDS
 # teardown and Cyclone's exit-time allocations are not defects.
 l2f_sanitizer_env() {
   export ASAN_OPTIONS="detect_leaks=0:abort_on_error=1:strict_string_checks=1"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$L2F_ROOT/deploy/tsan.supp"
 }

@@ -8,6 +8,8 @@
 #   deploy/test.sh --sanitize-quick [SECONDS]  what CI runs under the sanitizers: the suites labelled
 #     sanitize_quick (tests/CMakeLists.txt says which and why) in build-asan/, then every fuzz
 #     target for SECONDS each (default 15)
+#   deploy/test.sh --tsan [-- CTEST_ARGUMENTS...]  the suites labelled tsan (tests/CMakeLists.txt)
+#     under ThreadSanitizer, built with clang-14 in build-tsan/
 #   deploy/test.sh --fuzz SECONDS  every libFuzzer target for SECONDS each (fuzz/run.sh; clang-14,
 #     libclang-rt-14-dev, libfuzzer-14-dev)
 set -euo pipefail
@@ -19,6 +21,7 @@ while [[ $# -gt 0 ]]; do
     -h|--help) l2f_help; exit 0 ;;
     --version) l2f_version; exit 0 ;;
     --sanitize) sanitize=1; shift ;;
+    --tsan) sanitize=3; shift ;;
     --sanitize-quick)
       sanitize=2; shift
       fuzz_seconds=15
@@ -32,13 +35,19 @@ done
 jobs="$(nproc 2>/dev/null || echo 2)"
 build="$L2F_ROOT/build"
 if [[ $sanitize -ge 1 ]]; then
-  build="$(l2f_sanitizer_build)"
   targets=()
+  if [[ $sanitize -eq 3 ]]; then
+    build="$(l2f_tsan_build)"
+    targets=(--target l2f-tsan)
+    ctest_args=(-L tsan "${ctest_args[@]}")
+  else
+    build="$(l2f_sanitizer_build)"
+  fi
   if [[ $sanitize -eq 2 ]]; then
     targets=(--target l2f-sanitize-quick)
     ctest_args=(-L sanitize_quick "${ctest_args[@]}")
   fi
-  echo "test: building the ASan/UBSan suites in $build (log: $build/build.log)"
+  echo "test: building the sanitized suites in $build (log: $build/build.log)"
   cmake --build "$build" -j "$jobs" "${targets[@]}" > "$build/build.log" 2>&1 ||
     { grep -m 20 -A5 "error" "$build/build.log"; l2f_die "the sanitizer build failed"; }
   l2f_sanitizer_env

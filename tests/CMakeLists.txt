@@ -33,8 +33,15 @@ function(l2f_add_test source)
   else()
     set_tests_properties(${target} PROPERTIES TIMEOUT 300)
   endif()
+  set(labels "")
   if(${target} IN_LIST L2F_SANITIZE_QUICK_TESTS)
-    set_tests_properties(${target} PROPERTIES LABELS sanitize_quick)
+    list(APPEND labels sanitize_quick)
+  endif()
+  if(${target} IN_LIST L2F_TSAN_TESTS)
+    list(APPEND labels tsan)
+  endif()
+  if(labels)
+    set_tests_properties(${target} PROPERTIES LABELS "${labels}")
   endif()
 endfunction()
 
@@ -47,9 +54,18 @@ set(L2F_SANITIZE_QUICK_TESTS
   learner_replay_buffer_test learner_checkpoint_test learner_service_test learner_td3_test
   common_config_test common_policy_test common_quadrotor_test common_environment_test common_mlp_test
   actor_policy_filter_test)
+# The suites deploy/test.sh --tsan runs under ThreadSanitizer: the threaded parts of l2f (the
+# update workers, the shutdown path, the learner's ingest and update loop) and the multi-process
+# service test, whose processes run their DDS listener threads beside l2f's. Debian's libddsc is
+# not instrumented, so TSan sees its threads only through the pthread calls it intercepts;
+# deploy/tsan.supp says which reports inside it are left out. Not in CI: the build takes about
+# 20 minutes on two cores.
+set(L2F_TSAN_TESTS common_mlp_test common_shutdown_test learner_td3_test learner_service_test
+  learner_service_multiprocess_test)
 
 file(GLOB L2F_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_test.cpp)
 foreach(source ${L2F_TEST_SOURCES})
   l2f_add_test(${source})
 endforeach()
 add_custom_target(l2f-sanitize-quick DEPENDS ${L2F_SANITIZE_QUICK_TESTS})
+add_custom_target(l2f-tsan DEPENDS ${L2F_TSAN_TESTS} l2f-learner l2f-actor l2f-evaluator)

@@ -92,8 +92,20 @@ EvaluationResult evaluate_policy(const config::EnvironmentConfig& environment, c
   return evaluate_policy(evaluation_parameters<float>(environment), policy, options);
 }
 
-EvaluationResult evaluate_policy(const EnvironmentParameters<float>& parameters, const BatchPolicy& policy,
+EvaluationResult evaluate_policy(const EnvironmentParameters<float>& flown, const BatchPolicy& policy,
                                  const EvaluationOptions& options) {
+  EnvironmentParameters<float> parameters = flown;
+  if (!options.observation_noise) {
+    parameters.position_noise_std_m = 0;
+    parameters.orientation_noise_std = 0;
+    parameters.linear_velocity_noise_std_mps = 0;
+    parameters.angular_velocity_noise_std_radps = 0;
+  }
+  if (!options.disturbances) {
+    parameters.force_std_n = 0;
+    parameters.torque_xy_std_nm = 0;
+    parameters.torque_z_std_nm = 0;
+  }
   if (options.episodes < 1)
     throw std::invalid_argument("evaluate_policy: episodes = " + std::to_string(options.episodes) + ", must be >= 1");
   if (!policy) throw std::invalid_argument("evaluate_policy: empty policy");

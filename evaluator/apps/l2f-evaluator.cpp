@@ -47,6 +47,10 @@ int main(int argc, char** argv) {
   app.add_option("--airframe", airframe_path,
                  "Fly on this airframe instead of the config's (a DynamicsConfig text proto, e.g. "
                  "deploy/airframes/crazyflie-heavy.textproto); the rest of the environment stays the config's");
+  bool reference_rules = false;
+  app.add_flag("--reference-rules", reference_rules,
+               "Hover: fly as the reference's own evaluation program did (no observation noise, no "
+               "disturbances; common/include/l2f/evaluation.hpp), for comparing with its figures");
   app.add_option("--out", out_path, "Write the result JSON here (default: stdout)");
   app.add_flag("--no-trajectories", no_trajectories, "Hover: leave the per-episode positions out of the JSON");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, off")->capture_default_str();
@@ -135,6 +139,7 @@ int main(int argc, char** argv) {
     if (policy_path.empty() && controller.empty()) throw std::invalid_argument("give --policy FILE or --controller NAME");
     options.benchmark = l2f::evaluator::benchmark_from_name(benchmark);
     options.record_trajectories = !no_trajectories;
+    options.reference_rules = reference_rules;
     if (!config_path.empty()) options.environment = l2f::config::load_file(config_path).environment();
     if (!airframe_path.empty()) {
       *options.environment.mutable_dynamics() = l2f::config::load_airframe_file(airframe_path);

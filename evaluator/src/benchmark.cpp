@@ -46,11 +46,14 @@ nlohmann::json run(const BatchPolicy& policy, const BenchmarkOptions& options, d
     eval.seed = options.seed;
     // The histogram needs the positions even when the JSON does not keep them.
     eval.record_trajectories = true;
+    eval.observation_noise = !options.reference_rules;
+    eval.disturbances = !options.reference_rules;
     EvaluationResult r = evaluate_policy(options.environment, policy, eval);
     const XyHistogram h = xy_histogram(r.trajectories_m, 0.6, 30);
     if (!options.record_trajectories) r.trajectories_m.clear();
     j = to_json(r);
     j["xy_histogram"] = {{"range_m", h.range_m}, {"bins", h.bins}, {"counts", h.counts}};
+    j["rules"] = options.reference_rules ? "reference" : "facts_section_9";
   } else {
     TrackingOptions t;
     t.interval_s = options.interval_s;

@@ -76,6 +76,39 @@ TEST(Evaluation, ExactHoverSurvivesEveryEpisodeAtTheOrigin) {
   EXPECT_EQ(r.trajectories_m[0].size(), 500u);
 }
 
+// The reference's evaluation rules: exact hover from rest with the paper's observation noise and
+// disturbances (a constant force of m g / 20 per axis, std) drifts out of the box; with both off
+// it stays at the origin, and the policy sees the true state.
+TEST(Evaluation, ReferenceRulesFlyWithoutObservationNoiseAndDisturbances) {
+  const float hover = QuadrotorParameters<float>{}.hover_throttle();
+  auto P = rest_start_parameters(hover);
+  const EnvironmentParameters<float> paper = evaluation_parameters<float>(config::EnvironmentConfig{});
+  P.force_std_n = paper.force_std_n;
+  P.torque_xy_std_nm = paper.torque_xy_std_nm;
+  P.torque_z_std_nm = paper.torque_z_std_nm;
+  P.position_noise_std_m = paper.position_noise_std_m;
+  P.orientation_noise_std = paper.orientation_noise_std;
+  P.linear_velocity_noise_std_mps = paper.linear_velocity_noise_std_mps;
+  P.angular_velocity_noise_std_radps = paper.angular_velocity_noise_std_radps;
+  double largest_observed_offset_m = 0;
+  const BatchPolicy hover_and_watch = [&](const Eigen::MatrixXf& obs, Eigen::MatrixXf& actions) {
+    if (obs.cols() > 0) largest_observed_offset_m = std::max<double>(largest_observed_offset_m, obs.col(0).head(3).norm());
+    actions.setConstant(4, obs.cols(), 2.0f * hover - 1.0f);
+  };
+  EvaluationOptions options;
+  options.episodes = 20;
+  const EvaluationResult facts = evaluate_policy(P, hover_and_watch, options);
+  EXPECT_LT(facts.survival_rate, 0.5) << "open-loop hover under FACTS section 9 disturbances";
+  options.observation_noise = false;
+  options.disturbances = false;
+  largest_observed_offset_m = 0;
+  const EvaluationResult reference = evaluate_policy(P, hover_and_watch, options);
+  EXPECT_EQ(reference.survival_rate, 1.0) << "open-loop hover without disturbances";
+  ASSERT_TRUE(reference.final_position_error_m.has_value());
+  EXPECT_LT(*reference.final_position_error_m, 5e-3) << "final position error without disturbances [m]";
+  EXPECT_LT(largest_observed_offset_m, 5e-3) << "largest position the policy saw without noise [m]";
+}
+
 TEST(Evaluation, TerminationOnTheLastStepIsNotSurvival) {
   // A 35-step limit meets the free fall's termination on its last step (FACTS section 9).
   auto P = rest_start_parameters(0.0f);

@@ -31,6 +31,13 @@ struct EvaluationOptions {
   std::uint64_t seed = 0;
   // Keep every episode's positions in the result (for plots); the statistics never need it.
   bool record_trajectories = false;
+  // FACTS section 9 flies with the actor's observation noise and the per-episode disturbance.
+  // The reference's own evaluation program (l2f-constant-reward src/evaluate_actor.cpp:
+  // DEACTIVATE_OBSERVATION_NOISE and DISABLE_DISTURBANCES, both true) flew without either, so
+  // its published survival and final errors are comparable only with both off. Off, the random
+  // streams still draw them (as zeros), so the starts stay the same 100.
+  bool observation_noise = true;
+  bool disturbances = true;
 };
 
 // What one episode visited: the state after every step (the start itself is not counted).

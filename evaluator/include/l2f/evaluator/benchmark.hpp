@@ -30,6 +30,9 @@ struct BenchmarkOptions {
   int cycles = 2;
   // Hover: keep every episode's positions in the JSON (for the figures).
   bool record_trajectories = true;
+  // Hover: fly without observation noise and disturbances, as the reference's own evaluation
+  // did (EvaluationOptions); the JSON says so ("rules": "reference", else "facts_section_9").
+  bool reference_rules = false;
   // The training environment; the benchmarks derive their own from it (evaluation_parameters).
   config::EnvironmentConfig environment;
 };
