@@ -20,5 +20,5 @@ endforeach()
 
 # The seed corpus generator (not a fuzz target).
 add_executable(l2f-fuzz-make-seeds make_seeds.cpp)
-target_link_libraries(l2f-fuzz-make-seeds PRIVATE l2f::common l2f::idl l2f::learner l2f::actor)
+target_link_libraries(l2f-fuzz-make-seeds PRIVATE l2f::common l2f::idl l2f::learner l2f::actor CLI11::CLI11)
 target_compile_definitions(l2f-fuzz-make-seeds PRIVATE L2F_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

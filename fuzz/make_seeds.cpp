@@ -2,6 +2,7 @@
 // corpus directory is empty): a real actor's transition batch, a learner's policy snapshot and
 // run configuration, a status and a metrics sample, the configs in deploy/configs, a small
 // learner checkpoint with its replay buffer. Usage: make_seeds <corpus directory>.
+#include <CLI/CLI.hpp>
 #include <dds/ddsi/ddsi_cdrstream.h>
 
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include <iostream>
 
 #include "l2f/actor/actor.hpp"
+#include "l2f/cli.hpp"
 #include "l2f/config.hpp"
 #include "l2f/dds/sample.hpp"
 #include "l2f/file_io.hpp"
@@ -45,11 +47,12 @@ std::string cdr(const Sample& sample, const dds_topic_descriptor_t& descriptor) 
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 2) {
-    std::cerr << "usage: make_seeds <corpus directory>\n";
-    return 2;
-  }
-  const fs::path out = argv[1];
+  CLI::App app{"l2f-fuzz-make-seeds: writes a seed corpus (real inputs of every parser) for the fuzz targets, "
+               "one folder per target under CORPUS_DIR (fuzz/run.sh calls it)"};
+  std::string corpus_dir;
+  app.add_option("corpus_dir", corpus_dir, "folder to write <target>/<seed> files into")->required();
+  L2F_CLI_PARSE(app, argc, argv);
+  const fs::path out = corpus_dir;
   l2f::config::RunConfig config;
   l2f::config::validate(config);
   const auto parameters = l2f::environment_parameters<float>(config.environment());

@@ -3,7 +3,9 @@
 # update-worker count, flies every last policy by the evaluation protocol (FACTS.md section 9,
 # 100 test starts, seed 0) on the paper's airframe and on the heavier one of FACTS section 10,
 # and writes OUT/{table.md,results.json,seed_study.svg}: survival rate and final position error
-# per run, the runs at survival >= 0.95 and the median final error per worker count and airframe.
+# per run, the runs at survival >= 0.95 and the median final error per worker count and airframe;
+# "paper-reference-rules" flies the paper airframe without observation noise and disturbances, as
+# the reference's own evaluation did (l2f-evaluator --reference-rules), for comparing with it.
 # Policies already trained (OUT/runs/w<W>/steps<N>/seed<S>/policy.pb) are reused.
 set -euo pipefail
 # shellcheck source=deploy/experiments/lib.sh
@@ -71,6 +73,14 @@ for w in $workers; do
       fi
       entries+=("$w:$seed:$name:$dir/eval-$name.json")
     done
+    # The paper airframe again by the rules of the reference's own evaluation program (no
+    # observation noise, no disturbances), the rules its published figures were measured by.
+    if [[ ! -f "$dir/eval-paper-reference-rules.json" ]]; then
+      "$L2F_BIN/l2f-evaluator" --policy "$dir/policy.pb" --config "$dir/config.textproto" --benchmark hover \
+        --episodes "$episodes" --seed 0 --no-trajectories --reference-rules --out "$dir/eval-paper-reference-rules.json" \
+        --log-level warn
+    fi
+    entries+=("$w:$seed:paper-reference-rules:$dir/eval-paper-reference-rules.json")
   done
 done
 

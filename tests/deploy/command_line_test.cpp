@@ -45,10 +45,15 @@ Outcome run(const std::string& command, const std::string& environment = "") {
   return o;
 }
 
+// Every program in the bin folder but the libFuzzer targets of a sanitizer build (fuzz_*): their
+// command line is libFuzzer's (-flag=value; an unknown word is taken for a corpus folder and the
+// target fuzzes), and fuzz/run.sh, a script checked below, is how they are run.
 std::vector<fs::path> programs() {
   std::vector<fs::path> found;
   for (const auto& entry : fs::directory_iterator(L2F_BIN_DIR))
-    if (entry.is_regular_file() && ::access(entry.path().c_str(), X_OK) == 0) found.push_back(entry.path());
+    if (entry.is_regular_file() && ::access(entry.path().c_str(), X_OK) == 0 &&
+        !entry.path().filename().string().starts_with("fuzz_"))
+      found.push_back(entry.path());
   std::sort(found.begin(), found.end());
   return found;
 }
@@ -97,7 +102,10 @@ void expect_version_line(const std::string& name, const Outcome& o) {
 
 TEST(CommandLine, EveryProgramHasHelpVersionAndUsageErrorStatus) {
   const auto found = programs();
-  ASSERT_GE(found.size(), 8u) << "programs in " << L2F_BIN_DIR;
+  // The processes of every build (benchmarks exist only where L2F_BUILD_BENCH is on).
+  for (const char* process : {"l2f-train", "l2f-learner", "l2f-actor", "l2f-evaluator", "l2f-monitor", "l2f-report"})
+    ASSERT_TRUE(std::any_of(found.begin(), found.end(), [&](const fs::path& p) { return p.filename() == process; }))
+        << process << " missing from " << L2F_BIN_DIR;
   for (const auto& program : found) {
     const std::string name = program.filename().string();
     const Outcome help = run(quoted(program) + " --help");

@@ -10,7 +10,6 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <thread>
 
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
@@ -505,13 +504,13 @@ TEST(LearnerService, ResumeDoesNotRestoreAPoisonedStreamTable) {
     for (auto& step : b.steps) step.episode_id += 1'000'000;
     source2.queue.push_back(std::move(b));
   }
+  // Stopped from the service's own thread once everything is taken (a second thread reading
+  // the queue while the service pops it was a data race: deploy/test.sh --tsan).
   std::atomic<bool> stop{false};
-  std::thread stopper([&] {
-    while (!source2.queue.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    stop = true;
-  });
+  source2.on_wait = [&] {
+    if (source2.queue.empty()) stop = true;
+  };
   resumed->run(stop);
-  stopper.join();
   EXPECT_EQ(resumed->rejected_steps(), 0u);
   EXPECT_EQ(resumed->inserted_steps(), 2400u);
   std::filesystem::remove_all(dir);
