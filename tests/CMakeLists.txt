@@ -56,12 +56,13 @@ set(L2F_SANITIZE_QUICK_TESTS
   actor_policy_filter_test)
 # The suites deploy/test.sh --tsan runs under ThreadSanitizer: the threaded parts of l2f (the
 # update workers, the shutdown path, the learner's ingest and update loop) and the multi-process
-# service test, whose processes run their DDS listener threads beside l2f's. Debian's libddsc is
+# service tests (the service, a learner restart, the adversary), whose processes run their DDS
+# listener threads beside l2f's. Debian's libddsc is
 # not instrumented, so TSan sees its threads only through the pthread calls it intercepts;
 # deploy/tsan.supp says which reports inside it are left out. Not in CI: the build takes about
 # 20 minutes on two cores.
 set(L2F_TSAN_TESTS common_mlp_test common_shutdown_test learner_td3_test learner_service_test
-  learner_service_multiprocess_test)
+  learner_service_multiprocess_test learner_learner_restart_test learner_adversary_multiprocess_test)
 
 file(GLOB L2F_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_test.cpp)
 foreach(source ${L2F_TEST_SOURCES})
