@@ -109,32 +109,20 @@ l2f_as_role() {
 # libFuzzer targets (every library carries libFuzzer's coverage instrumentation, which costs the
 # suites little). -O1 -g1: readable reports with line numbers, a quicker build; neither the
 # parsers nor the tests' short trainings need more.
-# l2f_sanitizer_build: configures it when needed and prints its path.
+# l2f_sanitizer_build [thread]: configures it when needed and prints its path. With "thread",
+# the ThreadSanitizer build instead (build-tsan/, no fuzz targets: libFuzzer needs ASan's).
 l2f_sanitizer_build() {
-  local build="$L2F_ROOT/build-asan"
-  command -v clang++-14 >/dev/null || l2f_die "the sanitizer build needs clang-14 (deploy/setup.sh installs it)"
+  local build="$L2F_ROOT/build-asan" sanitize="address,undefined" fuzz=ON
+  if [[ "${1:-}" == thread ]]; then build="$L2F_ROOT/build-tsan" sanitize=thread fuzz=OFF; fi
+  command -v clang++-14 >/dev/null || l2f_die "the sanitizer builds need clang-14 (deploy/setup.sh installs it)"
   if [[ ! -f "$build/CMakeCache.txt" ]] || ! grep -q '^CMAKE_CXX_COMPILER:.*clang++-14' "$build/CMakeCache.txt"; then
     rm -rf "$build"
     mkdir -p "$build"
     # shellcheck disable=SC2086
     CC=clang-14 CXX=clang++-14 cmake -S "$L2F_ROOT" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
       -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g1" -DL2F_NATIVE=OFF \
-      -DL2F_SANITIZE=address,undefined -DL2F_BUILD_FUZZ=ON -DL2F_BUILD_TESTS=ON -DL2F_BUILD_BENCH=OFF \
+      -DL2F_SANITIZE="$sanitize" -DL2F_BUILD_FUZZ="$fuzz" -DL2F_BUILD_TESTS=ON -DL2F_BUILD_BENCH=OFF \
       ${L2F_CMAKE_ARGS:-} > "$build/cmake.log" 2>&1 || { cat "$build/cmake.log" >&2; l2f_die "configuring $build failed"; }
-  fi
-  echo "$build"
-}
-# l2f_tsan_build: the ThreadSanitizer build (clang-14, build-tsan/); configures it when needed
-# and prints its path.
-l2f_tsan_build() {
-  local build="$L2F_ROOT/build-tsan"
-  command -v clang++-14 >/dev/null || l2f_die "the ThreadSanitizer build needs clang-14 (deploy/setup.sh installs it)"
-  if [[ ! -f "$build/CMakeCache.txt" ]]; then
-    mkdir -p "$build"
-    CC=clang-14 CXX=clang++-14 cmake -S "$L2F_ROOT" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
-      -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" -DCMAKE_C_FLAGS_SANITIZE="-O1 -g1" -DL2F_NATIVE=OFF \
-      -DL2F_SANITIZE=thread -DL2F_BUILD_TESTS=ON -DL2F_BUILD_BENCH=OFF \
-      > "$build/cmake.log" 2>&1 || { cat "$build/cmake.log" >&2; rm -rf "$build"; l2f_die "configuring $build failed"; }
   fi
   echo "$build"
 }

@@ -15,15 +15,15 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 ctest_args=()
-sanitize=0
+mode=plain  # plain, sanitize (whole suite, ASan/UBSan), quick (CI's sanitizer stage) or tsan
 while [[ $# -gt 0 ]]; do
   case "$1" in
     -h|--help) l2f_help; exit 0 ;;
     --version) l2f_version; exit 0 ;;
-    --sanitize) sanitize=1; shift ;;
-    --tsan) sanitize=3; shift ;;
+    --sanitize) mode=sanitize; shift ;;
+    --tsan) mode=tsan; shift ;;
     --sanitize-quick)
-      sanitize=2; shift
+      mode=quick; shift
       fuzz_seconds=15
       if [[ $# -gt 0 && "$1" =~ ^[0-9]+$ ]]; then fuzz_seconds="$1"; shift; fi ;;
     --fuzz) [[ $# -ge 2 ]] || l2f_usage_error "--fuzz needs SECONDS"; exec "$L2F_ROOT/fuzz/run.sh" "$2" ;;
@@ -34,19 +34,19 @@ done
 "$L2F_ROOT/deploy/setup.sh"
 jobs="$(nproc 2>/dev/null || echo 2)"
 build="$L2F_ROOT/build"
-if [[ $sanitize -ge 1 ]]; then
-  targets=()
-  if [[ $sanitize -eq 3 ]]; then
-    build="$(l2f_tsan_build)"
-    targets=(--target l2f-tsan)
-    ctest_args=(-L tsan "${ctest_args[@]}")
-  else
+targets=()
+case "$mode" in
+  sanitize) build="$(l2f_sanitizer_build)" ;;
+  quick)
     build="$(l2f_sanitizer_build)"
-  fi
-  if [[ $sanitize -eq 2 ]]; then
     targets=(--target l2f-sanitize-quick)
-    ctest_args=(-L sanitize_quick "${ctest_args[@]}")
-  fi
+    ctest_args=(-L sanitize_quick "${ctest_args[@]}") ;;
+  tsan)
+    build="$(l2f_sanitizer_build thread)"
+    targets=(--target l2f-tsan)
+    ctest_args=(-L tsan "${ctest_args[@]}") ;;
+esac
+if [[ "$mode" != plain ]]; then
   echo "test: building the sanitized suites in $build (log: $build/build.log)"
   cmake --build "$build" -j "$jobs" "${targets[@]}" > "$build/build.log" 2>&1 ||
     { grep -m 20 -A5 "error" "$build/build.log"; l2f_die "the sanitizer build failed"; }
@@ -54,7 +54,7 @@ if [[ $sanitize -ge 1 ]]; then
 fi
 echo "test: running the suites (ctest, $jobs at a time)"
 ctest --test-dir "$build" --output-on-failure -j "$jobs" "${ctest_args[@]}"
-if [[ $sanitize -eq 2 ]]; then
+if [[ "$mode" == quick ]]; then
   echo "test: fuzzing every target for $fuzz_seconds s"
   "$L2F_ROOT/fuzz/run.sh" "$fuzz_seconds"
 fi

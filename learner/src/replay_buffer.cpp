@@ -67,8 +67,9 @@ bool RejectionCounts::set(const std::string& reason, std::uint64_t count) {
 }
 
 std::uint64_t RejectionCounts::total() const {
-  return non_finite + action_out_of_range + terminated_and_truncated + episode_start_missing + step_gap +
-         step_repeat + step_after_episode_end + stale_episode + history_action_mismatch;
+  std::uint64_t sum = 0;
+  for (const auto& [name, counter] : kReasons) sum += this->*counter;
+  return sum;
 }
 
 std::map<std::string, std::uint64_t> RejectionCounts::as_map() const {
