@@ -21,13 +21,21 @@ function(l2f_protobuf target)
   target_include_directories(${target} PUBLIC ${out})
 endfunction()
 
-# l2f_folder_library(<folder> [DEPS targets...]): the library l2f::<folder> from
-# <folder>/src/*.cpp and <folder>/proto/*.proto (public headers in <folder>/include), and one
-# executable per <folder>/apps/<name>.cpp, named <name> (e.g. learner/apps/l2f-train.cpp).
+# l2f_folder_library(<folder> [DEPS targets...] [DDS_DEPS targets...]): the pure library
+# l2f::<folder> from <folder>/src/*.cpp and <folder>/proto/*.proto (public headers in
+# <folder>/include), the transport library l2f::<folder>_dds from <folder>/src/dds_*.cpp (the
+# only files of the folder that may include DDS or generated IDL headers; it links l2f::<folder>,
+# l2f::idl and DDS_DEPS), and one executable per <folder>/apps/<name>.cpp, named <name> (e.g.
+# learner/apps/l2f-train.cpp), linking both. The pure library links no DDS: a DDS include in one
+# of its files does not compile, which keeps transport behind the adapters.
 function(l2f_folder_library folder)
-  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "DEPS;DDS_DEPS" ${ARGN})
   set(dir ${CMAKE_CURRENT_SOURCE_DIR})
   file(GLOB sources CONFIGURE_DEPENDS ${dir}/src/*.cpp)
+  file(GLOB dds_sources CONFIGURE_DEPENDS ${dir}/src/dds_*.cpp)
+  if(dds_sources)
+    list(REMOVE_ITEM sources ${dds_sources})
+  endif()
   file(GLOB protos CONFIGURE_DEPENDS ${dir}/proto/*.proto)
   file(GLOB apps CONFIGURE_DEPENDS ${dir}/apps/*.cpp)
   set(target l2f_${folder})
@@ -45,9 +53,16 @@ function(l2f_folder_library folder)
     target_link_libraries(${target} INTERFACE l2f::common ${ARG_DEPS})
   endif()
   add_library(l2f::${folder} ALIAS ${target})
+  set(app_libraries ${target})
+  if(dds_sources)
+    add_library(${target}_dds STATIC ${dds_sources})
+    target_link_libraries(${target}_dds PUBLIC ${target} l2f::idl ${ARG_DDS_DEPS})
+    add_library(l2f::${folder}_dds ALIAS ${target}_dds)
+    list(APPEND app_libraries ${target}_dds)
+  endif()
   foreach(app ${apps})
     get_filename_component(name ${app} NAME_WE)
     add_executable(${name} ${app})
-    target_link_libraries(${name} PRIVATE ${target} CLI11::CLI11)
+    target_link_libraries(${name} PRIVATE ${app_libraries} CLI11::CLI11)
   endforeach()
 endfunction()

@@ -1,5 +1,5 @@
-# l2f::learner: TD3, replay buffer, checkpoints, trainers; executables in apps/.
-l2f_folder_library(learner DEPS l2f::idl)
-# l2f-train keeps the best validated policy with the evaluator's keeper and chooses the delivered
-# policy with its finish_run, the same code as deploy/train.sh (evaluator/include/l2f/evaluator/selection.hpp).
-target_link_libraries(l2f-train PRIVATE l2f_evaluator)
+# l2f::learner: TD3, replay buffer, update schedule, checkpoints, the single-process trainer (on
+# l2f::actor's environment loop, keeping the best policy with l2f::evaluator's keeper as
+# deploy/train.sh does) and the service core; l2f::learner_dds: its DDS adapters
+# (src/dds_*.cpp); executables in apps/.
+l2f_folder_library(learner DEPS l2f::actor l2f::evaluator l2f::idl)

@@ -9,22 +9,42 @@
 namespace l2f::actor {
 
 QuadrotorActor::QuadrotorActor(const EnvironmentParameters<float>& parameters, const ActorOptions& options,
-                               Adder& adder)
-    : options_(options), adder_(adder), exploration_rng_(Rng::derived(options.seed, 0xE7u)) {
+                               Adder* adder, VariableSource* source, EnvironmentObserver* observer)
+    : options_(options),
+      adder_(adder),
+      source_(source),
+      observer_(observer),
+      exploration_rng_(Rng::derived(options.seed, options.exploration_stream)) {
   if (options.environments < 1) throw std::invalid_argument("QuadrotorActor needs at least one environment");
   const auto n = static_cast<std::size_t>(options.environments);
+  if (!options.environment_streams.empty() && options.environment_streams.size() != n)
+    throw std::invalid_argument("QuadrotorActor: " + std::to_string(options.environment_streams.size()) +
+                                " environment streams for " + std::to_string(n) + " environments");
   envs_.reserve(n);
   for (std::size_t i = 0; i < n; ++i) {
     envs_.emplace_back(parameters);
-    // Streams keyed by (seed, actor, env) so that actors with the same seed never share one.
-    env_rngs_.push_back(Rng::derived(options.seed, (static_cast<std::uint64_t>(options.actor_id) << 20) + i + 1));
+    const std::uint64_t stream = options.environment_streams.empty()
+                                     ? (static_cast<std::uint64_t>(options.actor_id) << 20) + i + 1
+                                     : options.environment_streams[i];
+    env_rngs_.push_back(Rng::derived(options.seed, stream));
   }
   episode_ids_.assign(n, 0);
   initial_history_action_.assign(n, 0.0f);
   observations_.resize(parameters.actor_observation_size(), options.environments);
   actions_.resize(layout::kActionSize, options.environments);
-  for (std::size_t i = 0; i < n; ++i) start_episode(i);
+  for (std::size_t i = 0; i < n; ++i) {
+    active_.push_back(i);
+    start_episode(i, static_cast<Eigen::Index>(i));
+  }
   std::fill(episode_ids_.begin(), episode_ids_.end(), options.first_episode_id);
+}
+
+bool QuadrotorActor::update() {
+  if (source_ == nullptr) return false;
+  auto latest = source_->latest();
+  if (!latest || latest == policy_) return false;
+  policy_ = std::move(latest);
+  return true;
 }
 
 std::uint64_t actor_episode_base() {
@@ -33,60 +53,81 @@ std::uint64_t actor_episode_base() {
   return static_cast<std::uint64_t>(ns) / 64;
 }
 
-void QuadrotorActor::start_episode(std::size_t i) {
-  envs_[i].reset(env_rngs_[i]);
-  ++episode_ids_[i];
-  initial_history_action_[i] = envs_[i].action_history().at(0)[0];
-  envs_[i].observe_actor(observations_.col(static_cast<Eigen::Index>(i)).data(), env_rngs_[i]);
+void QuadrotorActor::start_episode(std::size_t env, Eigen::Index column) {
+  envs_[env].reset(env_rngs_[env], options_.evaluation_starts);
+  ++episode_ids_[env];
+  initial_history_action_[env] = envs_[env].action_history().at(0)[0];
+  envs_[env].observe_actor(observations_.col(column).data(), env_rngs_[env]);
 }
 
 void QuadrotorActor::step() {
   if (!policy_) throw std::logic_error("QuadrotorActor::step without a policy");
-  actions_.resize(layout::kActionSize, observations_.cols());
+  if (active_.empty()) throw std::logic_error("QuadrotorActor::step after every episode ended");
+  const auto batch = static_cast<Eigen::Index>(active_.size());
+  actions_.resize(layout::kActionSize, batch);
   policy_->act(observations_, actions_);
-  if (actions_.rows() != layout::kActionSize || actions_.cols() != observations_.cols())
-    throw std::invalid_argument("policy returned actions of the wrong shape");
+  if (actions_.rows() != layout::kActionSize || actions_.cols() != batch)
+    throw std::invalid_argument("policy returned " + std::to_string(actions_.rows()) + " x " +
+                                std::to_string(actions_.cols()) + " actions for " + std::to_string(batch) +
+                                " observations, expected 4 x " + std::to_string(batch));
+  const bool explore = options_.exploration_noise_std != 0.0f;
   learner::StepRecord record;
   record.actor_id = options_.actor_id;
-  for (std::size_t i = 0; i < envs_.size(); ++i) {
+  std::size_t kept = 0;  // environments still flying, compacted to the front of the batch
+  for (Eigen::Index column = 0; column < batch; ++column) {
+    const std::size_t i = active_[static_cast<std::size_t>(column)];
     auto& env = envs_[i];
-    const auto column = static_cast<Eigen::Index>(i);
     std::array<float, 4> action;
+    float noise[4] = {0, 0, 0, 0};
+    if (explore) exploration_rng_.fill_normal(noise, 4);
     for (int k = 0; k < 4; ++k) {
-      const float noisy = actions_(k, column) + options_.exploration_noise_std * static_cast<float>(exploration_rng_.normal());
+      const float noisy = actions_(k, column) + options_.exploration_noise_std * noise[k];
       // A non-finite policy output would poison the replay: fly (and store) motors off instead.
-      action[k] = std::isfinite(noisy) ? std::clamp(noisy, -1.0f, 1.0f) : -1.0f;
+      action[static_cast<std::size_t>(k)] = std::isfinite(noisy) ? std::clamp(noisy, -1.0f, 1.0f) : -1.0f;
     }
-    record.env_id = static_cast<std::uint32_t>(i);
-    record.episode_id = episode_ids_[i];
-    record.step_in_episode = env.step_count();
-    record.initial_history_action = initial_history_action_[i];
-    std::copy_n(observations_.col(column).data(), layout::kActorStateSize, record.actor_state.begin());
-    env.observe_critic(record.critic_observation.data());
-    record.action = action;
+    if (adder_ != nullptr) {
+      record.env_id = static_cast<std::uint32_t>(i);
+      record.episode_id = episode_ids_[i];
+      record.step_in_episode = env.step_count();
+      record.initial_history_action = initial_history_action_[i];
+      std::copy_n(observations_.col(column).data(), layout::kActorStateSize, record.actor_state.begin());
+      env.observe_critic(record.critic_observation.data());
+      record.action = action;
+    }
 
     const auto outcome = env.step(action);
-    record.reward = outcome.reward;
-    record.terminated = outcome.terminated();
-    record.truncated = outcome.truncated;
-    // The noisy observation of the new state: the next step's input, and the explicit next
-    // state of a final step.
-    env.observe_actor(observations_.col(column).data(), env_rngs_[i]);
-    if (outcome.done()) {
-      std::copy_n(observations_.col(column).data(), layout::kActorStateSize, record.next_actor_state.begin());
-      env.observe_critic(record.next_critic_observation.data());
-    }
-    adder_.add(record);
-
+    if (observer_ != nullptr) observer_->observe_step(static_cast<int>(i), env, outcome);
+    const bool done = outcome.done();
     ++since_last_.steps;
-    if (outcome.done()) {
+    if (done) {
       ++since_last_.episodes;
       since_last_.episode_steps_sum += env.step_count();
       since_last_.terminated += outcome.terminated();
       since_last_.truncated += outcome.truncated;
-      start_episode(i);
     }
+    if (done && options_.single_episode) continue;  // leaves the batch
+    // Its next observation goes to the first free column (the one it leaves is read no more).
+    const auto to = static_cast<Eigen::Index>(kept);
+    active_[kept++] = i;
+    if (adder_ != nullptr) {
+      record.reward = outcome.reward;
+      record.terminated = outcome.terminated();
+      record.truncated = outcome.truncated;
+      // The noisy observation of the new state: the next step's input, and the explicit next
+      // state of a final step.
+      env.observe_actor(observations_.col(to).data(), env_rngs_[i]);
+      if (done) {
+        std::copy_n(observations_.col(to).data(), layout::kActorStateSize, record.next_actor_state.begin());
+        env.observe_critic(record.next_critic_observation.data());
+      }
+      adder_->add(record);
+    } else {
+      env.observe_actor(observations_.col(to).data(), env_rngs_[i]);
+    }
+    if (done) start_episode(i, to);
   }
+  active_.resize(kept);
+  observations_.conservativeResize(Eigen::NoChange, static_cast<Eigen::Index>(kept));
 }
 
 ActorStatistics QuadrotorActor::take_statistics() {
@@ -100,12 +141,15 @@ ActorStatistics QuadrotorActor::take_statistics() {
   return s;
 }
 
-std::vector<QuadrotorActor::EnvironmentState> QuadrotorActor::save_state() const {
-  std::vector<EnvironmentState> out(envs_.size());
+QuadrotorActor::State QuadrotorActor::save_state() const {
+  if (options_.single_episode) throw std::logic_error("QuadrotorActor::save_state of a single-episode actor");
+  State out;
+  out.environments.resize(envs_.size());
   for (std::size_t i = 0; i < envs_.size(); ++i) {
-    auto& o = out[i];
+    auto& o = out.environments[i];
     o.state = envs_[i].state();
     o.disturbance = envs_[i].disturbance();
+    o.dynamics_sample = envs_[i].dynamics_sample();
     const auto& h = envs_[i].action_history();
     o.action_history.assign(h.window(), h.window() + layout::kActionSize * h.length());
     o.step_count = envs_[i].step_count();
@@ -115,18 +159,25 @@ std::vector<QuadrotorActor::EnvironmentState> QuadrotorActor::save_state() const
     o.actor_observation.assign(column.data(), column.data() + column.size());
     o.rng = env_rngs_[i].state();
   }
+  out.exploration_rng = exploration_rng_.state();
+  out.since_last = since_last_;
+  out.total = total_;
   return out;
 }
 
-void QuadrotorActor::restore_state(const std::vector<EnvironmentState>& state, const Rng::State& exploration_rng) {
-  if (state.size() != envs_.size())
-    throw std::invalid_argument("actor state has " + std::to_string(state.size()) + " environments, expected " +
-                                std::to_string(envs_.size()));
+void QuadrotorActor::restore_state(const State& state) {
+  if (options_.single_episode) throw std::logic_error("QuadrotorActor::restore_state of a single-episode actor");
+  if (state.environments.size() != envs_.size())
+    throw std::invalid_argument("actor state has " + std::to_string(state.environments.size()) +
+                                " environments, expected " + std::to_string(envs_.size()));
   for (std::size_t i = 0; i < envs_.size(); ++i) {
-    const auto& s = state[i];
+    const auto& s = state.environments[i];
     if (s.actor_observation.size() != static_cast<std::size_t>(observations_.rows()) ||
         s.action_history.size() != static_cast<std::size_t>(layout::kActionSize * envs_[i].action_history().length()))
       throw std::invalid_argument("actor state of environment " + std::to_string(i) + " has the wrong size");
+    if (s.step_count >= envs_[i].parameters().termination.episode_step_limit)
+      throw std::invalid_argument("actor state of environment " + std::to_string(i) + " is past the episode limit");
+    envs_[i].set_dynamics_sample(s.dynamics_sample);
     envs_[i].restore(s.state, s.disturbance, s.action_history.data(), s.step_count);
     episode_ids_[i] = s.episode_id;
     initial_history_action_[i] = s.initial_history_action;
@@ -134,7 +185,9 @@ void QuadrotorActor::restore_state(const std::vector<EnvironmentState>& state, c
               observations_.col(static_cast<Eigen::Index>(i)).data());
     env_rngs_[i].set_state(s.rng);
   }
-  exploration_rng_.set_state(exploration_rng);
+  exploration_rng_.set_state(state.exploration_rng);
+  since_last_ = state.since_last;
+  total_ = state.total;
 }
 
 }  // namespace l2f::actor

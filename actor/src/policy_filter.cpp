@@ -2,29 +2,29 @@
 
 namespace l2f::actor {
 
-idl::RejectionOr PolicyFilter::check_rising(const Last& last, const policy::PolicySnapshot& snapshot) const {
+RejectionOr PolicyFilter::check_rising(const Last& last, const policy::PolicySnapshot& snapshot) const {
   if (!last.any) return std::nullopt;
   if (snapshot.policy_version() <= last.version)
-    return idl::Rejection{"stale_version", "version " + std::to_string(snapshot.policy_version()) +
+    return Rejection{"stale_version", "version " + std::to_string(snapshot.policy_version()) +
                                                " not above version " + std::to_string(last.version)};
   if (snapshot.training_step() < last.training_step)
-    return idl::Rejection{"training_step_backwards", "version " + std::to_string(snapshot.policy_version()) +
+    return Rejection{"training_step_backwards", "version " + std::to_string(snapshot.policy_version()) +
                                                          " at training step " +
                                                          std::to_string(snapshot.training_step()) + ", below step " +
                                                          std::to_string(last.training_step)};
   return std::nullopt;
 }
 
-idl::RejectionOr PolicyFilter::admit(const policy::PolicySnapshot& snapshot, const std::string& participant) {
+RejectionOr PolicyFilter::admit(const policy::PolicySnapshot& snapshot, const std::string& participant) {
   if (!run_id_.empty() && snapshot.run_id() != run_id_)
-    return idl::Rejection{"foreign_run", "run id '" + snapshot.run_id() + "', expected '" + run_id_ + "'"};
+    return Rejection{"foreign_run", "run id '" + snapshot.run_id() + "', expected '" + run_id_ + "'"};
   const bool by_learner = !learner_.empty() && participant == learner_;
   if (!learner_.empty() && !by_learner) {
     if (!participant.empty() && (!pending_ || snapshot.policy_version() > pending_->policy_version())) {
       pending_ = snapshot;
       pending_participant_ = participant;
     }
-    return idl::Rejection{"not_from_learner", "version " + std::to_string(snapshot.policy_version()) +
+    return Rejection{"not_from_learner", "version " + std::to_string(snapshot.policy_version()) +
                                                   " from participant " + (participant.empty() ? "?" : participant) +
                                                   ", the run's learner is " + learner_};
   }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "l2f/actor/evaluation.hpp"
 #include "l2f/config.hpp"
 #include "l2f/policy.hpp"
 #include "l2f/trajectory.hpp"

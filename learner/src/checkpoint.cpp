@@ -162,12 +162,14 @@ void sync_directory(const std::string& path) {
 
 }  // namespace
 
-void save_rng(const Rng& rng, checkpoint::RngState* out) {
+void save_rng(const Rng::State& state, checkpoint::RngState* out) {
   out->Clear();
-  for (std::uint64_t w : rng.state().s) out->add_words(w);
-  out->set_cached_normal(rng.state().cached_normal);
-  out->set_normal_cached(rng.state().has_cached_normal);
+  for (std::uint64_t w : state.s) out->add_words(w);
+  out->set_cached_normal(state.cached_normal);
+  out->set_normal_cached(state.has_cached_normal);
 }
+
+void save_rng(const Rng& rng, checkpoint::RngState* out) { save_rng(rng.state(), out); }
 
 Rng::State restore_rng(const checkpoint::RngState& stored) {
   if (stored.words_size() != 4)

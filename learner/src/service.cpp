@@ -30,11 +30,11 @@ BatchValidator::Limits BatchValidator::limits_for(const config::ServiceConfig& s
   return limits;
 }
 
-std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeader& header, std::uint64_t writer) {
+std::optional<std::string> BatchValidator::check(const TransitionBatchHeader& header, std::uint64_t writer) {
   return check(header, writer, Clock::now(), wall_clock_ns());
 }
 
-std::optional<std::string> BatchValidator::check(const idl::TransitionBatchHeader& header, std::uint64_t writer,
+std::optional<std::string> BatchValidator::check(const TransitionBatchHeader& header, std::uint64_t writer,
                                                  Clock::time_point now, std::uint64_t wall_ns,
                                                  std::uint64_t written_ns) {
   if (header.run_id != run_id_) return reject("foreign_run");
@@ -165,11 +165,10 @@ LearnerService::LearnerService(const LearnerOptions& options, TransitionSource& 
       source_(source),
       publisher_(publisher),
       reporter_(reporter),
-      critic_schedule_{options.config.td3().critic_warmup_steps(), options.config.td3().critic_update_interval_steps()},
-      actor_schedule_{options.config.td3().actor_warmup_steps(), options.config.td3().actor_update_interval_steps()},
-      limiter_(critic_schedule_, options.config.service().max_ratio_error_steps()),
+      schedule_(UpdateSchedule::from_config(options.config.td3())),
+      limiter_(schedule_.critic(), options.config.service().max_ratio_error_steps()),
       validator_(run_id_, environment_hash_, BatchValidator::limits_for(options.config.service())),
-      bounds_(idl::transition_bounds(options.config)) {
+      bounds_(transition_bounds(options.config)) {
   const auto parameters = environment_parameters<float>(config_.environment());
   td3_ = std::make_unique<Td3>(config_.td3(), parameters.actor_observation_size(), layout::kCriticObservationSize,
                                seed_, workers_);
@@ -319,7 +318,7 @@ void LearnerService::ingest(std::vector<IncomingBatch>& batches) {
 
 void LearnerService::ingest(IncomingBatch& batch) {
   // The steps first: a batch whose content is refused leaves the actor's stream as it was.
-  if (const auto rejection = idl::check_steps(bounds_, batch.header, batch.steps)) {
+  if (const auto rejection = check_steps(bounds_, batch.header, batch.steps)) {
     validator_.count_rejection(rejection->reason);
     rejected_steps_ += batch.steps.size();
     rejection_log_.warn(rejection->reason, "transition batch of actor " + std::to_string(batch.header.actor_id) +
@@ -363,8 +362,7 @@ void LearnerService::ingest(IncomingBatch& batch) {
 }
 
 bool LearnerService::updates_done() const {
-  return td3_->critic_updates() >= critic_schedule_.due(inserted_) &&
-         td3_->actor_updates() >= actor_schedule_.due(inserted_);
+  return schedule_.caught_up(inserted_, td3_->critic_updates(), td3_->actor_updates());
 }
 
 void LearnerService::report(bool force) {
@@ -375,7 +373,7 @@ void LearnerService::report(bool force) {
   if (!force && dt < period) return;
   const double rate = static_cast<double>(inserted_ - inserted_at_last_report_) / std::max(dt, 1e-9);
   const double after_warmup =
-      static_cast<double>(inserted_ > critic_schedule_.warmup_steps ? inserted_ - critic_schedule_.warmup_steps : 0);
+      static_cast<double>(inserted_ > schedule_.critic().warmup_steps() ? inserted_ - schedule_.critic().warmup_steps() : 0);
   const auto nan = std::nan("");
   std::vector<std::pair<std::string, double>> values{
       {"steps_ingested", static_cast<double>(inserted_)},
@@ -442,33 +440,28 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
   while (!stop) {
     bool worked = false;
     // Due updates first, a bounded number per round so that ingest and metrics stay live.
-    for (int k = 0; k < 32 && replay_->sampleable() > 0 && !halted_; ++k) {
-      bool updated = false, critic_updated = false;
-      if (limiter_.can_update(inserted_, td3_->critic_updates())) {
-        const auto stats = td3_->update_critic(*replay_);
-        if (!std::isfinite(stats.loss[0]) || !std::isfinite(stats.loss[1])) {
-          roll_back("critic loss " + std::to_string(stats.loss[0]) + ", " + std::to_string(stats.loss[1]));
+    for (int k = 0; k < 32 && !halted_; ++k) {
+      // The owed updates, as l2f-train runs them after each step (run_owed_updates).
+      const auto round = run_owed_updates(*td3_, *replay_, schedule_, inserted_);
+      if (round.critic) {
+        const auto& loss = round.critic_stats.loss;
+        if (!std::isfinite(loss[0]) || !std::isfinite(loss[1])) {
+          roll_back("critic loss " + std::to_string(loss[0]) + ", " + std::to_string(loss[1]));
           break;
         }
-        critic_loss_sum_ += 0.5 * (stats.loss[0] + stats.loss[1]);
+        critic_loss_sum_ += 0.5 * (loss[0] + loss[1]);
         ++critic_loss_count_;
-        updated = critic_updated = true;
       }
-      if (td3_->actor_updates() < actor_schedule_.due(inserted_)) {
-        // As l2f-train: the delayed actor update reuses the critic update's minibatch
-        // (Fujimoto et al.'s TD3), which also trained better than a fresh batch there.
-        const auto stats = critic_updated && td3_->actor_may_reuse_critic_batch() ? td3_->update_actor_on_critic_batch()
-                                                                                  : td3_->update_actor(*replay_);
-        if (!std::isfinite(stats.loss)) {
-          roll_back("actor loss " + std::to_string(stats.loss));
+      if (round.actor) {
+        if (!std::isfinite(round.actor_stats.loss)) {
+          roll_back("actor loss " + std::to_string(round.actor_stats.loss));
           break;
         }
-        actor_loss_sum_ += stats.loss;
+        actor_loss_sum_ += round.actor_stats.loss;
         ++actor_loss_count_;
-        updated = true;
         if (td3_->actor_updates() - actor_updates_at_last_publish_ >= publish_interval) publish_policy();
       }
-      if (!updated) break;
+      if (!round.any()) break;
       worked = true;
     }
     charge(time_.updates_s);

@@ -9,33 +9,30 @@
 
 namespace l2f::learner {
 
-UpdateSchedule::UpdateSchedule(std::uint64_t critic_interval_steps, std::uint64_t actor_interval_steps,
-                               std::uint64_t critic_warmup_steps, std::uint64_t actor_warmup_steps)
-    : critic_interval_(critic_interval_steps),
-      actor_interval_(actor_interval_steps),
-      critic_warmup_(critic_warmup_steps),
-      actor_warmup_(actor_warmup_steps) {
-  if (critic_interval_ == 0 || actor_interval_ == 0) throw std::invalid_argument("UpdateSchedule: interval 0");
+UpdateRound run_owed_updates(Td3& td3, const ReplayBuffer& replay, const UpdateSchedule& schedule,
+                             std::uint64_t inserted_steps, bool reuse_critic_batch) {
+  UpdateRound round;
+  if (replay.sampleable() == 0) return round;
+  if (td3.critic_updates() < schedule.critic_updates_due(inserted_steps)) {
+    round.critic_stats = td3.update_critic(replay);
+    round.critic = true;
+  }
+  if (td3.actor_updates() < schedule.actor_updates_due(inserted_steps)) {
+    // Reusing the batch only right after its critic update keeps a resumed run exact (batches
+    // are not checkpointed).
+    round.actor_stats = round.critic && reuse_critic_batch && td3.actor_may_reuse_critic_batch()
+                            ? td3.update_actor_on_critic_batch()
+                            : td3.update_actor(replay);
+    round.actor = true;
+  }
+  return round;
 }
 
-UpdateSchedule UpdateSchedule::from_config(const config::Td3Config& td3) {
-  return UpdateSchedule(td3.critic_update_interval_steps(), td3.actor_update_interval_steps(),
-                        td3.critic_warmup_steps(), td3.actor_warmup_steps());
-}
-
-std::uint64_t UpdateSchedule::due(std::uint64_t inserted, std::uint64_t interval, std::uint64_t warmup) {
-  // Multiples of `interval` in [max(warmup, 1), inserted].
-  const std::uint64_t first = std::max<std::uint64_t>(warmup, 1);
-  if (inserted < first) return 0;
-  return inserted / interval - (first - 1) / interval;
-}
-
-std::uint64_t UpdateSchedule::critic_updates_due(std::uint64_t inserted_steps) const {
-  return due(inserted_steps, critic_interval_, critic_warmup_);
-}
-
-std::uint64_t UpdateSchedule::actor_updates_due(std::uint64_t inserted_steps) const {
-  return due(inserted_steps, actor_interval_, actor_warmup_);
+int run_all_owed_updates(Td3& td3, const ReplayBuffer& replay, const UpdateSchedule& schedule,
+                         std::uint64_t inserted_steps, bool reuse_critic_batch) {
+  int rounds = 0;
+  while (run_owed_updates(td3, replay, schedule, inserted_steps, reuse_critic_batch).any()) ++rounds;
+  return rounds;
 }
 
 namespace {
@@ -45,13 +42,6 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
   for (std::uint32_t i = 0; i < net.hidden_layers(); ++i)
     layers.push_back({static_cast<int>(net.hidden_width()), nn::activation_from_index(net.hidden_activation())});
   return layers;
-}
-
-// The environment step at which update k (from 0) of an interval and warm-up is due
-// (UpdateSchedule: the multiples of `interval` from max(warmup, 1) on).
-std::uint64_t update_step(std::uint64_t k, std::uint64_t interval, std::uint64_t warmup) {
-  const std::uint64_t first = std::max<std::uint64_t>(warmup, 1);
-  return ((first + interval - 1) / interval + k) * interval;
 }
 
 }  // namespace
@@ -200,7 +190,7 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
   const float polyak = static_cast<float>(config_.polyak());
   const double learning_rate = scheduled_learning_rate(
-      config_, update_step(critic_updates_, config_.critic_update_interval_steps(), config_.critic_warmup_steps()));
+      config_, UpdateSchedule::from_config(config_).critic_update_step(critic_updates_));
   for (auto& optimizer : critic_optimizers_) optimizer.set_learning_rate(learning_rate);
   team_.run([&](int w) {
     for (std::size_t i = 0; i < 2; ++i) {
@@ -251,8 +241,8 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   });
   Eigen::VectorXf& gradient = workers_[0]->actor_gradient;
   for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient;
-  actor_optimizer_.set_learning_rate(scheduled_learning_rate(
-      config_, update_step(actor_updates_, config_.actor_update_interval_steps(), config_.actor_warmup_steps())));
+  actor_optimizer_.set_learning_rate(
+      scheduled_learning_rate(config_, UpdateSchedule::from_config(config_).actor_update_step(actor_updates_)));
   actor_optimizer_.step(actor_.parameters(), gradient);
   nn::polyak_update<float>(actor_target_.parameters(), actor_.parameters(), static_cast<float>(config_.polyak()));
   ++actor_updates_;
@@ -260,6 +250,10 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   for (const auto& k : workers_) stats.loss += k->actor_loss_sum / total;
   last_actor_stats_ = stats;
   return stats;
+}
+
+void Td3::act(const Matrix& actor_observations, Matrix& actions) {
+  actions = actor_.forward(actor_observations, act_workspace_);
 }
 
 void Td3::act(const float* actor_observation, float* action) {

@@ -48,37 +48,115 @@ void assign_floats(Repeated* out, It begin, It end) {
 
 }  // namespace
 
+Trainer::OnlineActorSource::OnlineActorSource(Td3& td3) {
+  auto policy = std::make_shared<actor::VersionedPolicy>();
+  policy->version = 1;
+  policy->act = [&td3](const Eigen::MatrixXf& observations, Eigen::MatrixXf& actions) { td3.act(observations, actions); };
+  policy_ = std::move(policy);
+}
+
+void Trainer::build(int workers) {
+  td3_ = std::make_unique<Td3>(config_.td3(), parameters_.actor_observation_size(), layout::kCriticObservationSize,
+                               seed_, workers);
+  replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters_.action_history_length);
+  adder_ = std::make_unique<ReplayAdder>(*replay_);
+  source_ = std::make_unique<OnlineActorSource>(*td3_);
+  actor::ActorOptions options;
+  options.seed = seed_;
+  options.exploration_noise_std = static_cast<float>(config_.td3().exploration_noise_std());
+  options.environment_streams = {kEnvironmentStream};
+  options.exploration_stream = kExplorationStream;
+  actor_ = std::make_unique<actor::QuadrotorActor>(parameters_, options, adder_.get(), source_.get());
+  actor_->update();
+}
+
 Trainer::Trainer(const TrainerOptions& options)
     : config_(options.config),
       seed_(options.seed),
       run_id_(options.run_id.empty() ? default_run_id(options.seed) : options.run_id),
       parameters_(environment_parameters<float>(options.config.environment())),
-      env_(parameters_),
       schedule_(UpdateSchedule::from_config(options.config.td3())),
-      environment_rng_(Rng::derived(options.seed, kEnvironmentStream)),
-      exploration_rng_(Rng::derived(options.seed, kExplorationStream)) {
+      reuse_critic_batch_(options.reuse_critic_batch),
+      deploy_actor_target_(options.deploy_actor_target) {
   config::validate(config_);
-  td3_ = std::make_unique<Td3>(config_.td3(), parameters_.actor_observation_size(), layout::kCriticObservationSize,
-                               seed_, options.workers);
-  replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters_.action_history_length);
-  exploration_std_ = static_cast<float>(config_.td3().exploration_noise_std());
-  reuse_critic_batch_ = options.reuse_critic_batch;
-  deploy_actor_target_ = options.deploy_actor_target;
-  observation_.resize(static_cast<std::size_t>(parameters_.actor_observation_size()));
-  next_observation_.resize(observation_.size());
-  episode_actions_.reserve(4 * std::size_t{config_.environment().termination().episode_step_limit()});
+  build(options.workers);
   started_at_s_ = now_s();
   record_step_ = steps_;
   record_wall_s_ = wall_s();
-  start_episode();
 }
+
+namespace {
+
+actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState& s) {
+  actor::ActorStatistics out;
+  out.steps = s.steps();
+  out.episodes = s.episodes();
+  out.episode_steps_sum = s.episode_steps_sum();
+  out.terminated = s.terminated();
+  out.truncated = s.truncated();
+  return out;
+}
+
+void save_statistics(const actor::ActorStatistics& s, checkpoint::ActorStatisticsState* out) {
+  out->set_steps(s.steps);
+  out->set_episodes(s.episodes);
+  out->set_episode_steps_sum(s.episode_steps_sum);
+  out->set_terminated(s.terminated);
+  out->set_truncated(s.truncated);
+}
+
+template <typename Repeated>
+bool all_finite(const Repeated& values) {
+  return std::all_of(values.begin(), values.end(), [](float v) { return std::isfinite(v); });
+}
+
+// The actor's environment state of a checkpoint, checked: sizes, finite values, positive
+// dynamics factors and an episode below its step limit. Throws CheckpointError naming the field.
+actor::QuadrotorActor::EnvironmentState restore_environment(const checkpoint::ActorEnvironmentState& e,
+                                                            const EnvironmentParameters<float>& parameters,
+                                                            const std::string& path) {
+  const auto fail = [&path](const std::string& what) {
+    return CheckpointError("checkpoint " + path + ": the trainer's environment state " + what);
+  };
+  const auto history_values = static_cast<int>(layout::kActionSize) * parameters.action_history_length;
+  if (e.state_size() != static_cast<int>(QuadrotorState<float>::kSize)) throw fail("has a malformed state");
+  if (e.disturbance_size() != 6) throw fail("has a malformed disturbance");
+  if (e.action_history_size() != history_values) throw fail("has a malformed action history");
+  if (e.actor_observation_size() != parameters.actor_observation_size())
+    throw fail("has a malformed actor observation");
+  if (e.dynamics_sample_size() != 0 && e.dynamics_sample_size() != DynamicsSample<float>::kSize)
+    throw fail("has a malformed dynamics sample");
+  if (!all_finite(e.state()) || !all_finite(e.disturbance()) || !all_finite(e.action_history()) ||
+      !all_finite(e.actor_observation()) || !std::isfinite(e.initial_history_action()))
+    throw fail("holds a non-finite value");
+  if (e.step_count() >= parameters.termination.episode_step_limit) throw fail("is past the episode step limit");
+  actor::QuadrotorActor::EnvironmentState s;
+  std::copy(e.state().begin(), e.state().end(), s.state.data());
+  std::copy(e.disturbance().begin(), e.disturbance().begin() + 3, s.disturbance.force_n.begin());
+  std::copy(e.disturbance().begin() + 3, e.disturbance().end(), s.disturbance.torque_nm.begin());
+  if (e.dynamics_sample_size() != 0) {
+    std::array<float, DynamicsSample<float>::kSize> factors;
+    std::copy(e.dynamics_sample().begin(), e.dynamics_sample().end(), factors.begin());
+    for (float f : factors)
+      if (!(f > 0) || !std::isfinite(f)) throw fail("has a non-positive dynamics factor");
+    s.dynamics_sample = DynamicsSample<float>::from_array(factors);
+  }
+  s.action_history.assign(e.action_history().begin(), e.action_history().end());
+  s.step_count = e.step_count();
+  s.episode_id = e.episode_id();
+  s.initial_history_action = e.initial_history_action();
+  s.actor_observation.assign(e.actor_observation().begin(), e.actor_observation().end());
+  s.rng = restore_rng(e.rng());
+  return s;
+}
+
+}  // namespace
 
 Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& path)
     : config_(header.config()),
       seed_(header.trainer().seed()),
       run_id_(header.trainer().run_id()),
       parameters_(environment_parameters<float>(header.config().environment())),
-      env_(parameters_),
       schedule_(UpdateSchedule::from_config(header.config().td3())) {
   if (!header.has_trainer()) throw CheckpointError("checkpoint " + path + " holds no single-process trainer state");
   try {
@@ -87,58 +165,22 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
     throw CheckpointError("checkpoint " + path + " has an invalid config: " + e.what());
   }
   const auto& t = header.trainer();
-  td3_ = std::make_unique<Td3>(config_.td3(), parameters_.actor_observation_size(), layout::kCriticObservationSize,
-                               seed_, static_cast<int>(std::max<std::uint32_t>(t.workers(), 1)));
-  restore_td3(header.td3(), *td3_);
-  replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters_.action_history_length);
-  exploration_std_ = static_cast<float>(config_.td3().exploration_noise_std());
   reuse_critic_batch_ = t.reuse_critic_batch();
   deploy_actor_target_ = t.deploy_actor_target();
-  environment_rng_.set_state(restore_rng(t.environment_rng()));
-  exploration_rng_.set_state(restore_rng(t.exploration_rng()));
+  build(static_cast<int>(std::max<std::uint32_t>(t.workers(), 1)));
+  restore_td3(header.td3(), *td3_);
+  if (t.environments_size() != actor_->environments())
+    throw CheckpointError("checkpoint " + path + " holds " + std::to_string(t.environments_size()) +
+                          " trainer environments, expected " + std::to_string(actor_->environments()));
+  actor::QuadrotorActor::State state;
+  for (const auto& e : t.environments()) state.environments.push_back(restore_environment(e, parameters_, path));
+  state.exploration_rng = restore_rng(t.exploration_rng());
+  state.since_last = restore_statistics(t.statistics_since_record());
+  state.total = restore_statistics(t.statistics_total());
+  actor_->restore_state(state);
   steps_ = t.environment_steps();
   policy_version_ = t.policy_version();
-  episodes_finished_ = t.episodes_finished();
-  episodes_since_record_ = t.episodes_since_record();
-  episode_steps_since_record_ = t.episode_steps_since_record();
   wall_before_s_ = t.wall_s();
-
-  // The episode in progress: its start, then its actions again (the simulator is deterministic).
-  const auto& e = t.episode();
-  const auto n_obs = static_cast<std::size_t>(parameters_.actor_observation_size());
-  if (e.initial_state_size() != static_cast<int>(QuadrotorState<float>::kSize) ||
-      e.state_size() != static_cast<int>(QuadrotorState<float>::kSize) || e.disturbance_size() != 6 ||
-      e.actions_size() % 4 != 0 || e.actor_observation_size() != static_cast<int>(n_obs) ||
-      e.actions_size() / 4 >= static_cast<int>(config_.environment().termination().episode_step_limit()))
-    throw CheckpointError("checkpoint " + path + " has a malformed episode state");
-  episode_id_ = e.episode_id();
-  std::copy(e.initial_state().begin(), e.initial_state().end(), episode_start_.data());
-  Disturbance<float> d;
-  std::copy(e.disturbance().begin(), e.disturbance().begin() + 3, d.force_n.begin());
-  std::copy(e.disturbance().begin() + 3, e.disturbance().end(), d.torque_nm.begin());
-  initial_history_action_ = e.initial_history_action();
-  if (e.dynamics_sample_size() != 0) {
-    if (e.dynamics_sample_size() != DynamicsSample<float>::kSize)
-      throw CheckpointError("checkpoint " + path + " has a malformed episode dynamics sample");
-    std::array<float, DynamicsSample<float>::kSize> factors;
-    std::copy(e.dynamics_sample().begin(), e.dynamics_sample().end(), factors.begin());
-    for (float f : factors)
-      if (!(f > 0) || !std::isfinite(f))
-        throw CheckpointError("checkpoint " + path + " has a non-positive episode dynamics factor");
-    env_.set_dynamics_sample(DynamicsSample<float>::from_array(factors));
-  }
-  env_.reset_to(episode_start_, d, initial_history_action_);
-  episode_actions_.reserve(4 * std::size_t{config_.environment().termination().episode_step_limit()});
-  for (int i = 0; i < e.actions_size(); i += 4) {
-    const std::array<float, 4> a{e.actions(i), e.actions(i + 1), e.actions(i + 2), e.actions(i + 3)};
-    const auto outcome = env_.step(a);
-    if (outcome.done()) throw CheckpointError("checkpoint " + path + ": the stored episode ends before its last step");
-    episode_actions_.insert(episode_actions_.end(), a.begin(), a.end());
-  }
-  if (std::memcmp(env_.state().data(), e.state().data(), sizeof(float) * QuadrotorState<float>::kSize) != 0)
-    throw CheckpointError("checkpoint " + path + ": replaying the stored episode does not reach its stored state");
-  observation_.assign(e.actor_observation().begin(), e.actor_observation().end());
-  next_observation_.resize(n_obs);
   started_at_s_ = now_s();
   record_step_ = steps_;
   record_wall_s_ = wall_s();
@@ -157,83 +199,22 @@ std::unique_ptr<Trainer> Trainer::resume(const std::string& checkpoint_path) {
 
 double Trainer::wall_s() const { return wall_before_s_ + (now_s() - started_at_s_); }
 
-void Trainer::start_episode() {
-  env_.reset(environment_rng_);
-  episode_start_ = env_.state();
-  initial_history_action_ = env_.action_history().at(0)[0];
-  episode_actions_.clear();
-  env_.observe_actor(observation_.data(), environment_rng_);
-}
+std::uint64_t Trainer::episodes_finished() const { return actor_->episodes_finished(); }
 
 void Trainer::step() {
-  env_.observe_critic(critic_observation_.data());
-  std::array<float, 4> action;
-  td3_->act(observation_.data(), action.data());
-  float noise[4];
-  exploration_rng_.fill_normal(noise, 4);
-  for (int i = 0; i < 4; ++i)
-    action[static_cast<std::size_t>(i)] =
-        std::clamp(action[static_cast<std::size_t>(i)] + exploration_std_ * noise[i], -1.0f, 1.0f);
-  const auto outcome = env_.step(action);
-  env_.observe_actor(next_observation_.data(), environment_rng_);
-
-  record_.episode_id = episode_id_;
-  record_.step_in_episode = env_.step_count() - 1;
-  std::copy_n(observation_.begin(), layout::kActorStateSize, record_.actor_state.begin());
-  record_.critic_observation = critic_observation_;
-  record_.action = action;
-  record_.reward = outcome.reward;
-  record_.terminated = outcome.terminated();
-  record_.truncated = outcome.truncated;
-  record_.initial_history_action = initial_history_action_;
-  if (outcome.done()) {
-    std::copy_n(next_observation_.begin(), layout::kActorStateSize, record_.next_actor_state.begin());
-    env_.observe_critic(record_.next_critic_observation.data());
-  }
-  // A rejected step (non-finite state of a diverged episode) is counted by the buffer; the
-  // episode ends with it, since a non-finite state terminates.
-  replay_->add(record_);
-  episode_actions_.insert(episode_actions_.end(), action.begin(), action.end());
+  actor_->update();
+  actor_->step();
   ++steps_;
-
-  // Updates due after this step, critic first (the actor update uses the updated critic). Only
-  // from a buffer that can be sampled: with the paper's warm-up that is always so.
-  if (replay_->sampleable() > 0) {
-    const std::uint64_t critic_due = schedule_.critic_updates_due(steps_);
-    bool critic_updated = false;
-    while (td3_->critic_updates() < critic_due) {
-      td3_->update_critic(*replay_);
-      critic_updated = true;
-    }
-    const std::uint64_t actor_due = schedule_.actor_updates_due(steps_);
-    while (td3_->actor_updates() < actor_due) {
-      // Reusing the batch only within this step keeps a resumed run exact (batches are not
-      // checkpointed).
-      if (reuse_critic_batch_ && critic_updated && td3_->actor_may_reuse_critic_batch())
-        td3_->update_actor_on_critic_batch();
-      else
-        td3_->update_actor(*replay_);
-    }
-  }
-
-  if (outcome.done()) {
-    ++episodes_finished_;
-    ++episodes_since_record_;
-    episode_steps_since_record_ += env_.step_count();
-    ++episode_id_;
-    start_episode();
-  } else {
-    observation_.swap(next_observation_);
-  }
+  run_all_owed_updates(*td3_, *replay_, schedule_, steps_, reuse_critic_batch_);
 }
 
 CurveRecord Trainer::take_curve_record() {
   CurveRecord r;
   r.step = steps_;
   r.wall_s = wall_s();
-  r.episodes = episodes_since_record_;
-  if (episodes_since_record_ > 0)
-    r.mean_episode_steps = static_cast<double>(episode_steps_since_record_) / static_cast<double>(episodes_since_record_);
+  const actor::ActorStatistics episodes = actor_->take_statistics();
+  r.episodes = episodes.episodes;
+  if (episodes.episodes > 0) r.mean_episode_steps = episodes.mean_episode_steps();
   r.critic_updates = td3_->critic_updates();
   r.actor_updates = td3_->actor_updates();
   if (r.critic_updates > 0) {
@@ -245,8 +226,6 @@ CurveRecord Trainer::take_curve_record() {
     r.transitions_per_s = static_cast<double>(steps_ - record_step_) / (r.wall_s - record_wall_s_);
   record_step_ = steps_;
   record_wall_s_ = r.wall_s;
-  episodes_since_record_ = 0;
-  episode_steps_since_record_ = 0;
   return r;
 }
 
@@ -270,29 +249,30 @@ checkpoint::CheckpointHeader Trainer::checkpoint_header() const {
   t->set_run_id(run_id_);
   t->set_environment_steps(steps_);
   t->set_workers(static_cast<std::uint32_t>(td3_->workers()));
-  save_rng(environment_rng_, t->mutable_environment_rng());
-  save_rng(exploration_rng_, t->mutable_exploration_rng());
   t->set_policy_version(policy_version_);
-  t->set_episodes_since_record(episodes_since_record_);
-  t->set_episode_steps_since_record(episode_steps_since_record_);
-  t->set_episodes_finished(episodes_finished_);
   t->set_wall_s(wall_s());
   t->set_reuse_critic_batch(reuse_critic_batch_);
   t->set_deploy_actor_target(deploy_actor_target_);
-  auto* e = t->mutable_episode();
-  e->set_episode_id(episode_id_);
-  assign_floats(e->mutable_initial_state(), episode_start_.data(), episode_start_.data() + QuadrotorState<float>::kSize);
-  const auto& d = env_.disturbance();
-  assign_floats(e->mutable_disturbance(), d.force_n.begin(), d.force_n.end());
-  for (float v : d.torque_nm) e->add_disturbance(v);
-  e->set_initial_history_action(initial_history_action_);
-  if (parameters_.randomization.enabled()) {
-    const auto factors = env_.dynamics_sample().as_array();
-    assign_floats(e->mutable_dynamics_sample(), factors.begin(), factors.end());
+  const auto state = actor_->save_state();
+  for (const auto& s : state.environments) {
+    auto* e = t->add_environments();
+    assign_floats(e->mutable_state(), s.state.data(), s.state.data() + QuadrotorState<float>::kSize);
+    assign_floats(e->mutable_disturbance(), s.disturbance.force_n.begin(), s.disturbance.force_n.end());
+    for (float v : s.disturbance.torque_nm) e->add_disturbance(v);
+    if (parameters_.randomization.enabled()) {
+      const auto factors = s.dynamics_sample.as_array();
+      assign_floats(e->mutable_dynamics_sample(), factors.begin(), factors.end());
+    }
+    assign_floats(e->mutable_action_history(), s.action_history.begin(), s.action_history.end());
+    e->set_step_count(s.step_count);
+    e->set_episode_id(s.episode_id);
+    e->set_initial_history_action(s.initial_history_action);
+    assign_floats(e->mutable_actor_observation(), s.actor_observation.begin(), s.actor_observation.end());
+    save_rng(s.rng, e->mutable_rng());
   }
-  assign_floats(e->mutable_actions(), episode_actions_.begin(), episode_actions_.end());
-  assign_floats(e->mutable_state(), env_.state().data(), env_.state().data() + QuadrotorState<float>::kSize);
-  assign_floats(e->mutable_actor_observation(), observation_.begin(), observation_.end());
+  save_rng(state.exploration_rng, t->mutable_exploration_rng());
+  save_statistics(state.since_last, t->mutable_statistics_since_record());
+  save_statistics(state.total, t->mutable_statistics_total());
   return h;
 }
 

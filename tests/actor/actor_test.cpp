@@ -30,7 +30,7 @@ struct RecordingPolicy {
 
 TEST(QuadrotorActor, RequiresAPolicy) {
   VectorAdder adder;
-  QuadrotorActor actor(parameters(), ActorOptions{}, adder);
+  QuadrotorActor actor(parameters(), ActorOptions{}, &adder);
   EXPECT_FALSE(actor.has_policy());
   EXPECT_THROW(actor.step(), std::logic_error);
 }
@@ -41,7 +41,7 @@ TEST(QuadrotorActor, RecordsMatchWhatThePolicySaw) {
   options.actor_id = 3;
   options.environments = 4;
   options.seed = 9;
-  QuadrotorActor actor(parameters(), options, adder);
+  QuadrotorActor actor(parameters(), options, &adder);
   RecordingPolicy policy;
   actor.set_policy(policy.make(7));
   EXPECT_EQ(actor.policy_version(), 7u);
@@ -93,7 +93,7 @@ TEST(QuadrotorActor, NextStateOfNonFinalStepIsTheNextRecord) {
   VectorAdder adder;
   ActorOptions options;
   options.environments = 1;
-  QuadrotorActor actor(parameters(), options, adder);
+  QuadrotorActor actor(parameters(), options, &adder);
   RecordingPolicy policy;
   actor.set_policy(policy.make(1));
   for (int t = 0; t < 200; ++t) actor.step();
@@ -116,16 +116,15 @@ TEST(QuadrotorActor, SameSeedSameRecordsAndRestoreContinuesExactly) {
   options.environments = 2;
   options.seed = 4;
   RecordingPolicy pa, pb;
-  QuadrotorActor actor_a(parameters(), options, a);
+  QuadrotorActor actor_a(parameters(), options, &a);
   actor_a.set_policy(pa.make(1));
   for (int t = 0; t < 150; ++t) actor_a.step();
   const auto saved = actor_a.save_state();
-  const auto saved_rng = actor_a.exploration_rng().state();
   for (int t = 0; t < 150; ++t) actor_a.step();
 
-  QuadrotorActor actor_b(parameters(), options, b);
+  QuadrotorActor actor_b(parameters(), options, &b);
   actor_b.set_policy(pb.make(1));
-  actor_b.restore_state(saved, saved_rng);
+  actor_b.restore_state(saved);
   for (int t = 0; t < 150; ++t) actor_b.step();
   ASSERT_EQ(b.steps.size(), 300u);
   for (std::size_t k = 0; k < b.steps.size(); ++k) {

@@ -16,7 +16,7 @@ policy::PolicySnapshot snapshot(const std::string& run, std::uint64_t version, s
   return s;
 }
 
-std::string reason_of(const idl::RejectionOr& r) { return r ? r->reason : ""; }
+std::string reason_of(const RejectionOr& r) { return r ? r->reason : ""; }
 
 TEST(PolicyFilter, RoguePolicyOfTheRunNeitherFliesNorLocksTheLearnerOut) {
   PolicyFilter f;

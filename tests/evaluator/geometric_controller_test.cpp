@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "l2f/actor/evaluation.hpp"
 #include "l2f/config.hpp"
 #include "l2f/trajectory.hpp"
 

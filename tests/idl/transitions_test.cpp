@@ -33,7 +33,7 @@ std::vector<StepRecord> extreme_actor_steps(const config::RunConfig& config, int
   options.actor_id = 5;
   options.environments = environments;
   options.seed = seed;
-  actor::QuadrotorActor a(environment_parameters<float>(config.environment()), options, adder);
+  actor::QuadrotorActor a(environment_parameters<float>(config.environment()), options, &adder);
   auto policy = std::make_shared<actor::VersionedPolicy>();
   auto rng = std::make_shared<Rng>(seed + 1);
   auto t = std::make_shared<int>(0);
@@ -53,7 +53,7 @@ std::vector<StepRecord> hovering_actor_steps(const config::RunConfig& config, in
   options.actor_id = 5;
   options.environments = environments;
   options.exploration_noise_std = 0;
-  actor::QuadrotorActor a(environment_parameters<float>(config.environment()), options, adder);
+  actor::QuadrotorActor a(environment_parameters<float>(config.environment()), options, &adder);
   auto policy = std::make_shared<actor::VersionedPolicy>();
   const float hover = 2 * environment_parameters<float>(config.environment()).dynamics.hover_throttle() - 1;
   policy->act = [hover](const Eigen::MatrixXf&, Eigen::MatrixXf& actions) { actions.setConstant(hover); };

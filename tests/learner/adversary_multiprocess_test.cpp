@@ -113,7 +113,7 @@ std::vector<StepRecord> real_steps(const config::RunConfig& config, std::uint32_
   options.actor_id = actor_id;
   options.environments = 2;
   options.first_episode_id = actor::actor_episode_base();
-  actor::QuadrotorActor a(environment_parameters<float>(config.environment()), options, adder);
+  actor::QuadrotorActor a(environment_parameters<float>(config.environment()), options, &adder);
   auto policy = std::make_shared<actor::VersionedPolicy>();
   policy->act = [](const Eigen::MatrixXf&, Eigen::MatrixXf& actions) { actions.setConstant(0.3f); };
   a.set_policy(policy);

@@ -69,7 +69,7 @@ std::vector<IncomingBatch> actor_batches(const std::string& run_id, std::uint64_
   actor::ActorOptions options;
   options.actor_id = actor_id;
   options.seed = actor_id;
-  actor::QuadrotorActor a(environment_parameters<float>(config::EnvironmentConfig{}), options, adder);
+  actor::QuadrotorActor a(environment_parameters<float>(config::EnvironmentConfig{}), options, &adder);
   auto p = std::make_shared<actor::VersionedPolicy>();
   p->version = 1;
   p->act = [](const Eigen::MatrixXf&, Eigen::MatrixXf& actions) { actions.setConstant(0.33f); };
@@ -119,8 +119,8 @@ struct ServiceUnderTest {
 };
 
 // A batch header of actor 3 in run "run-a", environment hash 42.
-idl::TransitionBatchHeader header_of_actor_3() {
-  idl::TransitionBatchHeader h;
+TransitionBatchHeader header_of_actor_3() {
+  TransitionBatchHeader h;
   h.run_id = "run-a";
   h.environment_hash = 42;
   h.actor_id = 3;
@@ -258,7 +258,7 @@ class TwoWritersOfActor3 : public ::testing::Test {
     limits.writer_silence = std::chrono::seconds(1);
     return limits;
   }
-  idl::TransitionBatchHeader second_writer(std::uint64_t age_ms) const {
+  TransitionBatchHeader second_writer(std::uint64_t age_ms) const {
     auto h = first;
     h.actor_incarnation = wall - age_ms * ms;
     h.batch_sequence_number = 0;
@@ -268,7 +268,7 @@ class TwoWritersOfActor3 : public ::testing::Test {
   BatchValidator v{"run-a", 42, one_second_silence()};
   const BatchValidator::Clock::time_point t0 = BatchValidator::Clock::now();
   const std::uint64_t wall = wall_clock_ns();
-  idl::TransitionBatchHeader first = [this] {
+  TransitionBatchHeader first = [this] {
     auto h = header_of_actor_3();
     h.actor_incarnation = wall - 5000 * ms;
     return h;

@@ -61,32 +61,6 @@ ReplayBuffer synthetic_replay(std::size_t steps, Rng& rng) {
   return replay;
 }
 
-TEST(UpdateSchedule, PaperScheduleCountsUpdatesFromWarmUp) {
-  const auto s = UpdateSchedule::from_config(config::Td3Config{});
-  EXPECT_EQ(s.critic_updates_due(14'999), 0u);
-  EXPECT_EQ(s.critic_updates_due(15'000), 1u) << "first critic update at step 15,000";
-  EXPECT_EQ(s.critic_updates_due(15'009), 1u);
-  EXPECT_EQ(s.critic_updates_due(15'010), 2u);
-  EXPECT_EQ(s.actor_updates_due(29'999), 0u);
-  EXPECT_EQ(s.actor_updates_due(30'000), 1u) << "first actor update at step 30,000";
-  EXPECT_EQ(s.actor_updates_due(30'019), 1u);
-  EXPECT_EQ(s.actor_updates_due(30'020), 2u);
-  EXPECT_EQ(s.critic_updates_due(1'000'000), 98'501u) << "(1,000,000 - 15,000) / 10 + 1";
-  EXPECT_EQ(s.actor_updates_due(1'000'000), 48'501u) << "(1,000,000 - 30,000) / 20 + 1";
-  EXPECT_DOUBLE_EQ(s.critic_updates_per_step(), 0.1);
-  EXPECT_DOUBLE_EQ(s.actor_updates_per_step(), 0.05);
-  const UpdateSchedule no_warmup(3, 7, 0, 0);
-  EXPECT_EQ(no_warmup.critic_updates_due(0), 0u);
-  EXPECT_EQ(no_warmup.critic_updates_due(2), 0u);
-  EXPECT_EQ(no_warmup.critic_updates_due(3), 1u);
-  EXPECT_EQ(no_warmup.actor_updates_due(21), 3u);
-  // Any split of the inserted steps into batches reaches the same totals (distributed learner).
-  std::uint64_t done = 0;
-  for (std::uint64_t n = 0; n <= 100'000; n += 64) done = s.critic_updates_due(n);
-  EXPECT_EQ(done, s.critic_updates_due(99'968));
-  EXPECT_THROW(UpdateSchedule(0, 1, 0, 0), std::invalid_argument);
-}
-
 TEST(Td3Targets, TerminalRowsBootstrapNothingTruncatedRowsDoAndTheSmallerCriticIsUsed) {
   Td3 agent(small_config(), kActorObs, kCriticObs, 1, 1);
   Rng rng(2);

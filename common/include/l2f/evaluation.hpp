@@ -1,5 +1,7 @@
 // The evaluation protocol (FACTS.md section 9): a deterministic policy flown from a fixed set of
-// sampled starts, and the statistics every benchmark and bar is stated in. Pure: no I/O.
+// sampled starts, and the statistics every benchmark and bar is stated in. Pure: no I/O. The
+// rollouts themselves are the actor's environment loop (evaluate_policy in
+// l2f/actor/evaluation.hpp).
 #pragma once
 
 #include <array>
@@ -85,17 +87,6 @@ struct EvaluationResult {
 // checked on synthetic paths). Episodes with zero steps count as terminated at step 0.
 EvaluationResult summarize_episodes(const std::vector<EpisodeRecord>& episodes, std::uint32_t episode_step_limit,
                                     bool keep_trajectories);
-
-// Runs the protocol of FACTS section 9 for the training environment `environment`
-// (evaluation_parameters: its dynamics, disturbance and noise; the paper's starts without hover
-// starts; box, velocity and angular-velocity limits only). All episodes run as one batch, in
-// lockstep; finished episodes leave the batch. Throws std::invalid_argument on options.episodes
-// < 1 or a policy that returns the wrong shape.
-EvaluationResult evaluate_policy(const config::EnvironmentConfig& environment, const BatchPolicy& policy,
-                                 const EvaluationOptions& options = {});
-// The same on explicit parameters (used as given: the caller decides starts and limits).
-EvaluationResult evaluate_policy(const EnvironmentParameters<float>& parameters, const BatchPolicy& policy,
-                                 const EvaluationOptions& options = {});
 
 // JSON of the result: every field above by name (final_position_error_m null when missing),
 // trajectories as {"x": [...], "y": [...], "z": [...]} per episode in millimetre resolution

@@ -1,6 +1,9 @@
-// Actors that fly quadrotors and hand their experience to an adder (Acme's Actor / Adder /
-// VariableSource split, STYLE.md). Pure: no DDS here; the DDS adder and variable source live in
-// the actor's process wiring, and tests use the in-process fakes below.
+// The one environment loop of l2f: actors that fly quadrotors, take their policy from a variable
+// source and hand their experience to an adder (Acme's Actor / Adder / VariableSource split,
+// STYLE.md). l2f-actor runs it with the DDS adder and policy source (dds_adapters.hpp), l2f-train
+// with a replay adder and the learner's own actor in process (l2f/learner/trainer.hpp), and the
+// evaluation protocol without adder and exploration (l2f/actor/evaluation.hpp), as Acme's
+// evaluator is an actor without an adder. Pure: no DDS here; tests use the in-process fakes below.
 #pragma once
 
 #include <array>
@@ -12,8 +15,8 @@
 
 #include "l2f/environment.hpp"
 #include "l2f/evaluation.hpp"
-#include "l2f/learner/replay_buffer.hpp"
 #include "l2f/rng.hpp"
+#include "l2f/step_record.hpp"
 
 namespace l2f::actor {
 
@@ -40,22 +43,22 @@ class VariableSource {
   virtual std::shared_ptr<const VersionedPolicy> latest() = 0;
 };
 
-// In-process fakes for tests and the single-process trainer.
+// What the environments of an actor visit, step by step (the observers of Acme's environment
+// loop): the evaluation protocol records positions and terminations through it.
+class EnvironmentObserver {
+ public:
+  virtual ~EnvironmentObserver() = default;
+  // Environment `env` took a step: `environment.state()` is where it went, `outcome` what came
+  // of it. Called before a finished episode restarts.
+  virtual void observe_step(int env, const QuadrotorEnvironment<float>& environment,
+                            const StepOutcome<float>& outcome) = 0;
+};
+
+// In-process fakes for tests.
 class VectorAdder final : public Adder {
  public:
   void add(const learner::StepRecord& step) override { steps.push_back(step); }
   std::vector<learner::StepRecord> steps;
-};
-
-class ReplayAdder final : public Adder {
- public:
-  explicit ReplayAdder(learner::ReplayBuffer& replay) : replay_(replay) {}
-  void add(const learner::StepRecord& step) override { rejected_ += replay_.add(step) ? 0 : 1; }
-  std::uint64_t rejected() const { return rejected_; }
-
- private:
-  learner::ReplayBuffer& replay_;
-  std::uint64_t rejected_ = 0;
 };
 
 class FixedVariableSource final : public VariableSource {
@@ -72,8 +75,23 @@ struct ActorOptions {
   std::uint32_t actor_id = 0;
   int environments = 1;
   std::uint64_t seed = 0;
-  // Gaussian exploration noise on the policy's action, clamped to [-1, 1] (FACTS section 4).
+  // Gaussian exploration noise on the policy's action, clamped to [-1, 1] (FACTS section 4). 0:
+  // the policy's own actions, and no noise is drawn (evaluation).
   float exploration_noise_std = 0.3f;
+  // The random streams (Rng::derived(seed, stream)) of each environment (starts, disturbances,
+  // observation noise) and of the exploration noise. Empty: kDefaultExplorationStream and, per
+  // environment, a stream keyed by (actor id, environment), so that actors with the same seed
+  // never share one. The evaluation protocol and l2f-train name their own (FACTS section 9 starts;
+  // the streams the trainer's recorded runs were made with).
+  std::vector<std::uint64_t> environment_streams;
+  std::uint64_t exploration_stream = kDefaultExplorationStream;
+  static constexpr std::uint64_t kDefaultExplorationStream = 0xE7;
+  // Episodes start from the evaluation protocol's starts (no hover starts, no dynamics
+  // randomization: QuadrotorEnvironment::reset with evaluation = true).
+  bool evaluation_starts = false;
+  // Every environment flies one episode and then leaves the batch (evaluation): the actor is
+  // done() once all have ended.
+  bool single_episode = false;
   // Id of every environment's first episode. The replay buffer needs episode ids that keep
   // rising per (actor, environment), also across a restart of the actor process, so the
   // process starts them from the clock (actor_episode_base()).
@@ -94,24 +112,35 @@ struct ActorStatistics {
   double mean_episode_steps() const { return episodes ? static_cast<double>(episode_steps_sum) / episodes : 0.0; }
 };
 
-// Steps `environments` quadrotors in lockstep with one batched policy call per step.
-// Every environment has its own random stream (Rng::derived(seed, env)), exploration noise
-// another, so runs are reproducible for a given seed and actor id.
+// Steps `environments` quadrotors in lockstep with one batched policy call per step. Every
+// environment has its own random stream and the exploration noise another
+// (ActorOptions::environment_streams), so runs are reproducible for a given seed and actor id.
 class QuadrotorActor {
  public:
-  QuadrotorActor(const EnvironmentParameters<float>& parameters, const ActorOptions& options, Adder& adder);
+  // `adder` (may be null: nothing is stored), `source` (may be null: set_policy() only) and
+  // `observer` (may be null) must outlive the actor.
+  QuadrotorActor(const EnvironmentParameters<float>& parameters, const ActorOptions& options, Adder* adder,
+                 VariableSource* source = nullptr, EnvironmentObserver* observer = nullptr);
 
-  // Swaps in a policy; takes effect at the next step (never mid-step).
+  // Takes the variable source's newest policy (Acme's Actor::update); it acts from the next
+  // step on, never mid-step. Returns true when the policy changed.
+  bool update();
+  // Swaps in a policy directly (as update() does with the source's).
   void set_policy(std::shared_ptr<const VersionedPolicy> policy) { policy_ = std::move(policy); }
   std::uint64_t policy_version() const { return policy_ ? policy_->version : 0; }
   bool has_policy() const { return policy_ != nullptr; }
 
-  // One step of every environment; finished episodes restart at once. Throws
-  // std::logic_error without a policy.
+  // One step of every environment still flying; finished episodes restart at once (or, with
+  // ActorOptions::single_episode, leave the batch). Throws std::logic_error without a policy or
+  // once done(), std::invalid_argument for a policy answering the wrong shape.
   void step();
+  // ActorOptions::single_episode: every environment's episode has ended.
+  bool done() const { return active_.empty(); }
 
   ActorStatistics take_statistics();
+  // Statistics before the last take_statistics() call.
   const ActorStatistics& total_statistics() const { return total_; }
+  std::uint64_t episodes_finished() const { return total_.episodes + since_last_.episodes; }
   int environments() const { return static_cast<int>(envs_.size()); }
   const QuadrotorEnvironment<float>& environment(int i) const { return envs_[static_cast<std::size_t>(i)]; }
 
@@ -119,6 +148,7 @@ class QuadrotorActor {
   struct EnvironmentState {
     QuadrotorState<float> state;
     Disturbance<float> disturbance;
+    DynamicsSample<float> dynamics_sample;
     std::vector<float> action_history;  // H x 4, oldest first
     std::uint32_t step_count = 0;
     std::uint64_t episode_id = 0;
@@ -126,23 +156,36 @@ class QuadrotorActor {
     std::vector<float> actor_observation;  // the noisy observation the next action will see
     Rng::State rng;
   };
-  std::vector<EnvironmentState> save_state() const;
-  void restore_state(const std::vector<EnvironmentState>& state, const Rng::State& exploration_rng);
+  struct State {
+    std::vector<EnvironmentState> environments;
+    Rng::State exploration_rng;
+    // Statistics since the last take_statistics() and before it.
+    ActorStatistics since_last, total;
+  };
+  // Throws std::logic_error with ActorOptions::single_episode (an evaluation is not resumed).
+  State save_state() const;
+  // Throws std::invalid_argument when `state` does not fit this actor's environments.
+  void restore_state(const State& state);
   const Rng& exploration_rng() const { return exploration_rng_; }
 
  private:
-  void start_episode(std::size_t i);
+  void start_episode(std::size_t env, Eigen::Index column);
 
   ActorOptions options_;
-  Adder& adder_;
+  Adder* adder_;
+  VariableSource* source_;
+  EnvironmentObserver* observer_;
   std::shared_ptr<const VersionedPolicy> policy_;
   std::vector<QuadrotorEnvironment<float>> envs_;
   std::vector<Rng> env_rngs_;
   std::vector<std::uint64_t> episode_ids_;
   std::vector<float> initial_history_action_;
   Rng exploration_rng_;
-  Eigen::MatrixXf observations_;  // (obs x N) the noisy observation of each env's current state
-  Eigen::MatrixXf actions_;       // (4 x N)
+  // The environments still flying, in column order of observations_ (all of them unless
+  // single_episode).
+  std::vector<std::size_t> active_;
+  Eigen::MatrixXf observations_;  // (obs x active) the noisy observation of each env's current state
+  Eigen::MatrixXf actions_;       // (4 x active)
   ActorStatistics since_last_, total_;
 };
 

@@ -22,7 +22,7 @@
 #include <optional>
 #include <string>
 
-#include "l2f/idl/rejection.hpp"
+#include "l2f/rejection.hpp"
 #include "policy.pb.h"
 
 namespace l2f::actor {
@@ -39,7 +39,7 @@ class PolicyFilter {
 
   // Empty when `snapshot` (already verified: checksum, sizes, test vector) may be used; it is
   // then the current one. `participant` is empty when unknown.
-  idl::RejectionOr admit(const policy::PolicySnapshot& snapshot, const std::string& participant);
+  RejectionOr admit(const policy::PolicySnapshot& snapshot, const std::string& participant);
   // Forgets every version and step seen (an operator's reset); the pins stay.
   void reset();
 
@@ -50,7 +50,7 @@ class PolicyFilter {
     std::uint64_t version = 0, training_step = 0;
     bool any = false;
   };
-  idl::RejectionOr check_rising(const Last& last, const policy::PolicySnapshot& snapshot) const;
+  RejectionOr check_rising(const Last& last, const policy::PolicySnapshot& snapshot) const;
   std::string run_id_;
   std::string learner_;
   // Per participant (bounded: strangers' entries are not kept).

@@ -25,11 +25,14 @@ class CheckpointError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-inline constexpr std::uint32_t kCheckpointFormatVersion = 2;
+// 3: the single-process trainer keeps its actor's environment state (format 2 kept the episode's
+// start and actions and replayed them on resume).
+inline constexpr std::uint32_t kCheckpointFormatVersion = 3;
 
 // Conversions between the in-memory state and its messages; restore_* throw CheckpointError
 // when the stored shapes differ from the object's.
 void save_rng(const Rng& rng, checkpoint::RngState* out);
+void save_rng(const Rng::State& state, checkpoint::RngState* out);
 Rng::State restore_rng(const checkpoint::RngState& state);
 void save_network(const nn::Mlp<float>& network, checkpoint::Network* out);
 void restore_network(const checkpoint::Network& stored, nn::Mlp<float>& network, const std::string& what);

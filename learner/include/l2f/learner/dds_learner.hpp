@@ -9,6 +9,7 @@
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/sample.hpp"
 #include "l2f/idl/reporter.hpp"
+#include "l2f/idl/transitions.hpp"
 #include "l2f/idl/topics.hpp"
 #include "l2f/learner/service.hpp"
 

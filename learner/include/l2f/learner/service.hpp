@@ -17,7 +17,7 @@
 
 #include "checkpoint.pb.h"
 #include "config.pb.h"
-#include "l2f/idl/transitions.hpp"
+#include "l2f/transition_batch.hpp"
 #include "l2f/learner/rate_limiter.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
@@ -27,7 +27,7 @@
 namespace l2f::learner {
 
 struct IncomingBatch {
-  idl::TransitionBatchHeader header;
+  TransitionBatchHeader header;
   std::vector<StepRecord> steps;
   // The DDS writer the batch came from (a hash of its GUID, stable across rediscovery); 0 unknown.
   std::uint64_t writer = 0;
@@ -133,9 +133,9 @@ class BatchValidator {
   // Empty when accepted; otherwise the reason. `writer` is the sample's writer identity and
   // `written_ns` its source timestamp (0 unknown), `now` and `wall_clock_ns` (ns since the Unix
   // epoch) the learner's clocks.
-  std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer, Clock::time_point now,
+  std::optional<std::string> check(const TransitionBatchHeader& header, std::uint64_t writer, Clock::time_point now,
                                    std::uint64_t wall_clock_ns, std::uint64_t written_ns = 0);
-  std::optional<std::string> check(const idl::TransitionBatchHeader& header, std::uint64_t writer = 0);
+  std::optional<std::string> check(const TransitionBatchHeader& header, std::uint64_t writer = 0);
   // Called once per round of ingest (before its batches are checked).
   void ingest_round(Clock::time_point now);
   // Counts a batch refused before the stream checks (its steps failed check_steps).
@@ -269,10 +269,10 @@ class LearnerService {
   LearnerReporter& reporter_;
   std::unique_ptr<Td3> td3_;
   std::unique_ptr<ReplayBuffer> replay_;
-  IntervalSchedule critic_schedule_, actor_schedule_;
+  UpdateSchedule schedule_;
   SampleToInsertLimiter limiter_;
   BatchValidator validator_;
-  idl::TransitionBounds bounds_;
+  TransitionBounds bounds_;
   RateLimitedLog rejection_log_;
   std::uint64_t inserted_ = 0;
   std::uint64_t rejected_steps_ = 0;

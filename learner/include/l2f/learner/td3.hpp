@@ -17,33 +17,13 @@
 
 #include "config.pb.h"
 #include "l2f/learner/replay_buffer.hpp"
+#include "l2f/learner/update_schedule.hpp"
 #include "l2f/nn/mlp.hpp"
 #include "l2f/nn/optimizer.hpp"
 #include "l2f/nn/parallel.hpp"
 #include "l2f/rng.hpp"
 
 namespace l2f::learner {
-
-// When updates are due, stated per inserted environment step so that a learner fed by many
-// actors keeps the paper's ratio (FACTS section 4): one critic update at every step count k with
-// k >= critic_warmup and k % critic_interval == 0, likewise for the actor. After warm-up that is
-// 1 / critic_interval critic updates per inserted step.
-class UpdateSchedule {
- public:
-  UpdateSchedule(std::uint64_t critic_interval_steps, std::uint64_t actor_interval_steps,
-                 std::uint64_t critic_warmup_steps, std::uint64_t actor_warmup_steps);
-  static UpdateSchedule from_config(const config::Td3Config& td3);
-
-  // Updates due in total once `inserted_steps` environment steps have been inserted.
-  std::uint64_t critic_updates_due(std::uint64_t inserted_steps) const;
-  std::uint64_t actor_updates_due(std::uint64_t inserted_steps) const;
-  double critic_updates_per_step() const { return 1.0 / static_cast<double>(critic_interval_); }
-  double actor_updates_per_step() const { return 1.0 / static_cast<double>(actor_interval_); }
-
- private:
-  static std::uint64_t due(std::uint64_t inserted, std::uint64_t interval, std::uint64_t warmup);
-  std::uint64_t critic_interval_, actor_interval_, critic_warmup_, actor_warmup_;
-};
 
 struct CriticUpdateStats {
   // Mean squared TD error of each critic on the minibatch, before the update.
@@ -93,6 +73,9 @@ class Td3 {
 
   // Deterministic action of the actor for one observation (no exploration noise).
   void act(const float* actor_observation, float* action);
+  // The same for a batch (actor_observation_size x N observations, 4 x N actions): the shape of
+  // l2f::BatchPolicy, for an actor acting with the online network in process.
+  void act(const Matrix& actor_observations, Matrix& actions);
 
   const config::Td3Config& config() const { return config_; }
   int actor_observation_size() const { return actor_.input_size(); }
@@ -145,6 +128,28 @@ class Td3 {
   CriticUpdateStats last_critic_stats_;
   ActorUpdateStats last_actor_stats_;
 };
+
+// What one round of owed updates did.
+struct UpdateRound {
+  bool critic = false, actor = false;
+  CriticUpdateStats critic_stats;
+  ActorUpdateStats actor_stats;
+  bool any() const { return critic || actor; }
+};
+
+// One round of the updates `schedule` owes for `inserted_steps`, the way both learners run them
+// (l2f-train after every environment step, l2f-learner between ingests): one critic update when
+// one is owed, then one actor update when one is owed, so the actor learns from the updated
+// critic. The actor update reuses the critic update's minibatch when the critic just updated and
+// `reuse_critic_batch` and the config allow it (Fujimoto et al.'s TD3: the delayed actor update
+// follows a critic update on its batch); otherwise it samples its own. Nothing while the buffer
+// cannot be sampled.
+UpdateRound run_owed_updates(Td3& td3, const ReplayBuffer& replay, const UpdateSchedule& schedule,
+                             std::uint64_t inserted_steps, bool reuse_critic_batch = true);
+// Rounds of run_owed_updates until nothing is owed (l2f-train after each environment step);
+// returns the rounds run.
+int run_all_owed_updates(Td3& td3, const ReplayBuffer& replay, const UpdateSchedule& schedule,
+                         std::uint64_t inserted_steps, bool reuse_critic_batch = true);
 
 // The learning rate of an update due at environment step `step` (td3.final_learning_rate_fraction
 // and the decay steps; td3.learning_rate throughout by default).

@@ -1,7 +1,8 @@
-// The single-process trainer of l2f-train: one environment, the paper's loop (FACTS.md section
-// 4): act with exploration noise on the noisy actor observation, store the step, run the TD3
-// updates the schedule says are due; learning curve, periodic checkpoints, policy snapshot,
-// exact resume. No DDS.
+// The single-process trainer of l2f-train, the paper's loop (FACTS.md section 4) built from the
+// same parts as the service: the actor l2f-actor runs (one environment, exploration noise on the
+// noisy actor observation), a replay adder into the buffer, and the TD3 updates the one update
+// schedule says are owed after each step (run_owed_updates, as l2f-learner runs them). Learning
+// curve, periodic checkpoints, policy snapshot, exact resume. No DDS.
 #pragma once
 
 #include <cstdint>
@@ -12,11 +13,14 @@
 
 #include "checkpoint.pb.h"
 #include "config.pb.h"
+#include "l2f/actor/actor.hpp"
+#include "l2f/actor/evaluation.hpp"
 #include "l2f/environment.hpp"
-#include "l2f/evaluation.hpp"
 #include "l2f/learner/curve.hpp"
+#include "l2f/learner/replay_adder.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
+#include "l2f/learner/update_schedule.hpp"
 #include "l2f/rng.hpp"
 #include "policy.pb.h"
 
@@ -47,7 +51,7 @@ class Trainer {
   static std::unique_ptr<Trainer> resume(const std::string& checkpoint_path);
   ~Trainer();
 
-  // One environment step and the updates due after it.
+  // One environment step of the actor and the updates owed after it.
   void step();
   // Steps until `total_steps` environment steps are done. Every `curve_interval` steps (the
   // step count a multiple of it) `on_curve` gets a record.
@@ -61,11 +65,12 @@ class Trainer {
   std::uint64_t steps() const { return steps_; }
   // The run identity its snapshots carry.
   const std::string& run_id() const { return run_id_; }
-  std::uint64_t episodes_finished() const { return episodes_finished_; }
+  std::uint64_t episodes_finished() const;
   const config::RunConfig& config() const { return config_; }
   const Td3& td3() const { return *td3_; }
   const ReplayBuffer& replay() const { return *replay_; }
-  const QuadrotorEnvironment<float>& environment() const { return env_; }
+  const QuadrotorEnvironment<float>& environment() const { return actor_->environment(0); }
+  const actor::QuadrotorActor& actor() const { return *actor_; }
   // Training wall time so far, summed over resumes [s].
   double wall_s() const;
 
@@ -83,34 +88,35 @@ class Trainer {
 
  private:
   Trainer(const checkpoint::CheckpointHeader& header, const std::string& path);
-  void start_episode();
+  // The networks, buffer and actor of a run of `config_` and `seed_` (fresh ones).
+  void build(int workers);
+
+  // The actor acts with TD3's online actor as it is at each step (the paper's loop: no policy
+  // lag in process).
+  class OnlineActorSource final : public actor::VariableSource {
+   public:
+    explicit OnlineActorSource(Td3& td3);
+    std::shared_ptr<const actor::VersionedPolicy> latest() override { return policy_; }
+
+   private:
+    std::shared_ptr<const actor::VersionedPolicy> policy_;
+  };
 
   config::RunConfig config_;
   std::uint64_t seed_ = 0;
   std::string run_id_;
   EnvironmentParameters<float> parameters_;
-  QuadrotorEnvironment<float> env_;
   std::unique_ptr<Td3> td3_;
   std::unique_ptr<ReplayBuffer> replay_;
+  std::unique_ptr<ReplayAdder> adder_;
+  std::unique_ptr<OnlineActorSource> source_;
+  std::unique_ptr<actor::QuadrotorActor> actor_;
   UpdateSchedule schedule_;
-  Rng environment_rng_, exploration_rng_;
-  float exploration_std_ = 0;
   bool reuse_critic_batch_ = true;
   bool deploy_actor_target_ = true;
 
-  // The episode in progress: its start, the actions applied, the noisy observation to act on.
-  std::uint64_t episode_id_ = 0;
-  QuadrotorState<float> episode_start_;
-  float initial_history_action_ = 0;
-  std::vector<float> episode_actions_;
-  std::vector<float> observation_, next_observation_;
-  std::array<float, layout::kCriticObservationSize> critic_observation_{};
-  StepRecord record_;
-
   std::uint64_t steps_ = 0;
   std::uint64_t policy_version_ = 0;
-  std::uint64_t episodes_finished_ = 0;
-  std::uint64_t episodes_since_record_ = 0, episode_steps_since_record_ = 0;
   // Where the previous curve record was taken (this process's run only: the rate of a resumed
   // run's first record starts at the resume).
   std::uint64_t record_step_ = 0;
