@@ -171,6 +171,12 @@ void DdsPolicySource::poll() {
   });
 }
 
+std::uint64_t DdsPolicySource::rejected() const {
+  std::uint64_t total = 0;
+  for (const auto& [reason, count] : rejections_) total += count;
+  return total;
+}
+
 std::shared_ptr<const VersionedPolicy> DdsPolicySource::latest() {
   poll();
   return current_;

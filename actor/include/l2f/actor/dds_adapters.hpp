@@ -98,7 +98,10 @@ class DdsPolicySource final : public VariableSource {
                                                          const std::function<void()>& tick = {});
   // Blocks until a sample may have arrived or the timeout passes.
   void wait(std::chrono::milliseconds timeout) const { waitset_.wait(timeout); }
+  // Rejected samples by reason (idl::from_wire's, "observation_size", "verification", and
+  // PolicyFilter's), and their sum.
   const std::map<std::string, std::uint64_t>& rejections() const { return rejections_; }
+  std::uint64_t rejected() const;
   std::uint64_t accepted() const { return accepted_; }
   // Receive time of the newest accepted policy (for latency measurements).
   std::chrono::steady_clock::time_point accepted_at() const { return accepted_at_; }

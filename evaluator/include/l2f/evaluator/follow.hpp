@@ -1,4 +1,4 @@
-// The evaluator's live mode (l2f-evaluator --follow): evaluates new policy versions of a run as
+// The evaluator's live mode (l2f-evaluator follow): evaluates new policy versions of a run as
 // they arrive on the policy topic (at most one evaluation in flight, newest version first, at
 // most one per `every_steps` training steps), publishes each result on the metrics topic and
 // appends it to <run_dir>/evaluations.jsonl; a hover evaluator also keeps the run's best

@@ -1,3 +1,5 @@
+// The live evaluator (l2f/evaluator/follow.hpp) and its command (l2f-evaluator follow,
+// l2f/evaluator/commands.hpp): the evaluator's only DDS code.
 #include "l2f/evaluator/follow.hpp"
 
 #include <fcntl.h>
@@ -11,12 +13,16 @@
 #include <optional>
 
 #include "l2f/actor/dds_adapters.hpp"
+#include "l2f/cli.hpp"
 #include "l2f/config.hpp"
+#include "l2f/evaluator/commands.hpp"
 #include "l2f/evaluator/selection.hpp"
 #include "l2f/idl/policy.hpp"
 #include "l2f/idl/reporter.hpp"
 #include "l2f/idl/topics.hpp"
+#include "l2f/log.hpp"
 #include "l2f/policy.hpp"
+#include "l2f/shutdown.hpp"
 
 namespace l2f::evaluator {
 
@@ -99,8 +105,7 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
       policies.wait(200ms);
       continue;
     }
-    std::uint64_t rejected = 0;
-    for (const auto& [reason, count] : policies.rejections()) rejected += count;
+    const std::uint64_t rejected = policies.rejected();
     const policy::PolicySnapshot snapshot = *newest;
     reporter.heartbeat("evaluating", snapshot.policy_version(), snapshot.training_step(), true);
     nlohmann::json result = run_benchmark(snapshot, benchmark);
@@ -135,6 +140,33 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
   }
   reporter.heartbeat("stopped", evaluated_version, last_evaluated_step, true);
   return evaluations;
+}
+
+int run_follow(const FollowCommand& command) {
+  ShutdownSignal shutdown;
+  std::atomic<bool> stop{false};
+  shutdown.on_request([&stop] { stop = true; });
+  try {
+    setup_logging("evaluator", command.evaluator_id, command.log_level);
+    if (command.run_directory.empty()) throw std::invalid_argument("--follow needs --run-dir");
+    FollowOptions options;
+    options.run_directory = command.run_directory;
+    options.evaluator_id = command.evaluator_id;
+    options.every_steps = command.every_steps;
+    options.keep_best = command.keep_best;
+    options.benchmark.benchmark = command.benchmark;
+    options.benchmark.episodes = command.episodes;
+    options.benchmark.interval_s = command.interval_s;
+    options.benchmark.cycles = command.cycles;
+    options.benchmark.seed = command.validation_seed;
+    const dds::Participant participant(command.domain_id);
+    const auto done = follow(participant, options, stop);
+    spdlog::info("stopped after {} evaluations", done);
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return cli::kRuntimeFailure;
+  }
+  return cli::kSuccess;
 }
 
 }  // namespace l2f::evaluator
