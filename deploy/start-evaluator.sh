@@ -22,5 +22,5 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 [[ -n "$run_dir" ]] || l2f_usage_error "--run-dir is required"
-l2f_start evaluator "$run_dir" l2f_as_role evaluator nice -n "$niceness" "$L2F_BIN/l2f-evaluator" --follow --run-dir "$run_dir" \
+l2f_start evaluator "$run_dir" l2f_as_role evaluator nice -n "$niceness" "$L2F_BIN/l2f-evaluator" follow --run-dir "$run_dir" \
   --every-steps "$every" "${args[@]}"

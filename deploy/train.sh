@@ -127,7 +127,7 @@ l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
 "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null &
 stop_pid=$!
 eval_status=0
-"$L2F_BIN/l2f-evaluator" --finish-run "$run_dir" "${finish_args[@]}" \
+"$L2F_BIN/l2f-evaluator" finish-run "$run_dir" "${finish_args[@]}" \
   >>"$run_dir/logs/final-evaluation.log" 2>&1 || eval_status=$?
 wait "$stop_pid" || true
 (( eval_status == 0 )) || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }

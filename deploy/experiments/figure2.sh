@@ -67,7 +67,7 @@ for variant in constant_reward "$ei_name"; do
   for seed in $(exp_seq "$seeds"); do
     dir="$(exp_run_dir "$variant" "$steps" "$seed")"
     echo "[$variant] hover benchmark of seed $seed ($episodes episodes)"
-    "$L2F_BIN/l2f-evaluator" --policy "$dir/policy.pb" --config "$dir/config.textproto" --benchmark hover \
+    "$L2F_BIN/l2f-evaluator" hover --policy "$dir/policy.pb" --config "$dir/config.textproto" \
       --episodes "$episodes" --seed "$eval_seed" --out "$dir/hover.json" --log-level warn
     files+=("seed$seed=$dir/hover.json")
   done

@@ -5,7 +5,7 @@
 # and writes OUT/{table.md,results.json,seed_study.svg}: survival rate and final position error
 # per run, the runs at survival >= 0.95 and the median final error per worker count and airframe;
 # "paper-reference-rules" flies the paper airframe without observation noise and disturbances, as
-# the reference's own evaluation did (l2f-evaluator --reference-rules), for comparing with it.
+# the reference's own evaluation did (l2f-evaluator hover --reference-rules), for comparing with it.
 # Policies already trained (OUT/runs/w<W>/steps<N>/seed<S>/policy.pb) are reused.
 set -euo pipefail
 # shellcheck source=deploy/experiments/lib.sh
@@ -68,15 +68,15 @@ for w in $workers; do
     for airframe in $airframes; do
       name="${airframe%%=*}" file="${airframe#*=}"
       if [[ ! -f "$dir/eval-$name.json" ]]; then
-        "$L2F_BIN/l2f-evaluator" --policy "$dir/policy.pb" --config "$dir/config.textproto" --airframe "$file" \
-          --benchmark hover --episodes "$episodes" --seed 0 --no-trajectories --out "$dir/eval-$name.json" --log-level warn
+        "$L2F_BIN/l2f-evaluator" hover --policy "$dir/policy.pb" --config "$dir/config.textproto" --airframe "$file" \
+          --episodes "$episodes" --seed 0 --no-trajectories --out "$dir/eval-$name.json" --log-level warn
       fi
       entries+=("$w:$seed:$name:$dir/eval-$name.json")
     done
     # The paper airframe again by the rules of the reference's own evaluation program (no
     # observation noise, no disturbances), the rules its published figures were measured by.
     if [[ ! -f "$dir/eval-paper-reference-rules.json" ]]; then
-      "$L2F_BIN/l2f-evaluator" --policy "$dir/policy.pb" --config "$dir/config.textproto" --benchmark hover \
+      "$L2F_BIN/l2f-evaluator" hover --policy "$dir/policy.pb" --config "$dir/config.textproto" \
         --episodes "$episodes" --seed 0 --no-trajectories --reference-rules --out "$dir/eval-paper-reference-rules.json" \
         --log-level warn
     fi

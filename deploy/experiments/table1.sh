@@ -61,7 +61,7 @@ for seed in $(exp_seq "$seeds"); do
   for case_ in slow normal; do
     interval=15; [[ "$case_" == normal ]] && interval=5.5
     echo "[$variant] seed $seed: figure eight at $interval s per cycle"
-    "$L2F_BIN/l2f-evaluator" --policy "$dir/policy.pb" --config "$dir/config.textproto" --benchmark tracking \
+    "$L2F_BIN/l2f-evaluator" tracking --policy "$dir/policy.pb" --config "$dir/config.textproto" \
       --interval-s "$interval" --cycles "$cycles" --seed "$eval_seed" --out "$dir/tracking_$case_.json" --log-level warn
   done
   slow+=("seed$seed=$dir/tracking_slow.json")
@@ -72,7 +72,7 @@ mkdir -p "$baseline"
 for case_ in slow normal; do
   interval=15; [[ "$case_" == normal ]] && interval=5.5
   echo "[baseline] geometric controller at $interval s per cycle"
-  "$L2F_BIN/l2f-evaluator" --controller geometric --config "$config" --benchmark tracking --interval-s "$interval" \
+  "$L2F_BIN/l2f-evaluator" tracking --controller geometric --config "$config" --interval-s "$interval" \
     --cycles "$cycles" --seed "$eval_seed" --out "$baseline/tracking_$case_.json" --log-level warn
 done
 

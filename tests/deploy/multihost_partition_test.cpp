@@ -269,7 +269,7 @@ TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePoli
   // 2. A late evaluator on the actor's side gets the current policy at once.
   const double current = seen.metric("learner/0", "policy_version");
   ASSERT_GT(current, 0);
-  test::ChildProcess evaluator(hosts.in(false, {test::binary("l2f-evaluator"), "--follow", "--run-dir", run_dir,
+  test::ChildProcess evaluator(hosts.in(false, {test::binary("l2f-evaluator"), "follow", "--run-dir", run_dir,
                                                 "--every-steps", "1000000", "--episodes", "4", "--domain-id", domain}),
                                dir + "/evaluator.log", hosts.environment(false));
   EXPECT_TRUE(seen.wait_for([&] { return seen.status_policy_version("evaluator/0") >= current; }, 60s))

@@ -106,7 +106,7 @@ TEST_F(Security, PolicyWritersWithoutValidCredentialsReachNoSubscriber) {
                              dir + "/learner.log", as("learner"));
   test::ChildProcess actor({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
                            dir + "/actor.log", as("actor"));
-  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "4000",
+  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "follow", "--run-dir", run_dir, "--every-steps", "4000",
                                 "--episodes", "4", "--domain-id", domain},
                                dir + "/evaluator.log", as("evaluator"));
   ASSERT_TRUE(listener.wait_for([&] { return listener.status_policy_version("actor", "0") > 1; }, 120s))

@@ -46,17 +46,18 @@ class Apps : public ::testing::Test {
 };
 
 TEST_F(Apps, BenchmarksAndReportsWriteParsableFilesWithTheFields) {
-  const std::string eval = bin("l2f-evaluator") + " --controller geometric --log-level warn";
+  const std::string eval = bin("l2f-evaluator");
+  const std::string flown = " --controller geometric --log-level warn";
   for (int seed = 0; seed < 2; ++seed) {
     const auto d = dir_ / ("seed" + std::to_string(seed));
     fs::create_directories(d);
-    ASSERT_EQ(run(eval + " --benchmark hover --episodes 5 --seed " + std::to_string(seed) + " --out " +
+    ASSERT_EQ(run(eval + " hover" + flown + " --episodes 5 --seed " + std::to_string(seed) + " --out " +
                   (d / "hover.json").string()),
               0)
         << log();
-    ASSERT_EQ(run(eval + " --benchmark tracking --interval-s 15 --cycles 1 --out " + (d / "slow.json").string()), 0)
+    ASSERT_EQ(run(eval + " tracking" + flown + " --interval-s 15 --cycles 1 --out " + (d / "slow.json").string()), 0)
         << log();
-    ASSERT_EQ(run(eval + " --benchmark tracking --interval-s 5.5 --cycles 1 --out " + (d / "normal.json").string()),
+    ASSERT_EQ(run(eval + " tracking" + flown + " --interval-s 5.5 --cycles 1 --out " + (d / "normal.json").string()),
               0)
         << log();
   }
@@ -110,7 +111,7 @@ TEST_F(Apps, BenchmarksAndReportsWriteParsableFilesWithTheFields) {
 // --airframe replaces the config's dynamics: the geometric controller (built for the airframe
 // it flies) meets another vehicle on the same starts, and the result says which file it flew.
 TEST_F(Apps, AirframeFileChangesTheVehicleFlown) {
-  const std::string eval = bin("l2f-evaluator") + " --controller geometric --log-level warn --benchmark hover --episodes 5";
+  const std::string eval = bin("l2f-evaluator") + " hover --controller geometric --log-level warn --episodes 5";
   ASSERT_EQ(run(eval + " --out " + (dir_ / "paper.json").string()), 0) << log();
   const std::string heavy = std::string(L2F_SOURCE_DIR) + "/deploy/airframes/crazyflie-heavy.textproto";
   ASSERT_EQ(run(eval + " --airframe " + heavy + " --out " + (dir_ / "heavy.json").string()), 0) << log();
@@ -156,15 +157,16 @@ TEST_F(Apps, TrainerKeepsTheBestValidatedPolicyAndDeliversIt) {
 }
 
 TEST_F(Apps, BadInputEndsWithAClearError) {
-  EXPECT_EQ(run(bin("l2f-evaluator") + " --policy " + (dir_ / "missing.pb").string()), 1);
+  EXPECT_EQ(run(bin("l2f-evaluator") + " hover --policy " + (dir_ / "missing.pb").string()), 1);
   EXPECT_NE(log().find("cannot open policy snapshot"), std::string::npos) << log();
   {
     std::ofstream out(dir_ / "bad.pb");
     out << "\xff\xff\xff\xff not a snapshot";
   }
-  EXPECT_EQ(run(bin("l2f-evaluator") + " --policy " + (dir_ / "bad.pb").string()), 1);
+  EXPECT_EQ(run(bin("l2f-evaluator") + " hover --policy " + (dir_ / "bad.pb").string()), 1);
   EXPECT_NE(log().find("is not a valid PolicySnapshot"), std::string::npos) << log();
-  EXPECT_NE(run(bin("l2f-evaluator") + " --controller geometric --benchmark circle"), 0);
+  EXPECT_EQ(run(bin("l2f-evaluator") + " hover --controller circle"), 2);
+  EXPECT_NE(log().find("circle"), std::string::npos) << log();
   {
     std::ofstream out(dir_ / "broken.json");
     out << "{\"survival_rate\": ";
@@ -182,10 +184,10 @@ TEST_F(Apps, BadInputEndsWithAClearError) {
             1);
   EXPECT_NE(log().find("has no field"), std::string::npos) << log();
   // The test starts must never choose the policy they test.
-  EXPECT_EQ(run(bin("l2f-evaluator") + " --finish-run " + dir_.string() + " --seed 3 --validation-seed 3"), 2);
+  EXPECT_EQ(run(bin("l2f-evaluator") + " finish-run " + dir_.string() + " --seed 3 --validation-seed 3"), 2);
   EXPECT_NE(log().find("--validation-seed must differ from --seed"), std::string::npos) << log();
   // A directory that is not a run: the error names the missing file.
-  EXPECT_EQ(run(bin("l2f-evaluator") + " --finish-run " + (dir_ / "no-run").string()), 1);
+  EXPECT_EQ(run(bin("l2f-evaluator") + " finish-run " + (dir_ / "no-run").string()), 1);
   EXPECT_NE(log().find("config.textproto"), std::string::npos) << log();
 }
 

@@ -158,7 +158,7 @@ TEST(Adversary, RejectedByReasonTrainingGoesOnAndNobodyIsLockedOut) {
       dir + "/learner.log");
   test::ChildProcess actor({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
                            dir + "/actor.log");
-  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "2000",
+  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "follow", "--run-dir", run_dir, "--every-steps", "2000",
                                 "--episodes", "4", "--domain-id", domain},
                                dir + "/evaluator.log");
   Adversary adversary(kDomain);

@@ -60,11 +60,11 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
                             dir + "/actor0.log");
   test::ChildProcess actor1({test::binary("l2f-actor"), "--actor-id", "1", "--envs", "2", "--seed", "2", "--domain-id", domain},
                             dir + "/actor1.log");
-  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "--follow", "--run-dir", run_dir, "--every-steps", "4000",
+  test::ChildProcess evaluator({test::binary("l2f-evaluator"), "follow", "--run-dir", run_dir, "--every-steps", "4000",
                                 "--episodes", "8", "--domain-id", domain},
                                dir + "/evaluator.log");
   // A second evaluator flies the figure eight live on the same run (FACTS section 5).
-  test::ChildProcess tracker({test::binary("l2f-evaluator"), "--follow", "--evaluator-id", "1", "--run-dir", run_dir,
+  test::ChildProcess tracker({test::binary("l2f-evaluator"), "follow", "--evaluator-id", "1", "--run-dir", run_dir,
                               "--every-steps", "4000", "--benchmark", "tracking", "--interval-s", "5.5", "--cycles",
                               "1", "--domain-id", domain},
                              dir + "/tracker.log");

@@ -1,0 +1,91 @@
+// DdsPolicySource, the one policy reader of the actors and the live evaluator, on a real DDS
+// domain: the learner of the run it follows publishes good and bad snapshots, a stranger
+// publishes the run's policy with a version far ahead. Every bad one is refused under its reason
+// (a wire check, the observation size, the checksum, a foreign run, an old version, training
+// steps going back, a writer that is not the learner) and counted; none is handed out, and the
+// learner's next policy still is.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <map>
+#include <string>
+
+#include "../support/dds_policy_writer.hpp"
+#include "../support/test_policy.hpp"
+#include "l2f/actor/dds_adapters.hpp"
+#include "l2f/config.hpp"
+#include "l2f/learner/dds_learner.hpp"
+
+namespace l2f {
+namespace {
+
+using namespace std::chrono_literals;
+// This test's own DDS domain (every test has one, so ctest -j runs never meet).
+constexpr int kDomain = 131;
+
+TEST(DdsPolicySource, RefusesEachBadSnapshotByReasonAndStillTakesTheLearners) {
+  const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
+  const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
+  const dds::Participant learner(kDomain), stranger(kDomain), follower(kDomain);
+  const learner::RunConfigPublisher run_config(learner, "run-a", config);
+  test::DdsPolicyWriter learner_policies(learner), stranger_policies(stranger);
+
+  std::atomic<bool> stop{false};
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  const auto run = actor::wait_for_run_configuration(follower, stop, [&] {
+    if (std::chrono::steady_clock::now() > deadline) stop = true;
+  });
+  ASSERT_TRUE(run) << "no run configuration within 20 s";
+  actor::DdsPolicySource source(follower, observation_size);
+  source.follow_run(*run);
+  ASSERT_TRUE(learner_policies.wait_for_readers(1, 20s));
+  ASSERT_TRUE(stranger_policies.wait_for_readers(1, 20s));
+
+  // The topic keeps one sample: each is sent after the previous one was judged.
+  auto until = [&](const std::function<bool()>& done) {
+    const auto limit = std::chrono::steady_clock::now() + 20s;
+    while (!done() && std::chrono::steady_clock::now() < limit) {
+      (void)source.latest();
+      source.wait(50ms);
+    }
+    return done();
+  };
+  std::map<std::string, std::uint64_t> expected;
+  auto refused = [&](const std::string& reason, test::DdsPolicyWriter& writer, const policy::PolicySnapshot& snapshot,
+                     const std::function<void(l2f_msg_dds__PolicySnapshot_&)>& corrupt = {}) {
+    ++expected[reason];
+    writer.publish(snapshot, corrupt);
+    EXPECT_TRUE(until([&] { return source.rejections() == expected; }))
+        << reason << ": rejections " << ::testing::PrintToString(source.rejections());
+  };
+
+  learner_policies.publish(test::small_snapshot(config, "run-a", 1, 100));
+  ASSERT_TRUE(until([&] { return source.accepted() == 1; })) << ::testing::PrintToString(source.rejections());
+  ASSERT_EQ(source.latest_snapshot()->policy_version(), 1u);
+
+  refused("weights_size", learner_policies, test::small_snapshot(config, "run-a", 2, 200),
+          [](l2f_msg_dds__PolicySnapshot_& wire) { wire.weights._length -= 1; });
+  refused("observation_size", learner_policies, test::small_snapshot(config, "run-a", 2, 200, observation_size + 4));
+  auto tampered = test::small_snapshot(config, "run-a", 2, 200);
+  tampered.mutable_layers(0)->set_weights(0, tampered.layers(0).weights(0) + 0.5f);
+  refused("verification", learner_policies, tampered);
+  refused("foreign_run", learner_policies, test::small_snapshot(config, "run-b", 2, 200));
+  refused("stale_version", learner_policies, test::small_snapshot(config, "run-a", 1, 200));
+  refused("training_step_backwards", learner_policies, test::small_snapshot(config, "run-a", 2, 50));
+  refused("not_from_learner", stranger_policies, test::small_snapshot(config, "run-a", 1'000'000'000, 5'000'000));
+
+  EXPECT_EQ(source.rejected(), 7u);
+  EXPECT_EQ(source.accepted(), 1u);
+  EXPECT_EQ(source.latest_snapshot()->policy_version(), 1u) << "a refused snapshot was handed out";
+
+  learner_policies.publish(test::small_snapshot(config, "run-a", 2, 200));
+  EXPECT_TRUE(until([&] { return source.accepted() == 2; })) << ::testing::PrintToString(source.rejections());
+  EXPECT_EQ(source.latest_snapshot()->policy_version(), 2u) << "the learner was locked out";
+  EXPECT_EQ(source.latest()->version, 2u);
+  EXPECT_EQ(source.rejected(), 7u);
+}
+
+}  // namespace
+}  // namespace l2f

@@ -1,0 +1,37 @@
+// A small policy snapshot that verifies, for the environment of a run configuration: what the
+// tests of policy followers (DdsPolicySource, the live evaluator) and of l2f-evaluator fly. Its
+// network is random (seeded), so it survives nothing in particular; what matters is that it is
+// a snapshot the learner could have sent.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "config.pb.h"
+#include "l2f/config.hpp"
+#include "l2f/environment.hpp"
+#include "l2f/nn/mlp.hpp"
+#include "l2f/policy.hpp"
+#include "l2f/rng.hpp"
+
+namespace l2f::test {
+
+// `observation_size` 0: the one the run's environment gives (another size cannot fly there).
+inline policy::PolicySnapshot small_snapshot(const config::RunConfig& config, const std::string& run_id,
+                                             std::uint64_t version, std::uint64_t training_step,
+                                             int observation_size = 0) {
+  const int inputs =
+      observation_size > 0 ? observation_size : environment_parameters<float>(config.environment()).actor_observation_size();
+  nn::Mlp<float> actor(inputs, {{16, nn::Activation::kTanh}, {4, nn::Activation::kTanh}});
+  Rng rng(version);
+  actor.initialize(rng);
+  policy::SnapshotInfo info;
+  info.run_id = run_id;
+  info.policy_version = version;
+  info.training_step = training_step;
+  info.environment_hash = config::environment_hash(config.environment());
+  info.action_history_length = static_cast<std::uint32_t>(config.environment().action_history_length());
+  return policy::build_snapshot(actor, info);
+}
+
+}  // namespace l2f::test
