@@ -89,8 +89,9 @@ void add_output_options(CLI::App& app, FlownCommand& command) {
 
 // Shell words: a path with a space or a quote stays one word when the line is pasted.
 std::string word(const std::string& text) {
-  const bool plain = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || std::string_view("_./:=@%+,-").find(c) != std::string_view::npos;
+  constexpr std::string_view kPlain = "_./:=@%+,-";
+  const bool plain = !text.empty() && std::all_of(text.begin(), text.end(), [&](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || kPlain.find(c) != std::string_view::npos;
   });
   if (plain) return text;
   std::string quoted = "'";

@@ -20,8 +20,8 @@ namespace l2f::test {
 inline policy::PolicySnapshot small_snapshot(const config::RunConfig& config, const std::string& run_id,
                                              std::uint64_t version, std::uint64_t training_step,
                                              int observation_size = 0) {
-  const int inputs =
-      observation_size > 0 ? observation_size : environment_parameters<float>(config.environment()).actor_observation_size();
+  const int run_size = environment_parameters<float>(config.environment()).actor_observation_size();
+  const int inputs = observation_size > 0 ? observation_size : run_size;
   nn::Mlp<float> actor(inputs, {{16, nn::Activation::kTanh}, {4, nn::Activation::kTanh}});
   Rng rng(version);
   actor.initialize(rng);

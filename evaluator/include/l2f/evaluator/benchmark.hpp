@@ -1,6 +1,7 @@
 // The evaluator's benchmarks on one policy (issue 5): hover rollouts by the evaluation protocol
 // (FACTS.md section 9) and the figure-eight tracking of FACTS section 5. One entry point,
-// run_benchmark(), so that the command line and the live --follow mode produce the same JSON.
+// run_benchmark(), so that the one-policy subcommands and the live evaluator (follow) produce
+// the same JSON.
 #pragma once
 
 #include <cstdint>
