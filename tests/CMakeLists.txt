@@ -17,7 +17,7 @@ function(l2f_add_test source)
   get_filename_component(name ${source} NAME_WE)
   set(target ${folder}_${name})
   add_executable(${target} ${source})
-  target_link_libraries(${target} PRIVATE l2f::common l2f::idl l2f::learner l2f::actor l2f::evaluator
+  target_link_libraries(${target} PRIVATE l2f::common l2f::idl l2f::learner l2f::actor l2f::evaluator l2f::monitor
                         GTest::gtest GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     L2F_TEST_DATA_DIR="${L2F_TEST_DATA_DIR}"

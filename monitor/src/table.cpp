@@ -1,14 +1,12 @@
-#include "l2f/learner/monitor.hpp"
+// The monitor's table (monitor/include/l2f/monitor/table.hpp).
+#include "l2f/monitor/table.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cerrno>
-#include <cstring>
 #include <sstream>
-#include <stdexcept>
 
-namespace l2f::learner {
+namespace l2f::monitor {
 namespace {
 
 int role_rank(const std::string& role) {
@@ -38,21 +36,21 @@ std::string format_value(const std::map<std::string, double>& m, const std::stri
 
 }  // namespace
 
-void ProcessTable::on_status(const idl::Status& status, double now_s) {
-  auto& row = rows_[key(status.role, status.id)];
-  row.role = status.role;
-  row.id = status.id;
-  row.state = status.state;
-  row.host = status.host;
-  row.process_id = status.process_id;
-  row.policy_version = status.policy_version;
-  row.step = status.step;
-  row.heartbeat_period_s = status.heartbeat_period_s;
+void ProcessTable::on_heartbeat(const Heartbeat& heartbeat, double now_s) {
+  auto& row = rows_[key(heartbeat.role, heartbeat.id)];
+  row.role = heartbeat.role;
+  row.id = heartbeat.id;
+  row.state = heartbeat.state;
+  row.host = heartbeat.host;
+  row.process_id = heartbeat.process_id;
+  row.policy_version = heartbeat.policy_version;
+  row.step = heartbeat.step;
+  row.heartbeat_period_s = heartbeat.heartbeat_period_s;
   row.last_heartbeat_s = now_s;
   row.lost = false;
 }
 
-void ProcessTable::on_metrics(const idl::Metrics& metrics, double now_s) {
+void ProcessTable::on_metrics(const MetricsSample& metrics, double now_s) {
   auto& row = rows_[key(metrics.source_role, metrics.source_id)];
   if (row.role.empty()) {
     row.role = metrics.source_role;
@@ -145,18 +143,22 @@ nlohmann::json ProcessTable::to_json(double now_s) const {
   return {{"time_s", now_s}, {"processes", processes}, {"last_evaluation", evaluation}};
 }
 
-nlohmann::json to_json(const idl::Status& s) {
+nlohmann::json to_json(const Heartbeat& s) {
   return {{"topic", "status"},       {"role", s.role},   {"id", s.id},
           {"state", s.state},        {"step", s.step},   {"policy_version", s.policy_version},
           {"time_s", s.time_s},      {"host", s.host},   {"process_id", s.process_id},
           {"heartbeat_period_s", s.heartbeat_period_s}};
 }
 
-nlohmann::json to_json(const idl::Metrics& m) {
+nlohmann::json to_json(const MetricsSample& m) {
   nlohmann::json values = nlohmann::json::object();
   for (const auto& [name, value] : m.values) values[name] = number_or_null(value);
   return {{"topic", "metrics"}, {"role", m.source_role}, {"id", m.source_id},
           {"time_s", m.time_s},  {"step", m.training_step}, {"values", values}};
+}
+
+nlohmann::json lost_json(const ProcessRow& row, double now_s) {
+  return {{"topic", "lost"}, {"role", row.role}, {"id", row.id}, {"time_s", now_s}};
 }
 
 namespace {
@@ -170,8 +172,8 @@ std::uint64_t count_of(double v) { return std::isfinite(v) && v > 0 ? static_cas
 
 }  // namespace
 
-Progress service_progress(const ProcessTable& table) {
-  Progress p;
+learner::Progress service_progress(const ProcessTable& table) {
+  learner::Progress p;
   p.validation_survival_rate = value_or_nan(table.last_evaluation(), "survival_rate");
   const auto rows = table.rows();
   const auto learner = std::find_if(rows.begin(), rows.end(), [](const ProcessRow& r) { return r.role == "learner"; });
@@ -189,9 +191,9 @@ Progress service_progress(const ProcessTable& table) {
   return p;
 }
 
-CurveRecord curve_record(const idl::Metrics& m, const ProcessTable& table) {
+learner::CurveRecord curve_record(const MetricsSample& m, const ProcessTable& table) {
   std::map<std::string, double> v(m.values.begin(), m.values.end());
-  CurveRecord r;
+  learner::CurveRecord r;
   r.step = count_of(value_or_nan(v, "steps_ingested"));
   if (r.step == 0) r.step = m.training_step;
   r.wall_s = value_or_nan(v, "wall_s");
@@ -207,31 +209,4 @@ CurveRecord curve_record(const idl::Metrics& m, const ProcessTable& table) {
   return r;
 }
 
-namespace {
-
-std::ofstream open_append(const std::string& path) {
-  std::ofstream out(path, std::ios::app);
-  if (!out) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
-  return out;
-}
-
-}  // namespace
-
-RunRecorder::RunRecorder(const std::string& directory)
-    : metrics_(open_append(directory + "/metrics.jsonl")),
-      status_(open_append(directory + "/status.jsonl")),
-      curve_(directory, true) {}
-
-void RunRecorder::on_status(const idl::Status& status) { status_ << to_json(status).dump() << '\n' << std::flush; }
-
-void RunRecorder::on_lost(const ProcessRow& row, double now_s) {
-  status_ << nlohmann::json{{"topic", "lost"}, {"role", row.role}, {"id", row.id}, {"time_s", now_s}}.dump() << '\n'
-          << std::flush;
-}
-
-void RunRecorder::on_metrics(const idl::Metrics& metrics, const ProcessTable& table) {
-  metrics_ << to_json(metrics).dump() << '\n' << std::flush;
-  if (metrics.source_role == "learner") curve_.write(curve_record(metrics, table));
-}
-
-}  // namespace l2f::learner
+}  // namespace l2f::monitor

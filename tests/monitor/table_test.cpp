@@ -1,13 +1,13 @@
 // The monitor's table: rows from heartbeats and metrics, lost processes, last evaluation.
-#include "l2f/learner/monitor.hpp"
+#include "l2f/monitor/table.hpp"
 
 #include <gtest/gtest.h>
 
-namespace l2f::learner {
+namespace l2f::monitor {
 namespace {
 
-idl::Status status(const std::string& role, const std::string& id, std::uint64_t step) {
-  idl::Status s;
+Heartbeat heartbeat(const std::string& role, const std::string& id, std::uint64_t step) {
+  Heartbeat s;
   s.role = role;
   s.id = id;
   s.state = "running";
@@ -20,10 +20,10 @@ idl::Status status(const std::string& role, const std::string& id, std::uint64_t
 
 TEST(ProcessTable, OrdersRowsAndMarksSilentProcessesLost) {
   ProcessTable table(3);
-  table.on_status(status("actor", "10", 5), 100.0);
-  table.on_status(status("actor", "2", 7), 100.0);
-  table.on_status(status("learner", "0", 9), 100.0);
-  table.on_status(status("evaluator", "0", 1), 100.0);
+  table.on_heartbeat(heartbeat("actor", "10", 5), 100.0);
+  table.on_heartbeat(heartbeat("actor", "2", 7), 100.0);
+  table.on_heartbeat(heartbeat("learner", "0", 9), 100.0);
+  table.on_heartbeat(heartbeat("evaluator", "0", 1), 100.0);
   auto rows = table.rows();
   ASSERT_EQ(rows.size(), 4u);
   EXPECT_EQ(rows[0].role, "learner");
@@ -32,14 +32,14 @@ TEST(ProcessTable, OrdersRowsAndMarksSilentProcessesLost) {
   EXPECT_EQ(rows[3].role, "evaluator");
 
   EXPECT_TRUE(table.refresh(101.4).empty()) << "1.4 s < 3 periods of 0.5 s";
-  table.on_status(status("learner", "0", 10), 101.4);
+  table.on_heartbeat(heartbeat("learner", "0", 10), 101.4);
   const auto lost = table.refresh(101.6);
   ASSERT_EQ(lost.size(), 3u) << "every process but the learner missed 3 heartbeats";
   EXPECT_TRUE(table.refresh(101.7).empty()) << "a lost process is reported once";
   for (const auto& row : table.rows()) EXPECT_EQ(row.lost, row.role != "learner") << row.role << " " << row.id;
   EXPECT_NE(table.render(101.7).find("LOST"), std::string::npos);
   // A heartbeat brings it back.
-  table.on_status(status("actor", "2", 8), 102.0);
+  table.on_heartbeat(heartbeat("actor", "2", 8), 102.0);
   for (const auto& row : table.rows()) {
     if (row.role == "actor" && row.id == "2") {
       EXPECT_FALSE(row.lost);
@@ -49,14 +49,14 @@ TEST(ProcessTable, OrdersRowsAndMarksSilentProcessesLost) {
 
 TEST(ProcessTable, KeepsNewestMetricsAndLastEvaluation) {
   ProcessTable table;
-  idl::Metrics m;
+  MetricsSample m;
   m.source_role = "learner";
   m.source_id = "0";
   m.values = {{"transitions_per_s", 1234.0}, {"critic_loss", 0.5}};
   table.on_metrics(m, 10);
   m.values = {{"transitions_per_s", 2000.0}};
   table.on_metrics(m, 11);
-  idl::Metrics e;
+  MetricsSample e;
   e.source_role = "evaluator";
   e.source_id = "0";
   e.training_step = 50000;
@@ -82,23 +82,23 @@ TEST(ProcessTable, KeepsNewestMetricsAndLastEvaluation) {
 TEST(ServiceProgress, FromLearnerMetricsAndTheNewestEvaluation) {
   ProcessTable table;
   EXPECT_EQ(service_progress(table).state, "waiting for the learner");
-  auto learner = status("learner", "0", 200'000);
+  auto learner = heartbeat("learner", "0", 200'000);
   learner.state = "training";
   learner.policy_version = 17;
-  table.on_status(learner, 1);
-  idl::Metrics m;
+  table.on_heartbeat(learner, 1);
+  MetricsSample m;
   m.source_role = "learner";
   m.source_id = "0";
   m.training_step = 200'000;
   m.values = {{"steps_ingested", 200'000.0}, {"total_steps", 1'000'000.0}, {"transitions_per_s", 4000.0},
               {"wall_s", 50.0}};
   table.on_metrics(m, 1);
-  idl::Metrics e;
+  MetricsSample e;
   e.source_role = "evaluator";
   e.source_id = "0";
   e.values = {{"survival_rate", 0.75}};
   table.on_metrics(e, 1);
-  const Progress p = service_progress(table);
+  const learner::Progress p = service_progress(table);
   EXPECT_EQ(p.state, "training");
   EXPECT_EQ(p.step, 200'000u);
   EXPECT_EQ(p.total_steps, 1'000'000u);
@@ -106,18 +106,18 @@ TEST(ServiceProgress, FromLearnerMetricsAndTheNewestEvaluation) {
   EXPECT_DOUBLE_EQ(p.elapsed_s, 50.0);
   EXPECT_DOUBLE_EQ(p.policy_version, 17.0);
   EXPECT_DOUBLE_EQ(p.validation_survival_rate, 0.75);
-  EXPECT_NE(format_progress(p).find("ETA 3:20"), std::string::npos) << format_progress(p);
+  EXPECT_NE(learner::format_progress(p).find("ETA 3:20"), std::string::npos) << learner::format_progress(p);
 }
 
 // A learner metrics sample becomes a curve record with the keys l2f-train writes.
 TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
   ProcessTable table;
-  idl::Metrics e;
+  MetricsSample e;
   e.source_role = "evaluator";
   e.source_id = "0";
   e.values = {{"survival_rate", 0.5}};
   table.on_metrics(e, 1);
-  idl::Metrics m;
+  MetricsSample m;
   m.source_role = "learner";
   m.source_id = "0";
   m.training_step = 30'000;
@@ -126,7 +126,7 @@ TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
               {"actor_updates", 1.0},       {"critic_loss", 0.25},  {"actor_loss", std::nan("")},
               {"policy_version", 3.0}};
   table.on_metrics(m, 2);
-  const CurveRecord r = curve_record(m, table);
+  const learner::CurveRecord r = curve_record(m, table);
   EXPECT_EQ(r.step, 30'000u);
   EXPECT_DOUBLE_EQ(r.wall_s, 12.5);
   EXPECT_DOUBLE_EQ(r.transitions_per_s, 2400.0);
@@ -141,4 +141,4 @@ TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
 }
 
 }  // namespace
-}  // namespace l2f::learner
+}  // namespace l2f::monitor

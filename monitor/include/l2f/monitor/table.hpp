@@ -1,21 +1,19 @@
-// What l2f-monitor shows: one row per process from its heartbeats (status topic) and its newest
-// metrics, with processes whose heartbeats stopped marked lost. Pure: fed with decoded samples.
+// What l2f-monitor shows: one row per process from its heartbeats and its newest metrics, with
+// processes whose heartbeats stopped marked lost. Pure: fed with decoded samples.
 #pragma once
 
 #include <cstdint>
-#include <fstream>
 #include <map>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
-#include "l2f/idl/metrics.hpp"
-#include "l2f/idl/status.hpp"
 #include "l2f/learner/curve.hpp"
 #include "l2f/learner/progress.hpp"
+#include "l2f/monitor/feed.hpp"
 
-namespace l2f::learner {
+namespace l2f::monitor {
 
 struct ProcessRow {
   std::string role;
@@ -39,8 +37,8 @@ class ProcessTable {
   // A process is lost after this many heartbeat periods without a heartbeat.
   explicit ProcessTable(double heartbeats_missed_for_lost = 3) : missed_for_lost_(heartbeats_missed_for_lost) {}
 
-  void on_status(const idl::Status& status, double now_s);
-  void on_metrics(const idl::Metrics& metrics, double now_s);
+  void on_heartbeat(const Heartbeat& heartbeat, double now_s);
+  void on_metrics(const MetricsSample& metrics, double now_s);
   // Marks processes lost whose heartbeats stopped; returns the rows that became lost.
   std::vector<ProcessRow> refresh(double now_s);
 
@@ -65,30 +63,16 @@ class ProcessTable {
 // The service's progress line (l2f/learner/progress.hpp) from the table: the learner's step,
 // step target, rate, wall time and policy version, and the newest evaluation's survival rate;
 // "waiting for the learner" before the learner has been heard.
-Progress service_progress(const ProcessTable& table);
+learner::Progress service_progress(const ProcessTable& table);
 
 // The learning-curve record of one learner metrics sample (same schema as l2f-train's,
 // l2f/learner/curve.hpp), with the newest validation survival of `table`.
-CurveRecord curve_record(const idl::Metrics& learner_metrics, const ProcessTable& table);
+learner::CurveRecord curve_record(const MetricsSample& learner_metrics, const ProcessTable& table);
 
-// What a run directory keeps of the status and metrics topics (l2f-monitor --record-dir):
-// DIR/metrics.jsonl (every metrics sample), DIR/status.jsonl (heartbeats and processes lost),
-// and the learner's learning curve in DIR/curve.jsonl and DIR/curve.csv. Appends to what is
-// there (a resumed run continues its files).
-class RunRecorder {
- public:
-  explicit RunRecorder(const std::string& directory);
-  void on_status(const idl::Status& status);
-  void on_lost(const ProcessRow& row, double now_s);
-  // `table` already holds the sample.
-  void on_metrics(const idl::Metrics& metrics, const ProcessTable& table);
+// One line of --json and of the run directory's records: {"topic": "status", ...},
+// {"topic": "metrics", ...} and {"topic": "lost", ...}.
+nlohmann::json to_json(const Heartbeat& heartbeat);
+nlohmann::json to_json(const MetricsSample& metrics);
+nlohmann::json lost_json(const ProcessRow& row, double now_s);
 
- private:
-  std::ofstream metrics_, status_;
-  CurveWriter curve_;
-};
-
-nlohmann::json to_json(const idl::Status& status);
-nlohmann::json to_json(const idl::Metrics& metrics);
-
-}  // namespace l2f::learner
+}  // namespace l2f::monitor
