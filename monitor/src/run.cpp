@@ -14,8 +14,8 @@
 namespace l2f::monitor {
 namespace {
 
-// Heartbeats and ages are compared with the senders' wall clocks (Heartbeat::time_s), so the
-// table keeps wall time too [s since the Unix epoch].
+// The snapshot's and the lost records' time_s stand beside the senders' own (Heartbeat::time_s)
+// in the same streams and files, so the loop keeps wall time too [s since the Unix epoch].
 double wall_time_s() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
