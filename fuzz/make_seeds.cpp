@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   l2f::actor::VectorAdder adder;
   l2f::actor::ActorOptions options;
   options.environments = 4;
-  l2f::actor::QuadrotorActor actor(parameters, options, adder);
+  l2f::actor::QuadrotorActor actor(parameters, options, &adder);
   auto policy = std::make_shared<l2f::actor::VersionedPolicy>();
   policy->act = [](const Eigen::MatrixXf&, Eigen::MatrixXf& actions) { actions.setConstant(0.33f); };
   actor.set_policy(policy);
