@@ -71,10 +71,11 @@ EvaluationResult evaluate_policy(const EnvironmentParameters<float>& flown, cons
   actor_options.single_episode = true;
   for (int i = 0; i < options.episodes; ++i) actor_options.environment_streams.push_back(static_cast<std::uint64_t>(i));
   EpisodeRecorder recorder(options.episodes, limit);
-  actor::QuadrotorActor actor(parameters, actor_options, nullptr, nullptr, &recorder);
   auto versioned = std::make_shared<actor::VersionedPolicy>();
   versioned->act = policy;
-  actor.set_policy(std::move(versioned));
+  actor::FixedVariableSource source(std::move(versioned));
+  actor::QuadrotorActor actor(parameters, actor_options, nullptr, &source, &recorder);
+  actor.update();
   try {
     while (!actor.done()) actor.step();
   } catch (const std::invalid_argument& e) {

@@ -6,8 +6,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 
 #include "l2f/config.hpp"
@@ -117,6 +119,47 @@ TEST(Trainer, ResumeWithoutReplayStartsFromAnEmptyBuffer) {
   EXPECT_EQ(resumed->td3().actor().parameters(), t.td3().actor().parameters());
   resumed->run_until(900, 0, nullptr);
   EXPECT_EQ(resumed->steps(), 900u);
+}
+
+// A checkpoint whose actor state was tampered with (its CRCs made valid again by writing it
+// through write_checkpoint) is refused with a CheckpointError naming what is wrong, never
+// flown: the actor's state is restored as stored, not replayed.
+TEST(Trainer, ResumeRefusesATamperedEnvironmentState) {
+  Trainer t(options(small_config(), 1));
+  t.run_until(400, 0, nullptr);
+  const auto good = t.checkpoint_header();
+  ASSERT_EQ(good.trainer().environments_size(), 1);
+  const std::string dir = temp_dir("tampered");
+  const std::vector<std::pair<std::string, std::function<void(checkpoint::ActorEnvironmentState&)>>> tamperings{
+      {"malformed state", [](auto& e) { e.mutable_state()->RemoveLast(); }},
+      {"malformed action history", [](auto& e) { e.add_action_history(0); }},
+      {"malformed actor observation", [](auto& e) { e.mutable_actor_observation()->RemoveLast(); }},
+      {"non-finite value", [](auto& e) { e.set_state(0, std::nanf("")); }},
+      {"non-finite value", [](auto& e) { e.set_actor_observation(3, INFINITY); }},
+      {"past the episode step limit", [](auto& e) { e.set_step_count(500); }},
+      {"non-positive dynamics factor", [](auto& e) {
+         e.clear_dynamics_sample();
+         for (float f : {1.0f, -1.0f, 1.0f, 1.0f, 1.0f}) e.add_dynamics_sample(f);
+       }},
+      {"malformed dynamics sample", [](auto& e) { e.add_dynamics_sample(1); }},
+  };
+  for (const auto& [expected, tamper] : tamperings) {
+    auto header = good;
+    tamper(*header.mutable_trainer()->mutable_environments(0));
+    const std::string path = dir + "/checkpoint.pb";
+    learner::write_checkpoint(path, header, nullptr);
+    try {
+      Trainer::resume(path);
+      ADD_FAILURE() << "a checkpoint with a " << expected << " was resumed";
+    } catch (const CheckpointError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos)
+          << "error for a " << expected << ": " << e.what();
+    }
+  }
+  auto two = good;
+  *two.mutable_trainer()->add_environments() = good.trainer().environments(0);
+  learner::write_checkpoint(dir + "/two.pb", two, nullptr);
+  EXPECT_THROW(Trainer::resume(dir + "/two.pb"), CheckpointError) << "two environments for a one-environment trainer";
 }
 
 TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {

@@ -58,4 +58,23 @@ std::string table1_md(const nlohmann::json& summary, const std::string& figure_f
 // Reference and flown paths in the xy-plane and the tracking error over time, per case.
 std::string tracking_svg(const Table1Input& input);
 
+// l2f-report's subcommands: read the benchmark JSON files (LABEL=PATH, or PATH labelled by its
+// folder), write the report files into out_directory. Throw std::runtime_error naming the file
+// that cannot be read, parsed or written.
+struct Figure2Command {
+  std::vector<std::string> constant_reward, error_integral;
+  std::string error_integral_description = Figure2Input{}.error_integral_description;
+  std::string out_directory;
+};
+// summary.json, figure2.svg, report.md.
+void run_figure2(const Figure2Command& command);
+
+struct Table1Command {
+  std::vector<std::string> slow, normal, baseline_slow, baseline_normal;
+  std::string description = "constant reward (this project)";
+  std::string out_directory;
+};
+// table1.json, tracking.svg, table1.md.
+void run_table1(const Table1Command& command);
+
 }  // namespace l2f::evaluator

@@ -1,5 +1,5 @@
 // The learning curve of a run, one schema for both ways to train: l2f-train writes it from the
-// trainer, and l2f-monitor --curve-dir from the learner's metrics on the metrics topic (the
+// trainer, and l2f-monitor --record-dir from the learner's metrics on the metrics topic (the
 // service). Each record goes to DIR/curve.jsonl (one JSON object a line) and DIR/curve.csv (one
 // row, scalars only, a header line first: loadable by pandas or a spreadsheet without code).
 // The keys are the learner's metric names (learner/src/service.cpp) where both have the quantity.
