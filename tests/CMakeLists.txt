@@ -18,13 +18,14 @@ function(l2f_add_test source)
   set(target ${folder}_${name})
   add_executable(${target} ${source})
   target_link_libraries(${target} PRIVATE l2f::common l2f::dds l2f::idl l2f::actor l2f::actor_dds l2f::learner
-                        l2f::learner_dds l2f::evaluator l2f::evaluator_dds l2f::monitor l2f::monitor_dds
+                        l2f::learner_dds l2f::evaluator l2f::evaluator_dds l2f::monitor l2f::monitor_dds l2f::export
                         GTest::gtest GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     L2F_TEST_DATA_DIR="${L2F_TEST_DATA_DIR}"
     L2F_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     L2F_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
-    L2F_TEST_TOOL_DIR="${CMAKE_BINARY_DIR}/tests")
+    L2F_TEST_TOOL_DIR="${CMAKE_BINARY_DIR}/tests"
+    L2F_C_COMPILER="${CMAKE_C_COMPILER}")
   add_dependencies(${target} l2f-test-dds-probe)
   set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME ${target} COMMAND ${target} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
