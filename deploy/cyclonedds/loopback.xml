@@ -3,7 +3,8 @@
   Cyclone DDS 0.10 configuration for every l2f process, script and test on one host (the
   default; l2f's participant factory sets CYCLONEDDS_URI to this file when it is unset, so no
   process ever runs with Cyclone's built-in default of the external interface plus multicast).
-  Use: CYCLONEDDS_URI=file://$PWD/deploy/cyclonedds/loopback.xml
+  Use: CYCLONEDDS_URI=file://<l2f checkout>/deploy/cyclonedds/loopback.xml (an absolute path; from
+  the checkout's root, file://$PWD/deploy/cyclonedds/loopback.xml).
   Facts behind each setting: docs/reference/DDS-NOTES.md.
 -->
 <CycloneDDS xmlns="https://cdds.io/config">
