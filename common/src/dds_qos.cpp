@@ -54,6 +54,12 @@ Qos& Qos::liveliness_automatic(std::chrono::nanoseconds lease_duration) {
   return *this;
 }
 
+Qos& Qos::xcdr1_data_representation() {
+  const dds_data_representation_id_t xcdr1[] = {DDS_DATA_REPRESENTATION_XCDR1};
+  dds_qset_data_representation(qos_, 1, xcdr1);
+  return *this;
+}
+
 Qos latest_value_qos() {
   Qos qos;
   qos.reliable().transient_local().keep_last(1);

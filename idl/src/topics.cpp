@@ -6,7 +6,8 @@ namespace l2f::idl {
 dds::Qos transitions_qos() {
   return dds::back_pressure_stream_qos(kTransitionBatchesInFlight, std::chrono::milliseconds(200));
 }
-dds::Qos policy_qos() { return dds::latest_value_qos(); }
+// XCDR1 so that ROS 2 subscribers (rmw_cyclonedds_cpp) match the policy topic (idl/WIRE.md).
+dds::Qos policy_qos() { return dds::latest_value_qos().xcdr1_data_representation(); }
 dds::Qos metrics_qos() { return dds::events_qos(kEventsDepth, dds::Delivery::kReliable); }
 dds::Qos run_config_qos() { return dds::latest_value_qos(); }
 dds::Qos status_qos(std::chrono::nanoseconds liveliness_lease) {

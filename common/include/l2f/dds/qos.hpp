@@ -34,6 +34,9 @@ class Qos {
   Qos& resource_limits(std::int32_t max_samples, std::int32_t max_instances, std::int32_t max_samples_per_instance);
   // AUTOMATIC liveliness: readers see the writer's process as gone lease_duration after it dies.
   Qos& liveliness_automatic(std::chrono::nanoseconds lease_duration);
+  // Data representation XCDR1 only (plain CDR), for @final types that ROS 2 reads:
+  // rmw_cyclonedds_cpp writes and reads XCDR1, and a reader offering only XCDR2 would not match.
+  Qos& xcdr1_data_representation();
 
   const dds_qos_t* get() const noexcept { return qos_; }
 

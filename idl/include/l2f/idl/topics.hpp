@@ -34,7 +34,7 @@ inline constexpr std::int32_t kTransitionBatchesInFlight = 256;
 inline constexpr std::int32_t kEventsDepth = 32;
 
 dds::Qos transitions_qos();  // back-pressure stream
-dds::Qos policy_qos();       // latest value
+dds::Qos policy_qos();       // latest value, data representation XCDR1 (ROS 2)
 dds::Qos metrics_qos();      // events, reliable
 dds::Qos run_config_qos();   // latest value
 // Events, reliable, with automatic liveliness: a reader notices a dead process after
