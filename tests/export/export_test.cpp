@@ -65,7 +65,8 @@ policy::PolicySnapshot mixed_snapshot() {
 }
 
 // A C program around the exported header: reads observations (raw float32) from argv[1],
-// writes the actions to argv[2], prints the self-test result and the cost of one call as JSON.
+// writes the actions to argv[2], prints the self-test result and the cost of one call as JSON
+// (CPU time of the process, so that other builds sharing the cores do not inflate it).
 // A second translation unit includes the header too (static inline: no duplicate symbols).
 constexpr const char* kMainC = R"(#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -91,13 +92,13 @@ int main(int argc, char **argv) {
   }
   fclose(in);
   fclose(out);
-  clock_gettime(CLOCK_MONOTONIC, &t0);
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t0);
   for (k = 0; k < calls; ++k) {
     observation[0] = (float)(k % 100) * 0.001f;
     l2f_policy_act(observation, action);
     sink += action[0];
   }
-  clock_gettime(CLOCK_MONOTONIC, &t1);
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t1);
   ns = ((double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec)) / (double)calls;
   printf("{\"self_test\": %d, \"other_unit_self_test\": %d, \"ns_per_call\": %.1f}\n", l2f_policy_self_test(),
          other_translation_unit_self_test(), ns);
