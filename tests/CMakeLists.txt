@@ -19,6 +19,7 @@ function(l2f_add_test source)
   add_executable(${target} ${source})
   target_link_libraries(${target} PRIVATE l2f::common l2f::dds l2f::idl l2f::actor l2f::actor_dds l2f::learner
                         l2f::learner_dds l2f::evaluator l2f::evaluator_dds l2f::monitor l2f::monitor_dds
+                        l2f::follower_core l2f::follower l2f::follower_dds
                         GTest::gtest GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     L2F_TEST_DATA_DIR="${L2F_TEST_DATA_DIR}"
@@ -63,7 +64,8 @@ set(L2F_SANITIZE_QUICK_TESTS
 # deploy/tsan.supp says which reports inside it are left out. Not in CI: the build takes about
 # 20 minutes on two cores.
 set(L2F_TSAN_TESTS common_mlp_test common_shutdown_test learner_td3_test learner_service_test
-  learner_service_multiprocess_test learner_learner_restart_test learner_adversary_multiprocess_test)
+  learner_service_multiprocess_test learner_learner_restart_test learner_adversary_multiprocess_test
+  follower_swap_test)
 
 file(GLOB L2F_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_test.cpp)
 foreach(source ${L2F_TEST_SOURCES})
