@@ -1,8 +1,11 @@
 // Cost of one control tick of the policy follower (l2f/follower/follower.hpp) on one core: act()
 // with the paper's actor (146 -> 64 -> 64 -> 4, tanh), i.e. observation, inference, PWM and the
 // history update, as a flight controller runs it at 500 Hz (FACTS section 7). The target is at
-// most 5 us per call. Prints one JSON line: {"act_us": ..., "calls": ..., ...}.
+// most 5 us per call. Prints one JSON line: {"act_us": ..., "act_wall_us": ..., "calls": ...}:
+// act_us from the thread's CPU time (what a shared machine's other load does not inflate),
+// act_wall_us from the wall clock.
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 
@@ -12,6 +15,12 @@
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+double thread_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 // The paper's actor with fixed pseudo-random weights of the initialization's scale.
 l2f::follower::PolicyDescription paper_actor() {
@@ -60,14 +69,17 @@ int main(int argc, char** argv) {
   // Warm-up, then the timed calls with a state that changes a little every call.
   for (int i = 0; i < 10000; ++i) follower.act(state, {}, commands);
   const auto start = Clock::now();
+  const double cpu_start = thread_cpu_s();
   for (std::size_t i = 0; i < calls; ++i) {
     state.position_m[0] = 0.001f * static_cast<float>(i & 255);
     follower.act(state, {}, commands);
     checksum += commands.pwm[i & 3];
   }
+  const double cpu_seconds = thread_cpu_s() - cpu_start;
   const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  std::printf("{\"act_us\": %.3f, \"calls\": %zu, \"calls_per_s\": %.0f}\n", 1e6 * seconds / static_cast<double>(calls),
-              calls, static_cast<double>(calls) / seconds);
+  const auto n = static_cast<double>(calls);
+  std::printf("{\"act_us\": %.3f, \"act_wall_us\": %.3f, \"calls\": %zu}\n", 1e6 * cpu_seconds / n,
+              1e6 * seconds / n, calls);
   if (checksum == 12345.678) std::printf("%f\n", checksum);
   return 0;
 }

@@ -102,13 +102,27 @@ void CompiledPolicy::forward(const float* observation, float* action, Workspace&
     const float* __restrict W = parameters_.data() + L.weights_offset;
     const float* __restrict b = parameters_.data() + L.biases_offset;
     const std::uint32_t out = L.output_size;
-    for (std::uint32_t o = 0; o < out; ++o) y[o] = b[o];
-    // y += W[:, i] x_i, input by input: each output's sum runs over the inputs in order, so the
-    // result is the same on every call and the loop over outputs vectorizes.
-    for (std::uint32_t i = 0; i < L.input_size; ++i) {
-      const float xi = x[i];
-      const float* __restrict column = W + std::size_t{i} * out;
-      for (std::uint32_t o = 0; o < out; ++o) y[o] += column[o] * xi;
+    // y = b + sum_i W[:, i] x_i, input by input: each output's sum runs over the inputs in
+    // order, so the result is the same on every call, and the loop over outputs vectorizes.
+    // Blocks of 16 outputs keep their sums in registers across the inputs.
+    std::uint32_t o0 = 0;
+    for (; o0 + 16 <= out; o0 += 16) {
+      float sum[16];
+      for (int k = 0; k < 16; ++k) sum[k] = b[o0 + k];
+      for (std::uint32_t i = 0; i < L.input_size; ++i) {
+        const float xi = x[i];
+        const float* __restrict column = W + std::size_t{i} * out + o0;
+        for (int k = 0; k < 16; ++k) sum[k] += column[k] * xi;
+      }
+      for (int k = 0; k < 16; ++k) y[o0 + k] = sum[k];
+    }
+    for (std::uint32_t o = o0; o < out; ++o) y[o] = b[o];
+    if (o0 < out) {
+      for (std::uint32_t i = 0; i < L.input_size; ++i) {
+        const float xi = x[i];
+        const float* __restrict column = W + std::size_t{i} * out;
+        for (std::uint32_t o = o0; o < out; ++o) y[o] += column[o] * xi;
+      }
     }
     switch (L.activation) {
       case kActivationTanh:

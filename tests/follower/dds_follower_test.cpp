@@ -1,9 +1,16 @@
-// The follower on the policy topic (l2f/follower/dds_follower.hpp), in process on DDS domain
-// 160 (its own): a late follower gets the learner's current policy at once (transient local);
-// an adversarial publisher's bad samples are rejected by reason while the follower keeps its
-// policy; the follower's heartbeat reaches l2f-monitor's table with role "follower".
+// The follower on the policy topic (l2f/follower/dds_follower.hpp), on DDS domains 160 (in
+// process) and 161 (the l2f-policy-follower program), their own: a late follower gets the
+// learner's current policy at once (transient local); an adversarial publisher's bad samples are
+// rejected by reason while the follower keeps its policy; the follower's heartbeat reaches
+// l2f-monitor's table with role "follower".
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "l2f/follower/dds_follower.hpp"
@@ -100,9 +107,58 @@ TEST(DdsFollower, LateJoinerGetsThePolicyAndAdversarialSamplesAreRejectedByReaso
       break;
     feed->wait(100ms);
   }
+  std::printf("the monitor's table:\n%s", rendered.c_str());
   EXPECT_NE(rendered.find("follower"), std::string::npos) << "the monitor's table:\n" << rendered;
   EXPECT_NE(rendered.find("flying run run-a"), std::string::npos) << "the monitor's table:\n" << rendered;
   EXPECT_NE(rendered.find(" 12 "), std::string::npos) << "policy version 12 in the monitor's table:\n" << rendered;
+}
+
+}  // namespace
+}  // namespace l2f::follower
+
+namespace l2f::follower {
+namespace {
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// The program itself on domain 161: a policy published before and after it starts reaches it,
+// it flies them, and l2f-monitor --once lists it with role follower and the version it flies.
+TEST(DdsFollowerProcess, FliesThePublishedPolicyAndShowsInTheMonitor) {
+  const std::string bin = L2F_BIN_DIR;
+  const std::string log = "/tmp/l2f-follower-process-test-" + std::to_string(::getpid());
+  dds::Participant learner_participant(161);
+  learner::DdsPolicyPublisher learner(learner_participant);
+  learner.publish(testing::paper_snapshot(1, 3, "run-p"));
+  const std::string follower_command = bin + "/l2f-policy-follower --domain-id 161 --duration-s 6 --print-interval-s 0.5 --pin-run run-p > " +
+                                       log + ".follower 2>&1 &";
+  ASSERT_EQ(std::system(follower_command.c_str()), 0);
+  std::this_thread::sleep_for(1500ms);
+  learner.publish(testing::paper_snapshot(2, 4, "run-p"));
+  const std::string monitor_command =
+      bin + "/l2f-monitor --domain-id 161 --once --once-wait-s 2 > " + log + ".monitor 2>&1";
+  EXPECT_EQ(std::system(monitor_command.c_str()), 0) << read_text(log + ".monitor");
+  // The follower exits by itself after its 6 simulated (real-time) seconds.
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  std::string out;
+  while (std::chrono::steady_clock::now() < deadline) {
+    out = read_text(log + ".follower");
+    if (out.find("flew ") != std::string::npos) break;
+    std::this_thread::sleep_for(200ms);
+  }
+  const std::string table = read_text(log + ".monitor");
+  std::printf("l2f-monitor --once:\n%s", table.c_str());
+  EXPECT_NE(out.find("flying policy version 3 of run run-p"), std::string::npos) << out;
+  EXPECT_NE(out.find("flying policy version 4 of run run-p"), std::string::npos) << out;
+  EXPECT_NE(out.find("final policy version 4"), std::string::npos) << out;
+  EXPECT_NE(table.find("follower"), std::string::npos) << table;
+  EXPECT_NE(table.find("flying run run-p"), std::string::npos) << table;
+  std::remove((log + ".follower").c_str());
+  std::remove((log + ".monitor").c_str());
 }
 
 }  // namespace

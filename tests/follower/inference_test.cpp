@@ -3,14 +3,57 @@
 // computation.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
 #include "l2f/config.hpp"
 #include "l2f/environment.hpp"
 #include "l2f/follower/flight.hpp"
 #include "l2f/follower/follower.hpp"
 #include "support.hpp"
 
+// Every allocation of this test program, counted (operator new replaced below).
+static std::atomic<std::uint64_t> g_allocations{0};
+
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
 namespace l2f::follower {
 namespace {
+
+TEST(FollowerInference, ActAllocatesNothing) {
+  Follower follower;
+  ASSERT_FALSE(follower.offer(testing::paper_policy(6)));
+  StateEstimate s;
+  MotorCommands c;
+  const std::uint64_t before = g_allocations.load();
+  for (int t = 0; t < 1000; ++t) {
+    s.position_m[0] = 0.0001f * static_cast<float>(t);
+    ASSERT_TRUE(follower.act(s, Reference{}, c));
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0u) << "heap allocations in 1000 act() calls";
+}
+
+TEST(FollowerInference, ActIsDeterministic) {
+  Follower a, b;
+  ASSERT_FALSE(a.offer(testing::paper_policy(7)));
+  ASSERT_FALSE(b.offer(testing::paper_policy(7)));
+  StateEstimate s;
+  s.angular_velocity_radps = {0.2f, -0.1f, 0.05f};
+  for (int t = 0; t < 50; ++t) {
+    MotorCommands ca, cb;
+    ASSERT_TRUE(a.act(s, Reference{}, ca));
+    ASSERT_TRUE(b.act(s, Reference{}, cb));
+    ASSERT_EQ(ca.action, cb.action) << "tick " << t;
+    ASSERT_EQ(ca.pwm, cb.pwm) << "tick " << t;
+  }
+}
 
 TEST(FollowerObservation, EqualsTheEnvironmentsCleanActorObservation) {
   // At 100 Hz the follower's history is the environment's: the whole 146 values must agree.

@@ -145,6 +145,7 @@ class Follower {
   // Any thread.
   std::uint64_t flying_version() const { return flying_version_.load(std::memory_order_acquire); }
   bool flying() const { return has_policy_.load(std::memory_order_acquire); }
+  // The run of the policy flying (empty before the first).
   std::string flying_run() const;
   std::uint64_t accepted() const;
   std::map<std::string, std::uint64_t> rejections() const;
