@@ -4,9 +4,11 @@
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
-# The installed targets, exported as l2f::<name>: adding a program or a library (with its public
-# headers under <folder>/include) to the install set is one more name in this list.
-set(L2F_INSTALL_TARGETS l2f-export)
+# The installed targets, exported as l2f::<name> (or their EXPORT_NAME: the follower's core is
+# l2f::follower to a flight stack): adding a program or a library (with its public headers under
+# <folder>/include, or those its L2F_INSTALL_HEADERS property names) to the install set is one
+# more name in this list.
+set(L2F_INSTALL_TARGETS l2f-export l2f_follower_core)
 
 install(TARGETS ${L2F_INSTALL_TARGETS} EXPORT l2fTargets
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
@@ -17,8 +19,18 @@ install(TARGETS ${L2F_INSTALL_TARGETS} EXPORT l2fTargets
 foreach(target ${L2F_INSTALL_TARGETS})
   get_target_property(type ${target} TYPE)
   if(NOT type STREQUAL "EXECUTABLE")
-    get_target_property(dir ${target} SOURCE_DIR)
-    install(DIRECTORY ${dir}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+    get_target_property(headers ${target} L2F_INSTALL_HEADERS)
+    if(headers)
+      foreach(header ${headers})
+        file(RELATIVE_PATH relative ${CMAKE_SOURCE_DIR} ${header})
+        string(REGEX REPLACE "^[^/]+/include/" "" relative ${relative})
+        get_filename_component(subdir ${relative} DIRECTORY)
+        install(FILES ${header} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/${subdir})
+      endforeach()
+    else()
+      get_target_property(dir ${target} SOURCE_DIR)
+      install(DIRECTORY ${dir}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+    endif()
   endif()
 endforeach()
 # The build's commit, which --version reads beside the program (l2f/version.hpp).

@@ -6,8 +6,14 @@
 file(GLOB L2F_FOLLOWER_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
 add_library(l2f_follower_core STATIC ${L2F_FOLLOWER_CORE_SOURCES})
 add_library(l2f::follower_core ALIAS l2f_follower_core)
-target_include_directories(l2f_follower_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(l2f_follower_core PUBLIC l2f_options Threads::Threads)
+target_include_directories(l2f_follower_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The build's warning and code-generation flags stay in this build; a flight stack that links
+# the installed library (cmake/L2fInstall.cmake, as l2f::follower) gets C++20 and threads only.
+target_compile_features(l2f_follower_core PUBLIC cxx_std_20)
+target_link_libraries(l2f_follower_core PUBLIC $<BUILD_INTERFACE:l2f_options> Threads::Threads)
+set_target_properties(l2f_follower_core PROPERTIES EXPORT_NAME follower
+  L2F_INSTALL_HEADERS "${CMAKE_CURRENT_SOURCE_DIR}/include/l2f/follower/follower.hpp;${CMAKE_CURRENT_SOURCE_DIR}/include/l2f/follower/policy.hpp")
 get_target_property(l2f_follower_core_links l2f_follower_core LINK_LIBRARIES)
 foreach(forbidden protobuf ddsc CycloneDDS l2f::common l2f_common l2f::idl l2f::dds)
   foreach(link ${l2f_follower_core_links})

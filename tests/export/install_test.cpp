@@ -48,6 +48,12 @@ TEST(Install, AConsumerProjectFindsL2fAndBuildsAnExportedHeader) {
   const auto ran = run_command(quoted(dir + "/consumer/consumer"));
   EXPECT_EQ(ran.status, 0) << ran.output;
   EXPECT_NE(ran.output.find("run consumer-run version 12 self_test 1"), std::string::npos) << ran.output;
+  // The installed follower: its headers and library alone build a flight-stack program, whose
+  // gates refuse an empty policy.
+  const auto follower = run_command(quoted(dir + "/consumer/follower_consumer"));
+  EXPECT_EQ(follower.status, 0) << follower.output;
+  EXPECT_NE(follower.output.find("follower rejected "), std::string::npos) << follower.output;
+  EXPECT_EQ(follower.output.find("follower rejected nothing"), std::string::npos) << follower.output;
 
   if (std::filesystem::exists("/usr/bin/python3")) {
     const auto python = run_command("/usr/bin/python3 " + quoted(dir + "/prefix/share/l2f/python/l2f_policy.py") + " " +
