@@ -227,6 +227,15 @@ TEST(Configs, PreciseDiffersFromThePaperOnlyInTerminationAndInitialState) {
   EXPECT_EQ(precise.total_steps(), paper.total_steps());
 }
 
+// deploy/configs/paper-2m.textproto is the paper's run trained twice as long, and nothing else.
+TEST(Configs, Paper2mDiffersFromThePaperOnlyInTheStepCount) {
+  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto longer = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-2m.textproto");
+  EXPECT_EQ(longer.total_steps(), 2 * paper.total_steps());
+  longer.set_total_steps(paper.total_steps());
+  EXPECT_EQ(longer.SerializeAsString(), paper.SerializeAsString()) << "paper-2m differs in more than its length";
+}
+
 // deploy/configs/reference.textproto is the paper's run with the reference code's three loop
 // details and nothing else (its header says which).
 TEST(Configs, ReferenceDiffersFromThePaperOnlyInTheReferenceLoopDetails) {
