@@ -109,20 +109,18 @@ void QuadrotorActor::step() {
     // Its next observation goes to the first free column (the one it leaves is read no more).
     const auto to = static_cast<Eigen::Index>(kept);
     active_[kept++] = i;
+    // The noisy observation of the new state: the next step's input, and the explicit next
+    // state of a final step.
+    env.observe_actor(observations_.col(to).data(), env_rngs_[i]);
     if (adder_ != nullptr) {
       record.reward = outcome.reward;
       record.terminated = outcome.terminated();
       record.truncated = outcome.truncated;
-      // The noisy observation of the new state: the next step's input, and the explicit next
-      // state of a final step.
-      env.observe_actor(observations_.col(to).data(), env_rngs_[i]);
       if (done) {
         std::copy_n(observations_.col(to).data(), layout::kActorStateSize, record.next_actor_state.begin());
         env.observe_critic(record.next_critic_observation.data());
       }
       adder_->add(record);
-    } else {
-      env.observe_actor(observations_.col(to).data(), env_rngs_[i]);
     }
     if (done) start_episode(i, to);
   }

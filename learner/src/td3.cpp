@@ -89,6 +89,7 @@ struct Td3::Worker {
 Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_observation_size, std::uint64_t seed,
          int workers)
     : config_(td3),
+      schedule_(UpdateSchedule::from_config(td3)),
       critic_observation_size_(critic_observation_size),
       actor_(make_actor(td3, actor_observation_size)),
       critics_{make_critic(td3, critic_observation_size), make_critic(td3, critic_observation_size)},
@@ -190,7 +191,7 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
   const float polyak = static_cast<float>(config_.polyak());
   const double learning_rate = scheduled_learning_rate(
-      config_, UpdateSchedule::from_config(config_).critic_update_step(critic_updates_));
+      config_, schedule_.critic_update_step(critic_updates_));
   for (auto& optimizer : critic_optimizers_) optimizer.set_learning_rate(learning_rate);
   team_.run([&](int w) {
     for (std::size_t i = 0; i < 2; ++i) {
@@ -242,7 +243,7 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   Eigen::VectorXf& gradient = workers_[0]->actor_gradient;
   for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient;
   actor_optimizer_.set_learning_rate(
-      scheduled_learning_rate(config_, UpdateSchedule::from_config(config_).actor_update_step(actor_updates_)));
+      scheduled_learning_rate(config_, schedule_.actor_update_step(actor_updates_)));
   actor_optimizer_.step(actor_.parameters(), gradient);
   nn::polyak_update<float>(actor_target_.parameters(), actor_.parameters(), static_cast<float>(config_.polyak()));
   ++actor_updates_;

@@ -116,6 +116,8 @@ class Td3 {
   ActorUpdateStats actor_step(const ReplayBuffer* replay);
 
   config::Td3Config config_;
+  // The environment step each update falls due at, for the learning-rate schedule.
+  UpdateSchedule schedule_;
   int critic_observation_size_;
   nn::Mlp<float> actor_, actor_target_;
   std::array<nn::Mlp<float>, 2> critics_, critic_targets_;
