@@ -9,7 +9,10 @@
 # within service.max_ratio_error_steps; and after the replay buffer filled (the first learner
 # sample with steps_ingested >= td3.replay_capacity of the config): when, the learner's resident
 # MB then, at the end and at most since, i.e. whether anything still grows once replay is
-# full. Loopback DDS like every script.
+# full; and where the time went: the learner's critic updates per second of its wall time, the
+# shares of its wall time spent updating, ingesting and waiting for data, and the mean share of
+# it each actor spent blocked on the learner (back-pressure of the ratio limiter). Loopback DDS
+# like every script; bench/scaling.sh tabulates it over actor counts.
 #   bench/load.sh [--actors A] [--envs N] [--steps S] [--seconds T] [--config F] [--out DIR]
 # --seconds T: stop the run after T seconds (deploy/train.sh's SIGTERM path: every process stops,
 # the learner checkpoints; no final evaluation) instead of at the step target.
@@ -77,11 +80,14 @@ for line in open(samples_path):
     samples.setdefault(role, []).append((float(t), int(kb) / 1024))
 last = {}
 backlog_max = None
+actor_blocked = {}  # actor id -> cumulative seconds its adder waited for the learner (back-pressure)
 for line in open(metrics_path):
     try:
         j = json.loads(line)
     except ValueError:
         continue
+    if j.get("role") == "actor" and isinstance(j.get("values", {}).get("blocked_s"), (int, float)):
+        actor_blocked[j.get("id")] = j["values"]["blocked_s"]
     if j.get("role") == "learner" and "values" in j:
         last = j["values"]
         if full_at is None and (last.get("steps_ingested") or 0) >= capacity:
@@ -99,11 +105,20 @@ if full_at is not None and learner:
                       "end_mb": round(tail[-1], 1), "max_mb": round(max(tail), 1),
                       "growth_mb": round(tail[-1] - tail[0], 1)}
 actor_growth = {r: round(v[-1][1] - v[0][1], 1) for r, v in sorted(samples.items()) if r.startswith("actor")}
+# Where the learner's time went (its own clocks) and how long actors waited for it: a learner
+# that waits for data is starved by its actors, actors that wait are held by its ratio limiter.
+learner_wall = last.get("wall_s") or 0
+share = lambda seconds: round(seconds / learner_wall, 3) if learner_wall and isinstance(seconds, (int, float)) else None
 print(json.dumps({
     "actors": int(actors), "envs": int(envs), "wall_s": round(float(end) - float(start), 2),
     "steps_ingested": last.get("steps_ingested"), "sequence_gaps": last.get("sequence_gaps"),
     "rejected_steps": last.get("rejected_steps"),
     "critic_updates_per_step": last.get("critic_updates_per_step"), "update_backlog_max": backlog_max,
+    "learner_wall_s": round(learner_wall, 2) if learner_wall else None,
+    "learner_critic_updates_per_s": round(last["critic_updates"] / learner_wall, 1) if learner_wall and last.get("critic_updates") else None,
+    "learner_updating_share": share(last.get("time_updates_s")), "learner_waiting_for_data_share": share(last.get("time_waiting_s")),
+    "learner_ingest_share": share(last.get("time_ingest_s")),
+    "actor_blocked_share_mean": round(sum(share(b) or 0 for b in actor_blocked.values()) / len(actor_blocked), 3) if actor_blocked and learner_wall else None,
     "learner_resident_mb": fractions,
     "learner_resident_max_mb": round(max(mb for _, mb in learner), 1) if learner else None,
     "replay_capacity": capacity, "learner_after_buffer_full": after_fill,
