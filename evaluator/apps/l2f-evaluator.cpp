@@ -16,6 +16,9 @@ template <typename... F>
 struct Overloaded : F... {
   using F::operator()...;
 };
+// clang 14 (the sanitizer builds) does not deduce aggregate template arguments (P1816) by itself.
+template <typename... F>
+Overloaded(F...) -> Overloaded<F...>;
 
 }  // namespace
 
