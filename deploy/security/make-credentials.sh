@@ -59,7 +59,12 @@ publishes() {
 subscribes() {
   case "$1" in
     learner) echo "$transitions $status" ;;
-    actor|evaluator|follower) echo "$policy $run_config $status" ;;
+    actor|evaluator) echo "$policy $run_config $status" ;;
+    # A flight stack (l2f-policy-follower, follower/src/dds_follower.cpp) reads the policy and
+    # nothing else: it flies what passes its own gates, takes no environment from the run
+    # configuration and watches no other process. Its heartbeat and its rejections by reason
+    # (metrics) go out so that l2f-monitor lists it.
+    follower) echo "$policy" ;;
     monitor) echo "$status $metrics $policy $run_config" ;;
   esac
 }

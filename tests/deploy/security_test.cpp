@@ -6,7 +6,11 @@
 //   - a participant with an actor's credentials cannot create a policy or run-configuration
 //     writer (-13), nor after re-signing a permissions document that grants them;
 //   - an authorized run started by the start scripts with --secure trains, and a participant
-//     without credentials on its domain hears nothing of it.
+//     without credentials on its domain hears nothing of it;
+//   - l2f-policy-follower started by deploy/start-follower.sh --secure flies the policy the
+//     learner's credentials publish and reports it on the status topic, its credentials grant
+//     reading the policy and publishing status and metrics and nothing else, and a follower
+//     without credentials on the same domain never receives the policy.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -36,10 +40,14 @@ std::string text_of(const fs::path& path) { return test::read_bytes(path.string(
 constexpr int kRogueDomain = 210;
 constexpr int kPermissionsDomain = 211;
 constexpr int kRunDomain = 212;
+constexpr int kFollowerDomain = 214;
 // Versions far above anything a short run publishes.
 constexpr std::uint64_t kUnauthenticatedVersion = 1'000'000;
 constexpr std::uint64_t kForeignVersion = 1'000'001;
 constexpr std::uint64_t kControlVersion = 2'000'000;
+// The version the followers are offered: not the file's own, so that flying it can only mean
+// the sample published in the test reached the follower.
+constexpr std::uint64_t kFollowedVersion = 4'242;
 
 std::string loopback_uri() { return "file://" + std::string(L2F_SOURCE_DIR) + "/deploy/cyclonedds/loopback.xml"; }
 
@@ -83,6 +91,13 @@ class Security : public ::testing::Test {
   }
   static int writer_rc(const std::string& name, const std::string& probe_uri, const std::string& topic) {
     const auto j = probe(name, probe_uri, {"--domain", std::to_string(kPermissionsDomain), "--create-writer", topic});
+    if (j.contains("participant_rc")) return 1000 + j["participant_rc"].get<int>();
+    return j.value("rc", 1);
+  }
+  // The return code of creating a reader on `topic` (the probe listens for no time at all).
+  static int reader_rc(const std::string& name, const std::string& probe_uri, const std::string& topic) {
+    const auto j =
+        probe(name, probe_uri, {"--domain", std::to_string(kPermissionsDomain), "--listen", topic, "--seconds", "0"});
     if (j.contains("participant_rc")) return 1000 + j["participant_rc"].get<int>();
     return j.value("rc", 1);
   }
@@ -267,6 +282,98 @@ TEST_F(Security, AuthorizedRunStartedWithSecureTrains) {
   fs::remove_all(dir);
 }
 
+// The flight stack's identity (the issue: "it holds a follower identity that may read the policy
+// topic and publish status, and nothing else"), with the real l2f-policy-follower.
+TEST_F(Security, FollowerCredentialsFlyThePolicyAndGrantNothingElse) {
+  constexpr int kNotAllowed = DDS_RETCODE_NOT_ALLOWED_BY_SECURITY;
+  // What the follower's credentials may create: a reader of the policy and the writers of its
+  // heartbeat and metrics; not what would let a flight stack steer training (policy, run
+  // configuration, transitions), nor read what it has no use for.
+  EXPECT_EQ(reader_rc("follower-reads-policy", uri("follower"), "policy"), 0) << "the follower's own input";
+  EXPECT_EQ(writer_rc("follower-status", uri("follower"), "status"), 0) << "the follower's heartbeat";
+  EXPECT_EQ(writer_rc("follower-metrics", uri("follower"), "metrics"), 0) << "the follower's rejections by reason";
+  for (const std::string topic : {"policy", "run_config", "transitions"})
+    EXPECT_EQ(writer_rc("follower-writes-" + topic, uri("follower"), topic), kNotAllowed)
+        << "a writer on " << topic << " with the follower's credentials";
+  for (const std::string topic : {"transitions", "run_config", "status", "metrics"})
+    EXPECT_EQ(reader_rc("follower-reads-" + topic, uri("follower"), topic), kNotAllowed)
+        << "a reader on " << topic << " with the follower's credentials";
+
+  const std::string dir = root_ + "/follower";
+  const std::string secured_run = dir + "/secured", outsider_run = dir + "/outsider";
+  fs::create_directories(dir);
+  const std::string deploy = std::string(L2F_SOURCE_DIR) + "/deploy/";
+  const std::string domain = std::to_string(kFollowerDomain);
+  const std::string policy_file = std::string(L2F_TEST_DATA_DIR) + "/follower/precise-seed0.pb";
+  const std::string run_id = policy::load_snapshot(policy_file).run_id();
+  // The scripts choose the network configuration themselves (loopback.xml) and append the
+  // credentials only with --secure.
+  const std::vector<std::string> script_environment{"CYCLONEDDS_URI", "L2F_SECURE", std::string("L2F_BIN=") + L2F_BIN_DIR};
+  // Bounded flights: a follower left behind by a failed assertion ends by itself.
+  const auto start = [&](const std::string& run_dir, const std::string& id, std::vector<std::string> extra) {
+    std::vector<std::string> argv{"/bin/bash", deploy + "start-follower.sh", "--run-dir", run_dir, "--id", id,
+                                  "--domain-id", domain, "--duration-s", "120"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    return run(argv, dir + "/start-follower-" + id + ".log", script_environment);
+  };
+  const auto stop = [&](const std::string& run_dir, const std::string& log) {
+    return run({"/bin/bash", deploy + "stop.sh", "--run-dir", run_dir}, log, script_environment);
+  };
+  const std::string secured_log = secured_run + "/logs/follower-0.log", outsider_log = outsider_run + "/logs/follower-1.log";
+
+  // This process listens as the deployment's monitor.
+  ::setenv("CYCLONEDDS_URI", uri("monitor").c_str(), 1);
+  test::DdsListener listener(kFollowerDomain);
+  ASSERT_EQ(start(secured_run, "0", {"--pin-run", run_id, "--secure", root_ + "/creds"}), 0)
+      << text_of(dir + "/start-follower-0.log");
+  ASSERT_EQ(start(outsider_run, "1", {"--pin-run", run_id}), 0) << text_of(dir + "/start-follower-1.log");
+  // Both are on the domain before the policy is published: the secured one's heartbeat reaches
+  // the monitor's credentials, the outsider says so in its log (no secured reader hears it).
+  const bool secured_up =
+      listener.wait_for([&] { return listener.status_state("follower", "0") == "waiting_for_policy"; }, 30s);
+  const bool outsider_up =
+      listener.wait_for([&] { return text_of(outsider_log).find("following rt/l2f/policy") != std::string::npos; }, 30s);
+  EXPECT_TRUE(secured_up) << "no heartbeat 'waiting_for_policy' of the secured follower (state '"
+                          << listener.status_state("follower", "0") << "'); its log:\n" << text_of(secured_log);
+  EXPECT_TRUE(outsider_up) << "the follower without credentials never started; its log:\n" << text_of(outsider_log);
+
+  // The learner's credentials publish a valid snapshot (the precise.textproto seed-0 policy).
+  const auto published = probe("follower-learner", uri("learner"),
+                               {"--domain", domain, "--write-policy", policy_file, "--policy-version",
+                                std::to_string(kFollowedVersion), "--seconds", "4"});
+  const bool flies = listener.wait_for(
+      [&] { return listener.status_policy_version("follower", "0") == kFollowedVersion; }, 20s);
+  const bool accepted =
+      listener.wait_for([&] { return listener.metric("follower", "0", "policies_accepted", 0) >= 1; }, 10s);
+  const std::string flying_state = listener.status_state("follower", "0");
+  const std::uint64_t flying_version = listener.status_policy_version("follower", "0");
+  // The outsider ran through the whole publication and after it (the writer kept the sample for
+  // late joiners while it lived).
+  const std::string outsider_heard = listener.status_state("follower", "1");
+  EXPECT_EQ(stop(secured_run, dir + "/stop-0.log"), 0) << text_of(dir + "/stop-0.log");
+  EXPECT_EQ(stop(outsider_run, dir + "/stop-1.log"), 0) << text_of(dir + "/stop-1.log");
+  const std::string secured = text_of(secured_log), outsider = text_of(outsider_log);
+
+  // (a) The secured follower flies the published version: its heartbeat, its metrics, its output.
+  EXPECT_TRUE(flies) << "heartbeat policy version of the secured follower: " << flying_version << ", published "
+                     << kFollowedVersion << "; its log:\n" << secured;
+  EXPECT_EQ(flying_state, "flying run " + run_id) << "the secured follower's heartbeat state";
+  EXPECT_TRUE(accepted) << "policies_accepted in the follower's metrics: "
+                        << listener.metric("follower", "0", "policies_accepted");
+  const std::string flying_line = "flying policy version " + std::to_string(kFollowedVersion) + " of run " + run_id;
+  EXPECT_NE(secured.find(flying_line), std::string::npos) << "'" << flying_line << "' in the follower's log:\n" << secured;
+  EXPECT_NE(secured.find("final policy version " + std::to_string(kFollowedVersion)), std::string::npos) << secured;
+  // Matched readers: the secured follower's and this listener's, not the outsider's.
+  EXPECT_EQ(published.value("max_matched_readers", -1), 2)
+      << "readers the learner's policy writer matched (secured follower + monitor listener): " << published.dump();
+
+  // (c) The follower without credentials never received it, and no secured reader heard it.
+  EXPECT_EQ(outsider.find("flying policy version"), std::string::npos) << "the outsider flew a policy:\n" << outsider;
+  EXPECT_NE(outsider.find("flew 0 ticks with a policy"), std::string::npos) << outsider;
+  EXPECT_EQ(outsider_heard, "") << "the monitor's credentials heard the outsider's heartbeat";
+  fs::remove_all(dir);
+}
+
 TEST_F(Security, StartScriptsRefuseAFolderWithoutTheRolesCredentials) {
   const std::string deploy = std::string(L2F_SOURCE_DIR) + "/deploy/";
   const fs::path partial = root_ + "/partial";
@@ -274,7 +381,7 @@ TEST_F(Security, StartScriptsRefuseAFolderWithoutTheRolesCredentials) {
   fs::create_directories(partial);
   fs::copy(root_ + "/creds/actor", partial / "actor");
   const std::vector<std::string> environment{"L2F_SECURE", std::string("L2F_BIN=") + L2F_BIN_DIR};
-  for (const std::string script : {"start-learner.sh", "start-evaluator.sh"}) {
+  for (const std::string script : {"start-learner.sh", "start-evaluator.sh", "start-follower.sh"}) {
     const fs::path log = partial / (script + ".log");
     EXPECT_EQ(run({"/bin/bash", deploy + script, "--run-dir", (partial / "run").string(), "--secure", partial.string()},
                   log, environment),

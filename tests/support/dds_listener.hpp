@@ -50,6 +50,12 @@ class DdsListener {
     std::lock_guard<std::mutex> lock(mutex_);
     return status_version_[role + "/" + id];
   }
+  // The state of the newest heartbeat of role/id ("" when none was received).
+  std::string status_state(const std::string& role, const std::string& id) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = status_state_.find(role + "/" + id);
+    return it == status_state_.end() ? std::string() : it->second;
+  }
   std::vector<std::uint64_t> policy_versions() {
     std::lock_guard<std::mutex> lock(mutex_);
     return policy_versions_;
@@ -75,7 +81,9 @@ class DdsListener {
       std::lock_guard<std::mutex> lock(mutex_);
       status_reader_.take_each<l2f_wire_Status>([&](const l2f_wire_Status& wire, const dds_sample_info_t&) {
         idl::Status s;
-        if (!idl::from_wire(wire, s)) status_version_[s.role + "/" + s.id] = s.policy_version;
+        if (idl::from_wire(wire, s)) return;
+        status_version_[s.role + "/" + s.id] = s.policy_version;
+        status_state_[s.role + "/" + s.id] = s.state;
       });
       metrics_reader_.take_each<l2f_wire_Metrics>([&](const l2f_wire_Metrics& wire, const dds_sample_info_t&) {
         idl::Metrics m;
@@ -98,6 +106,7 @@ class DdsListener {
   std::mutex mutex_;
   std::map<std::string, std::map<std::string, double>> metrics_;
   std::map<std::string, std::uint64_t> status_version_;
+  std::map<std::string, std::string> status_state_;
   std::vector<std::uint64_t> policy_versions_;
   std::optional<policy::PolicySnapshot> last_policy_;
   std::atomic<bool> stop_{false};
