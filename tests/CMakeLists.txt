@@ -72,5 +72,39 @@ file(GLOB L2F_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*_tes
 foreach(source ${L2F_TEST_SOURCES})
   l2f_add_test(${source})
 endforeach()
+# The ROS 2 interface (tests/idl/ros2/interface_test.cpp, target ros2_interface_test): ROS 2's own
+# generators (Debian's rosidl-tools, the rosidl runtime and introspection type support) make the
+# C++ message of idl/ros2/l2f/msg/PolicySnapshot.msg at build time. Without them (a machine that
+# skipped deploy/setup.sh) the suite is left out with a note.
+find_program(L2F_ROSIDL rosidl)
+find_path(L2F_ROSIDL_INCLUDE_ROOT rosidl_typesupport_introspection_cpp/rosidl_typesupport_introspection_cpp/message_introspection.hpp)
+find_library(L2F_ROSIDL_INTROSPECTION_CPP rosidl_typesupport_introspection_cpp)
+find_library(L2F_ROSIDL_RUNTIME_C rosidl_runtime_c)
+if(L2F_ROSIDL AND L2F_ROSIDL_INCLUDE_ROOT AND L2F_ROSIDL_INTROSPECTION_CPP AND L2F_ROSIDL_RUNTIME_C)
+  set(ros2_generated ${CMAKE_CURRENT_BINARY_DIR}/ros2_interface)
+  set(ros2_msg ${CMAKE_SOURCE_DIR}/idl/ros2/l2f/msg/PolicySnapshot.msg)
+  set(ros2_type_support ${ros2_generated}/include/l2f/msg/detail/policy_snapshot__type_support.cpp)
+  add_custom_command(OUTPUT ${ros2_generated}/include/l2f/msg/policy_snapshot.hpp ${ros2_type_support}
+    COMMAND ${CMAKE_COMMAND} -E rm -rf ${ros2_generated}
+    COMMAND ${L2F_ROSIDL} generate -o ${ros2_generated}/out -t cpp -ts introspection_cpp l2f
+            ${CMAKE_SOURCE_DIR}/idl/ros2/l2f:msg/PolicySnapshot.msg
+    COMMAND ${CMAKE_COMMAND} -E copy_directory ${ros2_generated}/out/cpp/msg ${ros2_generated}/include/l2f/msg
+    COMMAND ${CMAKE_COMMAND} -E copy_directory ${ros2_generated}/out/introspection_cpp/msg ${ros2_generated}/include/l2f/msg
+    DEPENDS ${ros2_msg}
+    COMMENT "rosidl generate: the ROS 2 message of idl/ros2/l2f/msg/PolicySnapshot.msg")
+  l2f_add_test(${CMAKE_CURRENT_SOURCE_DIR}/idl/ros2/interface_test.cpp)
+  target_sources(ros2_interface_test PRIVATE ${ros2_type_support})
+  # ROS 2's generated code is not held to this project's warnings.
+  set_source_files_properties(${ros2_type_support} PROPERTIES COMPILE_OPTIONS "-w")
+  target_include_directories(ros2_interface_test SYSTEM PRIVATE ${ros2_generated}/include
+    ${L2F_ROSIDL_INCLUDE_ROOT}/rosidl_runtime_cpp ${L2F_ROSIDL_INCLUDE_ROOT}/rosidl_runtime_c
+    ${L2F_ROSIDL_INCLUDE_ROOT}/rosidl_typesupport_interface ${L2F_ROSIDL_INCLUDE_ROOT}/rosidl_typesupport_introspection_cpp
+    ${L2F_ROSIDL_INCLUDE_ROOT}/rosidl_typesupport_introspection_c)
+  target_link_libraries(ros2_interface_test PRIVATE ${L2F_ROSIDL_INTROSPECTION_CPP} ${L2F_ROSIDL_RUNTIME_C})
+else()
+  message(STATUS "ROS 2 interface generators not found (rosidl-tools, librosidl-typesupport-introspection-c-cpp-dev): "
+                 "ros2_interface_test is left out")
+endif()
+
 add_custom_target(l2f-sanitize-quick DEPENDS ${L2F_SANITIZE_QUICK_TESTS})
 add_custom_target(l2f-tsan DEPENDS ${L2F_TSAN_TESTS} l2f-learner l2f-actor l2f-evaluator)
