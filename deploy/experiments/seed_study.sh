@@ -11,7 +11,7 @@ set -euo pipefail
 # shellcheck source=deploy/experiments/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-config="$L2F_ROOT/deploy/configs/paper.textproto" seeds=10 steps=1000000 workers="1 2" jobs=1 episodes=100
+config="$L2F_ROOT/deploy/configs/paper.textproto" seeds=10 steps="" workers="1 2" jobs=1 episodes=100
 airframes="paper=$L2F_ROOT/deploy/airframes/crazyflie-2024.textproto heavy=$L2F_ROOT/deploy/airframes/crazyflie-heavy.textproto"
 out=""
 usage() {
@@ -20,7 +20,7 @@ usage: deploy/experiments/seed_study.sh [--config FILE] [--seeds N] [--steps N] 
                                         [--episodes N] [--out DIR]
   --config FILE    run config to train (default deploy/configs/paper.textproto)
   --seeds N        seeds 0 .. N-1 per worker count (default $seeds)
-  --steps N        training steps per run (default $steps)
+  --steps N        training steps per run (default: the config's total_steps, 1,000,000 if it has none)
   --workers LIST   update-worker counts (l2f-train --workers), one study each (default "$workers")
   --jobs N         trainings at a time (default $jobs: a run with W workers uses W cores, and timings
                    are only comparable one at a time)
@@ -43,10 +43,15 @@ while (( $# > 0 )); do
     *) l2f_usage_error "unknown argument '$1'" ;;
   esac
 done
+[[ -r "$config" ]] || l2f_die "cannot read $config"
+# The config's own length unless --steps says otherwise (config.proto's default is 1,000,000).
+if [[ -z "$steps" ]]; then
+  steps="$(sed -n 's/^total_steps:[[:space:]]*\([0-9]*\).*/\1/p' "$config" | tail -n 1)"
+  steps="${steps:-1000000}"
+fi
 [[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ && "$episodes" =~ ^[1-9][0-9]*$ ]] ||
   l2f_usage_error "--seeds, --steps, --jobs and --episodes take positive integers"
 for w in $workers; do [[ "$w" =~ ^[1-9][0-9]*$ ]] || l2f_usage_error "--workers takes positive integers, not '$w'"; done
-[[ -r "$config" ]] || l2f_die "cannot read $config"
 out="${out:-$L2F_ROOT/experiments/seed_study/$(basename "$config" .textproto)}"
 exp_need_bins l2f-train l2f-evaluator
 # Debian's python3 (where python3-matplotlib installs), not one a version manager puts first.
