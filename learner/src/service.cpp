@@ -4,14 +4,52 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
+#include <mutex>
 #include <random>
+#include <thread>
 
 #include "l2f/config.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
 
 namespace l2f::learner {
+
+namespace {
+
+// Heartbeats ("checkpointing") from a thread of its own while the service thread writes a
+// checkpoint: with a full replay buffer that is seconds of serialization and fsync, longer than
+// the few heartbeat periods after which l2f-monitor (and deploy/train.sh's progress line) call a
+// process lost.
+class HeartbeatWhileCheckpointing {
+ public:
+  HeartbeatWhileCheckpointing(LearnerReporter& reporter, double period_s, std::uint64_t policy_version,
+                              std::uint64_t step)
+      : thread_([this, &reporter, period_s, policy_version, step] {
+          std::unique_lock lock(mutex_);
+          do reporter.heartbeat("checkpointing", policy_version, step);
+          while (!wake_.wait_for(lock, std::chrono::duration<double>(period_s), [this] { return done_; }));
+        }) {}
+  ~HeartbeatWhileCheckpointing() {
+    {
+      const std::lock_guard lock(mutex_);
+      done_ = true;
+    }
+    wake_.notify_one();
+    thread_.join();
+  }
+  HeartbeatWhileCheckpointing(const HeartbeatWhileCheckpointing&) = delete;
+  HeartbeatWhileCheckpointing& operator=(const HeartbeatWhileCheckpointing&) = delete;
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool done_ = false;
+  std::thread thread_;  // last: it starts once the members it waits on exist
+};
+
+}  // namespace
 
 std::uint64_t wall_clock_ns() {
   return static_cast<std::uint64_t>(
@@ -487,6 +525,8 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
     report(false);
     if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && !run_directory_.empty()) {
       if (!networks_finite()) roll_back("non-finite network parameters before a checkpoint");
+      const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(), policy_version_,
+                                                   inserted_);
       const auto path = write_periodic_checkpoint(run_directory_ + "/checkpoints", inserted_,
                                                   config_.service().checkpoints_kept(), checkpoint_header(),
                                                   config_.service().checkpoint_replay() ? replay_.get() : nullptr);
@@ -534,7 +574,11 @@ void LearnerService::write_final_files() {
   if (!networks_finite()) roll_back("non-finite network parameters at the end of the run");
   const auto snapshot = publish_policy();
   policy::save_snapshot(snapshot, run_directory_ + "/policy.pb");
-  write_checkpoint(run_directory_ + "/checkpoint.pb");
+  {
+    const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(), policy_version_,
+                                                 inserted_);
+    write_checkpoint(run_directory_ + "/checkpoint.pb");
+  }
   // The checkpoint knows every version published: a resume continues right above it.
   versions_reserved_ = policy_version_;
   write_policy_version_reservation(run_directory_, run_id_, versions_reserved_);

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <thread>
 
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
@@ -56,8 +57,13 @@ class FakePublisher final : public PolicyPublisher {
 };
 class FakeReporter final : public LearnerReporter {
  public:
-  void heartbeat(const std::string& state, std::uint64_t, std::uint64_t) override { ++states[state]; }
+  void heartbeat(const std::string& state, std::uint64_t, std::uint64_t) override {
+    ++states[state];
+    if (std::this_thread::get_id() != constructed_on) ++from_other_threads[state];
+  }
   std::map<std::string, int> states;
+  std::map<std::string, int> from_other_threads;  // heartbeats not sent by the service's thread
+  std::thread::id constructed_on = std::this_thread::get_id();
   void metrics(std::uint64_t, const std::vector<std::pair<std::string, double>>& v) override { last = v; }
   std::vector<std::pair<std::string, double>> last;
 };
@@ -577,6 +583,34 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   for (int i = 0; i < resumed->td3().actor().layer_count(); ++i)
     EXPECT_TRUE(resumed->td3().actor().weights(i).isApprox(service.td3().actor().weights(i), 0))
         << "actor layer " << i << " after resume";
+  std::filesystem::remove_all(dir);
+}
+
+// Writing a checkpoint of a full replay buffer takes seconds, longer than the monitor waits
+// before calling the learner lost: the service keeps heartbeating from another thread meanwhile.
+TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
+  ServiceUnderTest t("checkpoint-run", 2000);
+  const std::string dir = "/tmp/l2f-service-heartbeat-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  // The same service with periodic checkpoints and a heartbeat period far below a write's time.
+  LearnerOptions options;
+  options.config = small_config();
+  options.config.mutable_service()->set_checkpoint_interval_steps(500);
+  options.config.mutable_service()->set_heartbeat_interval_s(0.001);
+  options.run_id = "checkpoint-run";
+  options.workers = 1;
+  options.total_steps = 2000;
+  t.service = std::make_unique<LearnerService>(options, t.source, t.publisher, t.reporter);
+  t.service->set_run_directory(dir);
+  t.queue("checkpoint-run", t.hash, 0, 2000, 50);
+  ASSERT_TRUE(t.run());
+  t.service->write_final_files();
+  EXPECT_GE(t.reporter.states["checkpointing"], 5) << "checkpointing heartbeats (4 periodic checkpoints and the final one)";
+  EXPECT_GE(t.reporter.from_other_threads["checkpointing"], 5)
+      << "checkpointing heartbeats sent while the service thread wrote the checkpoint";
+  EXPECT_EQ(t.reporter.from_other_threads["training"] + t.reporter.from_other_threads["warmup"], 0)
+      << "other heartbeats come from the service thread";
+  EXPECT_TRUE(std::filesystem::exists(dir + "/checkpoint.pb"));
   std::filesystem::remove_all(dir);
 }
 
