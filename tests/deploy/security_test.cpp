@@ -282,8 +282,8 @@ TEST_F(Security, AuthorizedRunStartedWithSecureTrains) {
   fs::remove_all(dir);
 }
 
-// The flight stack's identity (the issue: "it holds a follower identity that may read the policy
-// topic and publish status, and nothing else"), with the real l2f-policy-follower.
+// The flight stack's identity (deploy/security/README.md: the follower reads the policy topic and
+// publishes its heartbeat and metrics, nothing else), with the real l2f-policy-follower.
 TEST_F(Security, FollowerCredentialsFlyThePolicyAndGrantNothingElse) {
   constexpr int kNotAllowed = DDS_RETCODE_NOT_ALLOWED_BY_SECURITY;
   // What the follower's credentials may create: a reader of the policy and the writers of its
