@@ -236,6 +236,16 @@ TEST(Configs, Paper2mDiffersFromThePaperOnlyInTheStepCount) {
   EXPECT_EQ(longer.SerializeAsString(), paper.SerializeAsString()) << "paper-2m differs in more than its length";
 }
 
+// deploy/configs/precise-2m.textproto (deploy/train.sh's default) is precise.textproto trained
+// twice as long, and nothing else.
+TEST(Configs, Precise2mDiffersFromPreciseOnlyInTheStepCount) {
+  auto precise = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/precise.textproto");
+  auto longer = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/precise-2m.textproto");
+  EXPECT_EQ(longer.total_steps(), 2 * precise.total_steps());
+  longer.set_total_steps(precise.total_steps());
+  EXPECT_EQ(longer.SerializeAsString(), precise.SerializeAsString()) << "precise-2m differs in more than its length";
+}
+
 // deploy/configs/reference.textproto is the paper's run with the reference code's three loop
 // details and nothing else (its header says which).
 TEST(Configs, ReferenceDiffersFromThePaperOnlyInTheReferenceLoopDetails) {
