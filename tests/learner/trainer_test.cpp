@@ -227,23 +227,24 @@ TEST(Configs, PreciseDiffersFromThePaperOnlyInTerminationAndInitialState) {
   EXPECT_EQ(precise.total_steps(), paper.total_steps());
 }
 
-// deploy/configs/paper-2m.textproto is the paper's run trained twice as long, and nothing else.
-TEST(Configs, Paper2mDiffersFromThePaperOnlyInTheStepCount) {
-  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
-  auto longer = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-2m.textproto");
-  EXPECT_EQ(longer.total_steps(), 2 * paper.total_steps());
-  longer.set_total_steps(paper.total_steps());
-  EXPECT_EQ(longer.SerializeAsString(), paper.SerializeAsString()) << "paper-2m differs in more than its length";
+// deploy/configs/<longer>.textproto is deploy/configs/<base>.textproto trained twice as long, and
+// nothing else.
+void expect_twice_as_long_and_nothing_else(const std::string& base_name, const std::string& longer_name) {
+  const auto base = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/" + base_name + ".textproto");
+  auto longer = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/" + longer_name + ".textproto");
+  EXPECT_EQ(longer.total_steps(), 2 * base.total_steps()) << longer_name << " total_steps vs " << base_name << "'s";
+  longer.set_total_steps(base.total_steps());
+  EXPECT_EQ(longer.SerializeAsString(), base.SerializeAsString())
+      << longer_name << " differs from " << base_name << " in more than its length";
 }
 
-// deploy/configs/precise-2m.textproto (deploy/train.sh's default) is precise.textproto trained
-// twice as long, and nothing else.
+TEST(Configs, Paper2mDiffersFromThePaperOnlyInTheStepCount) {
+  expect_twice_as_long_and_nothing_else("paper", "paper-2m");
+}
+
+// deploy/train.sh's default.
 TEST(Configs, Precise2mDiffersFromPreciseOnlyInTheStepCount) {
-  auto precise = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/precise.textproto");
-  auto longer = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/precise-2m.textproto");
-  EXPECT_EQ(longer.total_steps(), 2 * precise.total_steps());
-  longer.set_total_steps(precise.total_steps());
-  EXPECT_EQ(longer.SerializeAsString(), precise.SerializeAsString()) << "precise-2m differs in more than its length";
+  expect_twice_as_long_and_nothing_else("precise", "precise-2m");
 }
 
 // deploy/configs/reference.textproto is the paper's run with the reference code's three loop
