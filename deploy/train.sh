@@ -93,7 +93,11 @@ echo "train: starting the learner, $actors actor(s) x $envs env(s)$( (( evaluato
 # Started here (not through start-learner.sh) so that this shell can wait for its exit status.
 l2f_start learner "$run_dir" l2f_as_role learner "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
   --domain-id "$domain" "${learner_args[@]}"
-"$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain"
+# Actors at nice 10: on one machine the learner is the bottleneck (bench/scaling.sh: actors are
+# blocked at its ratio limiter nearly all the time), so their spare CPU goes to its update threads
+X
+"$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain" \
+  --nice 10
 if (( evaluator )); then
   "$L2F_ROOT/deploy/start-evaluator.sh" --run-dir "$run_dir" --every-steps "$every" --domain-id "$domain"
 fi
