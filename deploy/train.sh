@@ -95,7 +95,7 @@ l2f_start learner "$run_dir" l2f_as_role learner "$L2F_BIN/l2f-learner" --config
   --domain-id "$domain" "${learner_args[@]}"
 # Actors at nice 10: on one machine the learner is the bottleneck (bench/scaling.sh: actors are
 # blocked at its ratio limiter nearly all the time), so their spare CPU goes to its update threads
-X
+# (bench/service_bar.sh, back to back: 1.14x l2f-train's wall time with the actor at nice 0, 1.04x niced).
 "$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain" \
   --nice 10
 if (( evaluator )); then
