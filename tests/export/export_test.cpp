@@ -5,6 +5,7 @@
 // usage errors with 2.
 #include "../support/file_bytes.hpp"
 #include "../support/shell.hpp"
+#include "../support/test_policy.hpp"
 #include "l2f/export/export.hpp"
 
 #include <google/protobuf/util/json_util.h>
@@ -29,40 +30,24 @@ using test::run_command;
 
 const std::string kExport = std::string(L2F_BIN_DIR) + "/l2f-export";
 
-policy::PolicySnapshot snapshot_of(const std::vector<nn::LayerSpec>& layers, std::uint64_t seed) {
-  nn::Mlp<float> actor(layout::kActorObservationSize, layers);
-  Rng rng(seed);
-  actor.initialize(rng);
+policy::SnapshotInfo export_info() {
   policy::SnapshotInfo info;
   info.run_id = "export-test \"run\"";
   info.policy_version = 41;
   info.training_step = 1'000'000;
   info.environment_hash = 0xfedcba9876543210ULL;
   info.hover_throttle = 0.664417;
-  return policy::build_snapshot(actor, info);
+  return info;
 }
 
 // The paper's actor (146 -> 64 -> 64 -> 4, tanh).
 policy::PolicySnapshot paper_snapshot() {
-  return snapshot_of({{64, nn::Activation::kTanh}, {64, nn::Activation::kTanh}, {4, nn::Activation::kTanh}}, 3);
+  return test::random_actor_snapshot(
+      {{64, nn::Activation::kTanh}, {64, nn::Activation::kTanh}, {4, nn::Activation::kTanh}}, 3, export_info());
 }
 
 // Every other activation: relu, FAST_TANH (with inputs beyond its +-3 clamp) and identity.
-policy::PolicySnapshot mixed_snapshot() {
-  auto s = snapshot_of(
-      {{32, nn::Activation::kRelu}, {24, nn::Activation::kFastTanh}, {4, nn::Activation::kIdentity}}, 5);
-  // Larger second-layer weights so that FAST_TANH sees |z| > 3 as well as its rational part.
-  for (auto& w : *s.mutable_layers(1)->mutable_weights()) w *= 8.0f;
-  policy::PolicySnapshot copy = s;
-  const nn::Mlp<float> net = policy::network_from_snapshot(copy);
-  policy::SnapshotInfo info;
-  info.run_id = s.run_id();
-  info.policy_version = s.policy_version();
-  info.training_step = s.training_step();
-  info.environment_hash = s.environment_hash();
-  info.hover_throttle = s.hover_throttle();
-  return policy::build_snapshot(net, info);
-}
+policy::PolicySnapshot mixed_snapshot() { return test::mixed_activation_snapshot(5, export_info()); }
 
 // A C program around the exported header: reads observations (raw float32) from argv[1],
 // writes the actions to argv[2], prints the self-test result and the cost of one call as JSON

@@ -3,6 +3,7 @@
 // header compiles as C99 and passes its self-test (tests/data/consumer/). The installed Python
 // reader finds the installed policy.proto.
 #include "../support/shell.hpp"
+#include "../support/test_policy.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,7 +12,6 @@
 
 #include "l2f/environment.hpp"
 #include "l2f/policy.hpp"
-#include "l2f/rng.hpp"
 
 namespace l2f::policy {
 namespace {
@@ -29,14 +29,12 @@ TEST(Install, AConsumerProjectFindsL2fAndBuildsAnExportedHeader) {
                            "share/l2f/proto/policy.proto", "share/l2f/python/l2f_policy.py"})
     EXPECT_TRUE(std::filesystem::exists(dir + "/prefix/" + file)) << "not installed: " << file;
 
-  nn::Mlp<float> actor(layout::kActorObservationSize,
-                       {{64, nn::Activation::kTanh}, {64, nn::Activation::kTanh}, {4, nn::Activation::kTanh}});
-  Rng rng(11);
-  actor.initialize(rng);
   SnapshotInfo info;
   info.run_id = "consumer-run";
   info.policy_version = 12;
-  save_snapshot(build_snapshot(actor, info), dir + "/policy.pb");
+  save_snapshot(test::random_actor_snapshot(
+                    {{64, nn::Activation::kTanh}, {64, nn::Activation::kTanh}, {4, nn::Activation::kTanh}}, 11, info),
+                dir + "/policy.pb");
 
   const auto configured = run_command("cmake -S " + quoted(std::string(L2F_TEST_DATA_DIR) + "/consumer") + " -B " +
                                       quoted(dir + "/consumer") + " -G Ninja -DCMAKE_C_COMPILER=" +

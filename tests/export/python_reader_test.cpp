@@ -2,6 +2,7 @@
 // test action within 1e-5 (tanh, and relu / FAST_TANH / identity), verifies the checksum, and
 // names the Debian package when numpy or protobuf is missing.
 #include "../support/shell.hpp"
+#include "../support/test_policy.hpp"
 
 #include <gtest/gtest.h>
 
@@ -13,7 +14,6 @@
 
 #include "l2f/environment.hpp"
 #include "l2f/policy.hpp"
-#include "l2f/rng.hpp"
 
 namespace l2f::policy {
 namespace {
@@ -27,14 +27,15 @@ const std::string kReader = std::string(L2F_SOURCE_DIR) + "/export/python/l2f_po
 const std::string kPython =
     std::filesystem::exists("/usr/bin/python3") ? std::string("/usr/bin/python3") : std::string("python3");
 
-PolicySnapshot snapshot_of(const std::vector<nn::LayerSpec>& layers, std::uint64_t seed) {
-  nn::Mlp<float> actor(layout::kActorObservationSize, layers);
-  Rng rng(seed);
-  actor.initialize(rng);
+SnapshotInfo reader_info() {
   SnapshotInfo info;
   info.run_id = "python-reader-test";
   info.policy_version = 9;
-  return build_snapshot(actor, info);
+  return info;
+}
+
+PolicySnapshot snapshot_of(const std::vector<nn::LayerSpec>& layers, std::uint64_t seed) {
+  return test::random_actor_snapshot(layers, seed, reader_info());
 }
 
 // The Debian packages the reader needs are there (else the test fails naming them).
@@ -77,13 +78,8 @@ TEST(PythonReader, ReproducesThePaperActorsTestAction) {
 }
 
 TEST(PythonReader, ReproducesReluFastTanhIdentity) {
-  auto s = snapshot_of({{32, nn::Activation::kRelu}, {24, nn::Activation::kFastTanh}, {4, nn::Activation::kIdentity}}, 2);
-  // FAST_TANH beyond its +-3 clamp as well: larger second-layer weights, snapshot rebuilt.
-  for (auto& w : *s.mutable_layers(1)->mutable_weights()) w *= 8.0f;
-  SnapshotInfo info;
-  info.run_id = s.run_id();
-  s = build_snapshot(network_from_snapshot(s), info);
-  expect_reproduces_test_action(s, "mixed");
+  // FAST_TANH beyond its +-3 clamp as well.
+  expect_reproduces_test_action(test::mixed_activation_snapshot(2, reader_info()), "mixed");
 }
 
 TEST(PythonReader, RefusesABadChecksumAndAMissingFile) {

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "config.pb.h"
 #include "l2f/config.hpp"
@@ -32,6 +33,26 @@ inline policy::PolicySnapshot small_snapshot(const config::RunConfig& config, co
   info.environment_hash = config::environment_hash(config.environment());
   info.action_history_length = static_cast<std::uint32_t>(config.environment().action_history_length());
   return policy::build_snapshot(actor, info);
+}
+
+// A seeded random actor of `layers` over the paper's actor observation, as a snapshot with `info`
+// (what the exporters and readers are checked on).
+inline policy::PolicySnapshot random_actor_snapshot(const std::vector<nn::LayerSpec>& layers, std::uint64_t seed,
+                                                    const policy::SnapshotInfo& info) {
+  nn::Mlp<float> actor(layout::kActorObservationSize, layers);
+  Rng rng(seed);
+  actor.initialize(rng);
+  return policy::build_snapshot(actor, info);
+}
+
+// Every activation but tanh: relu, FAST_TANH and identity layers, the FAST_TANH layer's weights
+// scaled up so that it meets |z| > 3 (its clamp) as well as its rational part; the test vector and
+// checksum are those of the scaled network.
+inline policy::PolicySnapshot mixed_activation_snapshot(std::uint64_t seed, const policy::SnapshotInfo& info) {
+  auto s = random_actor_snapshot(
+      {{32, nn::Activation::kRelu}, {24, nn::Activation::kFastTanh}, {4, nn::Activation::kIdentity}}, seed, info);
+  for (auto& w : *s.mutable_layers(1)->mutable_weights()) w *= 8.0f;
+  return policy::build_snapshot(policy::network_from_snapshot(s), info);
 }
 
 }  // namespace l2f::test
