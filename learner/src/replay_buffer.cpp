@@ -301,6 +301,7 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
   };
   for (std::size_t k = 0; k < count; ++k) {
     __builtin_prefetch(&slots_[slots[k]]);
+    __builtin_prefetch(&initial_history_actions_[slots[k]]);
     prefetch_state(slots[k]);
   }
 
@@ -312,6 +313,12 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
     const std::size_t slot = slots[k], column = first_column + k;
     const Slot& step = slots_[slot];
     if (!(step.flags & (kTerminated | kTruncated))) prefetch_state(step.next);
+    // The first run of the history walk below: its slots are known now, so they arrive while the
+    // rest of the block is copied.
+    for (std::size_t i = 1, source = slot, n = std::min<std::size_t>(step.run, step.history_steps); i <= n; ++i) {
+      source = source >= step.back ? source - step.back : source + capacity_ - step.back;
+      __builtin_prefetch(&slots_[source]);
+    }
     float* observation = out.actor_observation.data() + column * rows;
     const float* state = &states_[slot * kStateSize];
     std::memcpy(observation, state, sizeof(float) * kActorState);
