@@ -1,11 +1,18 @@
 // TD3 update throughput at the paper's network sizes and batch 256 (FACTS.md section 4) on a
-// replay buffer filled with synthetic episodes. Prints one JSON line:
-// {"batch_size": 256, "workers": W, "critic_updates_per_s": ..., "actor_updates_per_s": ...,
-//  "critic_gflops": ..., "actor_gflops": ..., "sample_batch_us": ... (sampling one minibatch alone),
-//  "critic_update_cpu_us": ..., "actor_update_cpu_us": ... (process CPU time per update),
-//  "update_gflops": ... (both at the paper's 2:1 critic:actor ratio), "gemm_peak_gflops": ...
-//  (Eigen float GEMM at the update's own shapes, one per worker thread at once, measured in the
-//  same run), "gemm_peak_gflops_per_core": ..., "efficiency": update_gflops / gemm_peak_gflops}.
+// replay buffer filled with synthetic episodes. Each of --repeats rounds times critic updates
+// alone, actor updates on minibatches of their own, the paper run's own cycle (two critic
+// updates, then an actor update on the second one's minibatch, as l2f-train and the learner run
+// it by default) and the GEMM ceiling; the figures are medians over the rounds (a shared
+// virtual machine moves single rounds by several per cent). Prints one JSON line:
+// {"batch_size": 256, "workers": W, "repeats": R, "critic_updates_per_s": ...,
+//  "actor_updates_per_s": ..., "critic_gflops": ..., "actor_gflops": ..., "sample_batch_us": ...
+//  (sampling one minibatch alone), "critic_update_cpu_us": ..., "actor_update_cpu_us": ...
+//  (process CPU time per update), "cycles_per_s": ..., "update_gflops": ... (the paper's cycle),
+//  "update_gflops_fresh_actor_batch": ... (the 2:1 mix with a minibatch per actor update),
+//  "gemm_peak_gflops": ... (Eigen float GEMM at the update's own shapes, one per worker thread at
+//  once), "gemm_peak_gflops_per_core": ..., "efficiency": update_gflops / gemm_peak_gflops (median
+//  of the rounds' ratios), "efficiency_min": ..., "efficiency_max": ...,
+//  "efficiency_fresh_actor_batch": ...}.
 #include <CLI/CLI.hpp>
 
 #include <Eigen/Core>
@@ -13,6 +20,7 @@
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <algorithm>
 #include <thread>
 #include <vector>
 
@@ -104,19 +112,29 @@ double gemm_peak_gflops(int threads, double seconds) {
   return sum;
 }
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"TD3 update throughput at batch 256 with the paper's networks; prints one JSON line."};
-  int workers = 2, critic_updates = 2000, actor_updates = 2000;
+  int workers = 2, critic_updates = 2000, actor_updates = 2000, cycles = 1000, repeats = 3;
   std::size_t replay_steps = 1'000'000;
   app.add_option("--workers", workers, "Worker threads of the data-parallel update")->check(CLI::Range(1, 64));
-  app.add_option("--critic-updates", critic_updates, "Timed critic updates")->check(CLI::PositiveNumber);
-  app.add_option("--actor-updates", actor_updates, "Timed actor updates")->check(CLI::PositiveNumber);
+  app.add_option("--critic-updates", critic_updates, "Timed critic updates per round")->check(CLI::PositiveNumber);
+  app.add_option("--actor-updates", actor_updates, "Timed actor updates (own minibatch) per round")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--cycles", cycles, "Timed paper cycles (2 critic updates + 1 actor update) per round")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--repeats", repeats, "Rounds; the figures are their medians")->check(CLI::Range(1, 100));
   app.add_option("--replay-steps", replay_steps, "Synthetic steps in the replay buffer (the paper's run ends at 1M)")
       ->check(CLI::Range(std::size_t{1000}, std::size_t{10'000'000}));
   double gemm_seconds = 2.0;
-  app.add_option("--gemm-seconds", gemm_seconds, "How long the GEMM ceiling is measured [s] (0: not measured)")
+  app.add_option("--gemm-seconds", gemm_seconds, "How long the GEMM ceiling is measured per round [s] (0: not measured)")
       ->check(CLI::NonNegativeNumber);
   L2F_CLI_PARSE(app, argc, argv);
   // Eigen's own threads would compete with the worker team and the GEMM ceiling's threads.
@@ -130,39 +148,62 @@ int main(int argc, char** argv) {
   for (int i = 0; i < 50; ++i) agent.update_critic(replay);
   for (int i = 0; i < 50; ++i) agent.update_actor(replay);
 
-  // Minibatch sampling alone (part of both updates).
-  l2f::learner::Batch batch;
-  auto start = Clock::now();
-  const int samples = 2000;
-  for (int i = 0; i < samples; ++i) replay.sample(td3.batch_size(), rng, batch);
-  const double sample_s = seconds_since(start);
-  double checksum = batch.reward.sum();
-  start = Clock::now();
-  double cpu = process_cpu_s();
-  for (int i = 0; i < critic_updates; ++i) checksum += agent.update_critic(replay).loss[0];
-  const double critic_s = seconds_since(start), critic_cpu_s = process_cpu_s() - cpu;
-  start = Clock::now();
-  cpu = process_cpu_s();
-  for (int i = 0; i < actor_updates; ++i) checksum += agent.update_actor(replay).loss;
-  const double actor_s = seconds_since(start), actor_cpu_s = process_cpu_s() - cpu;
-
   // Multiply-adds per sample: forward W x, backward dW and (except the first layer) W^T delta.
   const double actor_macs = 146.0 * 64 + 64 * 64 + 64 * 4, critic_macs = 34.0 * 64 + 64 * 64 + 64;
   const double critic_flop = 2 * 256 * (actor_macs + 2 * critic_macs + 2 * (3 * critic_macs - 34 * 64));
   const double actor_flop = 2 * 256 * (3 * actor_macs - 146 * 64 + 3 * critic_macs - 30 * 64);
-  const double critic_rate = critic_updates / critic_s, actor_rate = actor_updates / actor_s;
-  // Two critic updates per actor update (FACTS section 4: every 10 and every 20 steps).
-  const double update_gflops = (2 * critic_flop + actor_flop) / (2 / critic_rate + 1 / actor_rate) * 1e-9;
-  const double peak_one = gemm_seconds > 0 ? gemm_peak_gflops(1, gemm_seconds) : 0;
-  const double peak = gemm_seconds > 0 ? (workers == 1 ? peak_one : gemm_peak_gflops(workers, gemm_seconds)) : 0;
+  const double cycle_flop = 2 * critic_flop + actor_flop;
+
+  std::vector<double> sample_us, critic_rate, actor_rate, critic_cpu_us, actor_cpu_us, cycle_rate, peak, peak_one,
+      efficiency, efficiency_fresh;
+  l2f::learner::Batch batch;
+  double checksum = 0;
+  for (int round = 0; round < repeats; ++round) {
+    // Minibatch sampling alone (part of both updates).
+    auto start = Clock::now();
+    const int samples = 2000;
+    for (int i = 0; i < samples; ++i) replay.sample(td3.batch_size(), rng, batch);
+    sample_us.push_back(seconds_since(start) / samples * 1e6);
+    checksum += batch.reward.sum();
+    start = Clock::now();
+    double cpu = process_cpu_s();
+    for (int i = 0; i < critic_updates; ++i) checksum += agent.update_critic(replay).loss[0];
+    critic_rate.push_back(critic_updates / seconds_since(start));
+    critic_cpu_us.push_back((process_cpu_s() - cpu) / critic_updates * 1e6);
+    start = Clock::now();
+    cpu = process_cpu_s();
+    for (int i = 0; i < actor_updates; ++i) checksum += agent.update_actor(replay).loss;
+    actor_rate.push_back(actor_updates / seconds_since(start));
+    actor_cpu_us.push_back((process_cpu_s() - cpu) / actor_updates * 1e6);
+    start = Clock::now();
+    for (int i = 0; i < cycles; ++i) {
+      checksum += agent.update_critic(replay).loss[0];
+      checksum += agent.update_critic(replay).loss[0];
+      checksum += agent.update_actor_on_critic_batch().loss;
+    }
+    cycle_rate.push_back(cycles / seconds_since(start));
+    const double one = gemm_seconds > 0 ? gemm_peak_gflops(1, gemm_seconds) : 0;
+    const double all = gemm_seconds > 0 ? (workers == 1 ? one : gemm_peak_gflops(workers, gemm_seconds)) : 0;
+    peak_one.push_back(one);
+    peak.push_back(all);
+    // Two critic updates per actor update (FACTS section 4: every 10 and every 20 steps).
+    const double fresh = cycle_flop / (2 / critic_rate.back() + 1 / actor_rate.back()) * 1e-9;
+    efficiency.push_back(all > 0 ? cycle_rate.back() * cycle_flop * 1e-9 / all : 0.0);
+    efficiency_fresh.push_back(all > 0 ? fresh / all : 0.0);
+  }
+  const double critic = median(critic_rate), actor = median(actor_rate), cycle = median(cycle_rate);
   std::printf(
-      "{\"batch_size\": %u, \"workers\": %d, \"critic_updates_per_s\": %.1f, \"actor_updates_per_s\": %.1f, "
-      "\"critic_gflops\": %.1f, \"actor_gflops\": %.1f, \"sample_batch_us\": %.1f, \"critic_update_cpu_us\": %.1f, "
-      "\"actor_update_cpu_us\": %.1f, \"update_gflops\": %.1f, \"gemm_peak_gflops\": %.1f, "
-      "\"gemm_peak_gflops_per_core\": %.1f, \"efficiency\": %.3f}\n",
-      td3.batch_size(), workers, critic_rate, actor_rate, critic_rate * critic_flop * 1e-9,
-      actor_rate * actor_flop * 1e-9, sample_s / samples * 1e6, critic_cpu_s / critic_updates * 1e6,
-      actor_cpu_s / actor_updates * 1e6, update_gflops, peak, peak_one, peak > 0 ? update_gflops / peak : 0.0);
+      "{\"batch_size\": %u, \"workers\": %d, \"repeats\": %d, \"critic_updates_per_s\": %.1f, "
+      "\"actor_updates_per_s\": %.1f, \"critic_gflops\": %.1f, \"actor_gflops\": %.1f, \"sample_batch_us\": %.1f, "
+      "\"critic_update_cpu_us\": %.1f, \"actor_update_cpu_us\": %.1f, \"cycles_per_s\": %.1f, "
+      "\"update_gflops\": %.1f, \"update_gflops_fresh_actor_batch\": %.1f, \"gemm_peak_gflops\": %.1f, "
+      "\"gemm_peak_gflops_per_core\": %.1f, \"efficiency\": %.3f, \"efficiency_min\": %.3f, "
+      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f}\n",
+      td3.batch_size(), workers, repeats, critic, actor, critic * critic_flop * 1e-9, actor * actor_flop * 1e-9,
+      median(sample_us), median(critic_cpu_us), median(actor_cpu_us), cycle, cycle * cycle_flop * 1e-9,
+      cycle_flop / (2 / critic + 1 / actor) * 1e-9, median(peak), median(peak_one), median(efficiency),
+      *std::min_element(efficiency.begin(), efficiency.end()), *std::max_element(efficiency.begin(), efficiency.end()),
+      median(efficiency_fresh));
   if (checksum == 1234.5678) std::printf("%f\n", checksum);
   return 0;
 }

@@ -127,6 +127,13 @@ Eigen::Index Td3::share(int w) const {
   return batch / n + (w < batch % n ? 1 : 0);
 }
 
+std::pair<Eigen::Index, Eigen::Index> Td3::parameter_range(Eigen::Index parameters, int w) const {
+  const Eigen::Index n = team_.size(), align = nn::Adam<float>::kRangeAlignment;
+  const Eigen::Index chunk = ((parameters + n - 1) / n + align - 1) / align * align;
+  const Eigen::Index begin = std::min(parameters, chunk * w);
+  return {begin, std::min(parameters, begin + chunk) - begin};
+}
+
 void Td3::compute_targets(Worker& k, const Batch& batch) {
   const Eigen::Index b = batch.reward.cols();
   const float clip = static_cast<float>(config_.target_policy_noise_clip());
@@ -240,12 +247,20 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
     actor_.backward(k.batch.actor_observation, k.actor_workspace, k.action_gradient, &k.actor_gradient, false,
                     nullptr);
   });
-  Eigen::VectorXf& gradient = workers_[0]->actor_gradient;
-  for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient;
+  // Sum the shares in worker order, then Adam and Polyak: each worker takes one range of the
+  // parameters (element-wise, so the same bits as one thread over all of them).
   actor_optimizer_.set_learning_rate(
       scheduled_learning_rate(config_, schedule_.actor_update_step(actor_updates_)));
-  actor_optimizer_.step(actor_.parameters(), gradient);
-  nn::polyak_update<float>(actor_target_.parameters(), actor_.parameters(), static_cast<float>(config_.polyak()));
+  const auto coefficients = actor_optimizer_.advance();
+  const float polyak = static_cast<float>(config_.polyak());
+  team_.run([&](int w) {
+    const auto [begin, count] = parameter_range(actor_.parameter_count(), w);
+    auto gradient = workers_[0]->actor_gradient.segment(begin, count);
+    for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient.segment(begin, count);
+    actor_optimizer_.update(coefficients, actor_.parameters(), workers_[0]->actor_gradient, begin, count);
+    nn::polyak_update<float>(actor_target_.parameters().segment(begin, count),
+                             actor_.parameters().segment(begin, count), polyak);
+  });
   ++actor_updates_;
   ActorUpdateStats stats;
   for (const auto& k : workers_) stats.loss += k->actor_loss_sum / total;

@@ -221,6 +221,30 @@ TEST(Adam, RejectsMismatchedSizes) {
   EXPECT_THROW(adam.step(theta, g), std::invalid_argument);
 }
 
+// The learner's workers each step one range of the parameters (learner/src/td3.cpp): the parts
+// must give exactly the bits of one whole step, over several steps, at the actor's size (not a
+// multiple of the SIMD width, so the scalar tail is exercised too).
+TEST(Adam, StepInAlignedRangesIsBitIdenticalToOneStep) {
+  const Eigen::Index n = 13764;
+  Adam<float> whole(n, AdamParameters{}), parts(n, AdamParameters{});
+  Eigen::VectorXf theta_whole = Eigen::VectorXf::Random(n), theta_parts = theta_whole;
+  const Eigen::Index split = (n / 2 + Adam<float>::kRangeAlignment - 1) / Adam<float>::kRangeAlignment *
+                             Adam<float>::kRangeAlignment;
+  for (int step = 0; step < 5; ++step) {
+    const Eigen::VectorXf g = Eigen::VectorXf::Random(n) * float(1 + step);
+    whole.step(theta_whole, g);
+    const auto c = parts.advance();
+    parts.update(c, theta_parts, g, split, n - split);
+    parts.update(c, theta_parts, g, 0, split);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      ASSERT_EQ(theta_parts[i], theta_whole[i]) << "parameter " << i << " after step " << step + 1;
+      ASSERT_EQ(parts.second_moment()[i], whole.second_moment()[i]) << "second moment " << i;
+    }
+  }
+  EXPECT_EQ(parts.step_count(), whole.step_count());
+  EXPECT_THROW(parts.update(parts.advance(), theta_parts, Eigen::VectorXf::Zero(n), n - 4, 8), std::invalid_argument);
+}
+
 TEST(Polyak, MovesTheTargetByOneMinusPolyak) {
   Eigen::VectorXd target(3), online(3);
   target << 1, 2, 3;

@@ -31,17 +31,37 @@ class Adam {
   // One step: m <- b1 m + (1 - b1) g, v <- b2 v + (1 - b2) g^2, and with t the step count after
   // this step, theta <- theta - lr (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps).
   void step(Eigen::Ref<Vector> theta, const Eigen::Ref<const Vector>& gradient) {
-    if (theta.size() != first_moment_.size() || gradient.size() != first_moment_.size())
-      throw std::invalid_argument("Adam::step: parameter, gradient and moment sizes differ");
+    check_sizes(theta.size(), gradient.size());
+    update(advance(), theta, gradient, 0, theta.size());
+  }
+
+  // The coefficients of one step, fixed by its step count.
+  struct StepCoefficients {
+    T beta1, beta2, step_size, second_correction, epsilon;
+  };
+  // The same step in parts, e.g. one part per worker thread: advance() once, then update() over
+  // disjoint ranges [begin, begin + count) that together cover every parameter. Each parameter
+  // sees exactly step()'s arithmetic; ranges that start at multiples of kRangeAlignment (the
+  // widest SIMD packet) keep even Eigen's packet/scalar split, so the result is bit-identical.
+  static constexpr Eigen::Index kRangeAlignment = 16;
+  StepCoefficients advance() {
     ++step_count_;
     const double t = static_cast<double>(step_count_);
-    const T b1 = T(parameters_.beta1), b2 = T(parameters_.beta2);
-    const T step_size = T(parameters_.learning_rate / (1.0 - std::pow(parameters_.beta1, t)));
-    const T second_correction = T(1.0 / (1.0 - std::pow(parameters_.beta2, t)));
-    const T eps = T(parameters_.epsilon);
-    first_moment_.array() = b1 * first_moment_.array() + (T(1) - b1) * gradient.array();
-    second_moment_.array() = b2 * second_moment_.array() + (T(1) - b2) * gradient.array().square();
-    theta.array() -= step_size * first_moment_.array() / ((second_moment_.array() * second_correction).sqrt() + eps);
+    return {T(parameters_.beta1), T(parameters_.beta2),
+            T(parameters_.learning_rate / (1.0 - std::pow(parameters_.beta1, t))),
+            T(1.0 / (1.0 - std::pow(parameters_.beta2, t))), T(parameters_.epsilon)};
+  }
+  void update(const StepCoefficients& c, Eigen::Ref<Vector> theta, const Eigen::Ref<const Vector>& gradient,
+              Eigen::Index begin, Eigen::Index count) {
+    check_sizes(theta.size(), gradient.size());
+    if (begin < 0 || count < 0 || begin + count > theta.size())
+      throw std::invalid_argument("Adam::update: range outside the parameters");
+    auto m = first_moment_.segment(begin, count).array();
+    auto v = second_moment_.segment(begin, count).array();
+    const auto g = gradient.segment(begin, count).array();
+    m = c.beta1 * m + (T(1) - c.beta1) * g;
+    v = c.beta2 * v + (T(1) - c.beta2) * g.square();
+    theta.segment(begin, count).array() -= c.step_size * m / ((v * c.second_correction).sqrt() + c.epsilon);
   }
 
   const AdamParameters& parameters() const { return parameters_; }
@@ -60,6 +80,11 @@ class Adam {
   }
 
  private:
+  void check_sizes(Eigen::Index theta, Eigen::Index gradient) const {
+    if (theta != first_moment_.size() || gradient != first_moment_.size())
+      throw std::invalid_argument("Adam::step: parameter, gradient and moment sizes differ");
+  }
+
   AdamParameters parameters_;
   Vector first_moment_;
   Vector second_moment_;

@@ -13,6 +13,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "config.pb.h"
@@ -110,6 +111,8 @@ class Td3 {
   struct Worker;
   // Minibatch columns of worker w (batch_size split as evenly as possible).
   Eigen::Index share(int w) const;
+  // Worker w's range {begin, count} of a parameter vector, for the element-wise optimizer steps.
+  std::pair<Eigen::Index, Eigen::Index> parameter_range(Eigen::Index parameters, int w) const;
   // Worker w: targets of its batch into worker.targets (noise already in worker.noise).
   void compute_targets(Worker& worker, const Batch& batch);
   // Actor gradient of worker w's share on its current batch, then the Adam and Polyak steps.
