@@ -42,8 +42,8 @@ EvaluationResult evaluate_policy(const config::EnvironmentConfig& environment, c
   return evaluate_policy(evaluation_parameters<float>(environment), policy, options);
 }
 
-EvaluationResult evaluate_policy(const EnvironmentParameters<float>& flown, const BatchPolicy& policy,
-                                 const EvaluationOptions& options) {
+EnvironmentParameters<float> flown_parameters(const EnvironmentParameters<float>& flown,
+                                              const EvaluationOptions& options) {
   EnvironmentParameters<float> parameters = flown;
   if (!options.observation_noise) {
     parameters.position_noise_std_m = 0;
@@ -56,6 +56,12 @@ EvaluationResult evaluate_policy(const EnvironmentParameters<float>& flown, cons
     parameters.torque_xy_std_nm = 0;
     parameters.torque_z_std_nm = 0;
   }
+  return parameters;
+}
+
+EvaluationResult evaluate_policy(const EnvironmentParameters<float>& flown, const BatchPolicy& policy,
+                                 const EvaluationOptions& options) {
+  const EnvironmentParameters<float> parameters = flown_parameters(flown, options);
   if (options.episodes < 1)
     throw std::invalid_argument("evaluate_policy: episodes = " + std::to_string(options.episodes) + ", must be >= 1");
   if (!policy) throw std::invalid_argument("evaluate_policy: empty policy");

@@ -68,7 +68,19 @@ BatchPolicy geometric_controller(const QuadrotorParameters<float>& P, const Geom
       const Eigen::Vector3f angular_acceleration = -gains.attitude_gain * e_R - gains.angular_rate_gain * w;
       const Eigen::Vector3f torque = J.cwiseProduct(angular_acceleration) + w.cross(J.cwiseProduct(w));
 
-      const Eigen::Vector4f f = mixer * Eigen::Vector4f(thrust, torque.x(), torque.y(), torque.z());
+      Eigen::Vector4f f = mixer * Eigen::Vector4f(thrust, torque.x(), torque.y(), torque.z());
+      if (gains.torque_priority) {
+        // Shift all four together (same torques, other collective) into [f(0), f(1)]; if their
+        // spread is wider than that range, shrink it about its middle to fit.
+        const float f_min = P.thrust_coefficients_n[0], f_max = f_min + P.thrust_coefficients_n[1] + P.thrust_coefficients_n[2];
+        const float hi = f.maxCoeff(), lo = f.minCoeff();
+        if (hi - lo <= f_max - f_min) {
+          if (hi > f_max) f.array() -= hi - f_max;
+          if (lo < f_min) f.array() += f_min - lo;
+        } else {
+          f = ((f.array() - 0.5f * (hi + lo)) * ((f_max - f_min) / (hi - lo)) + 0.5f * (f_max + f_min)).matrix();
+        }
+      }
       for (int m = 0; m < 4; ++m) actions(m, c) = 2 * throttle_for_thrust(P, f(m)) - 1;
     }
   };

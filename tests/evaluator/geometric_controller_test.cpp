@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "l2f/actor/evaluation.hpp"
 #include "l2f/config.hpp"
 #include "l2f/trajectory.hpp"
@@ -25,6 +27,26 @@ TEST(GeometricController, HoldsHoverFromThePaperStarts) {
   EXPECT_LT(*r.final_position_error_m, 0.1);
   std::printf("hover: survival %.2f, rmse %.3f m, final %.3f m, xy std %.3f %.3f\n", r.survival_rate,
               r.position_rmse_m, *r.final_position_error_m, r.xy_std[0], r.xy_std[1]);
+}
+
+// On the heavier airframe (FACTS section 10: thrust-to-weight 1.47) a falling, tilted start
+// needs full collective and full righting torque at once. Clipping each rotor then bends the
+// torque and the controller loses nearly every start; torque-priority mixing keeps the torque
+// and saves most of them.
+TEST(GeometricController, TorquePriorityMixingKeepsTheHeavyAirframeFlying) {
+  config::EnvironmentConfig environment;
+  *environment.mutable_dynamics() =
+      config::load_airframe_file(std::string(L2F_SOURCE_DIR) + "/deploy/airframes/crazyflie-heavy.textproto");
+  const auto dynamics = evaluation_parameters<float>(environment).dynamics;
+  GeometricControllerGains clipped, torque_priority;
+  torque_priority.torque_priority = true;
+  EvaluationOptions options;
+  options.episodes = 100;
+  const double clip_survival = evaluate_policy(environment, geometric_controller(dynamics, clipped), options).survival_rate;
+  const double priority_survival =
+      evaluate_policy(environment, geometric_controller(dynamics, torque_priority), options).survival_rate;
+  EXPECT_GE(priority_survival, 0.7) << "torque-priority mixing, heavy airframe";
+  EXPECT_GE(priority_survival, clip_survival + 0.5) << "clipped mixing survived " << clip_survival;
 }
 
 TEST(GeometricController, TracksTheFigureEight) {

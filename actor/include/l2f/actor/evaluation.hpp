@@ -18,6 +18,11 @@ namespace l2f {
 // < 1 or a policy that returns the wrong shape.
 EvaluationResult evaluate_policy(const config::EnvironmentConfig& environment, const BatchPolicy& policy,
                                  const EvaluationOptions& options = {});
+// The parameters an episode of the protocol flies: `parameters` with the observation noise and
+// the disturbances zeroed where `options` turns them off (the random streams draw them still).
+EnvironmentParameters<float> flown_parameters(const EnvironmentParameters<float>& parameters,
+                                              const EvaluationOptions& options);
+
 // The same on explicit parameters (used as given: the caller decides starts and limits).
 EvaluationResult evaluate_policy(const EnvironmentParameters<float>& parameters, const BatchPolicy& policy,
                                  const EvaluationOptions& options = {});

@@ -19,6 +19,10 @@ struct GeometricControllerGains {
   float angular_rate_gain = 22.0f;
   // The commanded thrust direction stays within this angle of vertical [rad].
   float max_tilt_rad = 0.6f;
+  // When the four rotor thrusts the torques need do not fit the thrust curve's range, keep the
+  // torques and give up collective thrust (flight stacks' "air mode" desaturation) instead of
+  // clipping each rotor, which bends the torque. Off by default (the benchmarks' figures).
+  bool torque_priority = false;
 };
 
 // A deterministic BatchPolicy for the given dynamics (mass, inertia, rotor layout and thrust
