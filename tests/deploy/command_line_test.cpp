@@ -151,6 +151,8 @@ TEST(CommandLine, RuntimeFailuresExitOne) {
       {bad_dds, bin + "/l2f-monitor --once --domain-id 150"},
       {"", bin + "/l2f-evaluator hover --policy /l2f-no-such-file"},
       {"", bin + "/l2f-export --policy /l2f-no-such-file --out /tmp/l2f-command-line-export.h"},
+      {"", bin + "/l2f-recoverability --airframe /l2f-no-such-file"},
+      {"", bin + "/l2f-recoverability --config " + bad_config},
       {"", bin + "/l2f-report figure2 --constant-reward /l2f-no-such-file --error-integral /l2f-no-such-file "
            "--out /tmp/l2f-command-line-report"},
       {"L2F_SKIP_SETUP=1", "bash " + src + "/deploy/train.sh --config /l2f-no-such-file"},
