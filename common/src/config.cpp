@@ -195,6 +195,9 @@ void validate(const EnvironmentConfig& e, const std::string& prefix) {
   tc.positive("position_error_integral_threshold", t.position_error_integral_threshold());
   tc.positive("orientation_error_integral_threshold", t.orientation_error_integral_threshold());
   if (t.episode_step_limit() == 0) tc.fail("episode_step_limit", 0, "> 0");
+  if (!(t.error_integral_grace_s() >= 0) ||
+      !(t.error_integral_grace_s() < t.episode_step_limit() * e.dynamics().dt_s()))
+    tc.fail("error_integral_grace_s", t.error_integral_grace_s(), ">= 0 and shorter than the episode");
   if (i.position_range_m() >= t.position_limit_m())
     is.fail("position_range_m", i.position_range_m(), "below termination.position_limit_m");
   Checker r{prefix + ".reward"};
@@ -353,6 +356,8 @@ EnvironmentParameters<T> environment_parameters(const config::EnvironmentConfig&
   P.termination.position_error_integral_threshold = T(t.position_error_integral_threshold());
   P.termination.orientation_error_integral_threshold = T(t.orientation_error_integral_threshold());
   P.termination.episode_step_limit = t.episode_step_limit();
+  P.termination.error_integral_grace_steps =
+      static_cast<std::uint32_t>(std::lround(t.error_integral_grace_s() / e.dynamics().dt_s()));
   P.constant_reward = T(e.reward().constant_reward());
   P.zero_reward_on_termination = e.reward().zero_on_termination();
   P.action_history_length = static_cast<int>(e.action_history_length());

@@ -59,6 +59,18 @@ TEST(Config, OutOfRangeValuesNameTheField) {
   EXPECT_NE(discount.find("td3.discount"), std::string::npos) << discount;
   const std::string probability = error_of("environment { initial_state { hover_start_probability: 2 } }");
   EXPECT_NE(probability.find("hover_start_probability"), std::string::npos) << probability;
+  for (const char* grace : {"-0.1", "5", "nan"}) {
+    const std::string e = error_of(std::string("environment { termination { error_integral_grace_s: ") + grace + " } }");
+    EXPECT_NE(e.find("termination.error_integral_grace_s"), std::string::npos) << "grace " << grace << ": " << e;
+  }
+}
+
+TEST(Config, ErrorIntegralGraceBecomesSteps) {
+  config::EnvironmentConfig e;
+  EXPECT_EQ(environment_parameters<float>(e).termination.error_integral_grace_steps, 0u) << "the paper has none";
+  e.mutable_termination()->set_error_integral_grace_s(1.0);
+  EXPECT_EQ(environment_parameters<float>(e).termination.error_integral_grace_steps, 100u) << "1 s at dt 0.01 s";
+  EXPECT_NO_THROW(config::validate(e));
 }
 
 TEST(Config, UnknownFieldAndWrongTypeAreParseErrors) {

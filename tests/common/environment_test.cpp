@@ -183,6 +183,44 @@ TEST(ErrorIntegral, ConstantOffsetMatchesAnalyticValue) {
   }
 }
 
+// With a grace period of N steps both integrals stay 0 through step N and then grow as
+// ||p|| (t - N dt) and angle (t - N dt): the same constant offset as above. A threshold the
+// integral passes at step 60 without grace is passed N steps later with it.
+TEST(ErrorIntegral, GracePeriodStartsTheIntegralsLater) {
+  auto P = default_parameters();
+  P.dynamics.gravity_mps2 = 0;
+  P.termination.error_integral_grace_steps = 50;
+  P.termination.position_error_integral_threshold = 0.3025;  // 0.5 m offset: passed at 0.61 s
+  QuadrotorState<double> s;
+  s.position_m = {0.3, -0.4, 0.0};
+  const double angle = 0.4;
+  s.orientation = {std::cos(angle / 2), std::sin(angle / 2), 0, 0};
+  auto steps_until_termination = [&](std::uint32_t grace) {
+    auto Q = P;
+    Q.termination.error_integral_grace_steps = grace;
+    QuadrotorEnvironment<double> env(Q);
+    env.reset_to(s, Disturbance<double>{}, -1.0);
+    for (int t = 1; t <= 400; ++t) {
+      const auto out = env.step({-1, -1, -1, -1});
+      if (t <= static_cast<int>(grace)) {
+        EXPECT_EQ(env.state().position_error_integral, 0.0) << "position integral at step " << t << " of the grace";
+        EXPECT_EQ(env.state().orientation_error_integral, 0.0) << "orientation integral at step " << t;
+      } else if (t == static_cast<int>(grace) + 20) {
+        EXPECT_NEAR(env.state().position_error_integral, 0.5 * 20 * 0.01, 1e-6) << "20 steps after the grace";
+        EXPECT_NEAR(env.state().orientation_error_integral, angle * 20 * 0.01, 1e-6) << "20 steps after the grace";
+      }
+      if (out.terminated()) {
+        EXPECT_EQ(out.termination, Termination::kPositionErrorIntegral);
+        return t;
+      }
+    }
+    return -1;
+  };
+  const int without = steps_until_termination(0), with = steps_until_termination(50);
+  EXPECT_EQ(without, 61) << "0.5 m * 0.61 s passes 0.3025 m s";
+  EXPECT_EQ(with, without + 50) << "terminating step with a 50-step grace";
+}
+
 TEST(InitialState, BoundsHoverFractionAndDeterminism) {
   const InitialStateDistribution<double> D;
   Rng rng(42);

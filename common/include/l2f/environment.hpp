@@ -76,6 +76,9 @@ struct TerminationLimits {
   T position_error_integral_threshold = T(0.6);
   T orientation_error_integral_threshold = T(50);
   std::uint32_t episode_step_limit = 500;
+  // The error integrals stay 0 for this many steps of an episode (TerminationConfig
+  // error_integral_grace_s; 0 in the paper).
+  std::uint32_t error_integral_grace_steps = 0;
 };
 
 // Per-episode dynamics randomization (config DynamicsRandomizationConfig): each factor is drawn
@@ -311,6 +314,10 @@ class QuadrotorEnvironment {
     state_ = l2f::step(dynamics_, disturbance_, state_, action, P_.dt_s);
     history_.push(action);
     ++step_;
+    if (step_ <= P_.termination.error_integral_grace_steps) {
+      state_.position_error_integral = T(0);
+      state_.orientation_error_integral = T(0);
+    }
     StepOutcome<T> out;
     out.termination = check_termination(P_.termination, state_);
     out.truncated = !out.terminated() && step_ >= P_.termination.episode_step_limit;
