@@ -227,24 +227,40 @@ TEST(Configs, PreciseDiffersFromThePaperOnlyInTerminationAndInitialState) {
   EXPECT_EQ(precise.total_steps(), paper.total_steps());
 }
 
-// deploy/configs/<longer>.textproto is deploy/configs/<base>.textproto trained twice as long, and
-// nothing else.
-void expect_twice_as_long_and_nothing_else(const std::string& base_name, const std::string& longer_name) {
+// deploy/configs/<longer>.textproto is deploy/configs/<base>.textproto trained `factor` times as
+// long, and nothing else.
+void expect_longer_and_nothing_else(const std::string& base_name, const std::string& longer_name,
+                                    std::uint64_t factor) {
   const auto base = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/" + base_name + ".textproto");
   auto longer = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/" + longer_name + ".textproto");
-  EXPECT_EQ(longer.total_steps(), 2 * base.total_steps()) << longer_name << " total_steps vs " << base_name << "'s";
+  EXPECT_EQ(longer.total_steps(), factor * base.total_steps())
+      << longer_name << " total_steps vs " << base_name << "'s";
   longer.set_total_steps(base.total_steps());
   EXPECT_EQ(longer.SerializeAsString(), base.SerializeAsString())
       << longer_name << " differs from " << base_name << " in more than its length";
 }
 
 TEST(Configs, Paper2mDiffersFromThePaperOnlyInTheStepCount) {
-  expect_twice_as_long_and_nothing_else("paper", "paper-2m");
+  expect_longer_and_nothing_else("paper", "paper-2m", 2);
 }
 
 // deploy/train.sh's default.
 TEST(Configs, Precise2mDiffersFromPreciseOnlyInTheStepCount) {
-  expect_twice_as_long_and_nothing_else("precise", "precise-2m");
+  expect_longer_and_nothing_else("precise", "precise-2m", 2);
+}
+
+// deploy/configs/robust-grace-2m.textproto is robust.textproto with a 1 s error-integral grace
+// period, trained twice as long, and nothing else.
+TEST(Configs, RobustGrace2mIsRobustWithAGracePeriodTrainedTwiceAsLong) {
+  const auto robust = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/robust.textproto");
+  auto grace = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/robust-grace-2m.textproto");
+  EXPECT_EQ(robust.environment().termination().error_integral_grace_s(), 0.0);
+  EXPECT_EQ(grace.environment().termination().error_integral_grace_s(), 1.0);
+  EXPECT_EQ(grace.total_steps(), 2 * robust.total_steps());
+  grace.mutable_environment()->mutable_termination()->clear_error_integral_grace_s();
+  grace.set_total_steps(robust.total_steps());
+  EXPECT_EQ(grace.SerializeAsString(), robust.SerializeAsString())
+      << "robust-grace-2m differs from robust in more than its grace period and length";
 }
 
 // deploy/configs/reference.textproto is the paper's run with the reference code's three loop
