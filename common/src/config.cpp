@@ -291,6 +291,9 @@ void fill_defaults(google::protobuf::Message* message) {
 std::uint64_t environment_hash(const EnvironmentConfig& environment) {
   EnvironmentConfig filled = environment;
   fill_defaults(&filled);
+  // Fields added after policies were saved count only when they differ from the default that
+  // reproduces the earlier behaviour, so every earlier snapshot keeps its hash.
+  if (filled.termination().error_integral_grace_s() == 0) filled.mutable_termination()->clear_error_integral_grace_s();
   std::string bytes;
   {
     google::protobuf::io::StringOutputStream stream(&bytes);

@@ -71,6 +71,12 @@ TEST(Config, ErrorIntegralGraceBecomesSteps) {
   e.mutable_termination()->set_error_integral_grace_s(1.0);
   EXPECT_EQ(environment_parameters<float>(e).termination.error_integral_grace_steps, 100u) << "1 s at dt 0.01 s";
   EXPECT_NO_THROW(config::validate(e));
+  // The grace period is hashed only when set: environments without one keep their earlier hash
+  // (tests/data policies were saved before the field existed).
+  config::EnvironmentConfig zero;
+  zero.mutable_termination()->set_error_integral_grace_s(0);
+  EXPECT_EQ(config::environment_hash(zero), config::environment_hash(config::EnvironmentConfig{}));
+  EXPECT_NE(config::environment_hash(e), config::environment_hash(config::EnvironmentConfig{}));
 }
 
 TEST(Config, UnknownFieldAndWrongTypeAreParseErrors) {
