@@ -263,6 +263,10 @@ TEST(Configs, RobustGrace2mIsRobustWithAGracePeriodTrainedTwiceAsLong) {
       << "robust-grace-2m differs from robust in more than its grace period and length";
 }
 
+TEST(Configs, RobustGrace4mDiffersFromRobustGrace2mOnlyInTheStepCount) {
+  expect_longer_and_nothing_else("robust-grace-2m", "robust-grace-4m", 2);
+}
+
 // deploy/configs/reference.textproto is the paper's run with the reference code's three loop
 // details and nothing else (its header says which).
 TEST(Configs, ReferenceDiffersFromThePaperOnlyInTheReferenceLoopDetails) {
