@@ -10,8 +10,9 @@
 # process cleanly and leaves a resumable checkpoint. It shows one line per phase from the first
 # second, then a progress line (steps, steps/s, elapsed, ETA, policy version, last validation
 # survival; rewritten in place on a terminal); the monitor's table is in runs/<run-id>/monitor.txt.
-# The default config is deploy/configs/precise-2m.textproto (its header has its 10-seed figures;
-# deploy/configs/paper.textproto reproduces the paper).
+# The default config is deploy/configs/robust-grace-4m.textproto (it flies the paper's airframe
+# and the heavier one of FACTS section 10; its header has its figures; precise-2m.textproto is
+# more precise on the paper's airframe alone; deploy/configs/paper.textproto reproduces the paper).
 #   deploy/train.sh [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
 #                   [--every-steps K] [--no-evaluator] [--final-policy-only] [--run-dir D] [--table]
 #                   [--secure DIR]
@@ -24,7 +25,7 @@
 # build/bin), L2F_SKIP_SETUP=1 (no install/build step), CYCLONEDDS_URI (default loopback.xml).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
-actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/precise-2m.textproto" resume="" every=20000
+actors=1 envs=1 steps="" seed=0 config="$L2F_ROOT/deploy/configs/robust-grace-4m.textproto" resume="" every=20000
 evaluator=1 run_dir="" finish_args=() show_table=0
 while [[ $# -gt 0 ]]; do
   case "$1" in
