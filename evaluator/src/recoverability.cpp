@@ -38,6 +38,7 @@ GeometricControllerGains to_gains(const Point& x) {
 // episode survived to the step limit, and for ranking equal flights the last distance from the
 // origin [m].
 struct Flight {
+  QuadrotorState<float> start;  // the episode's start, as the stream drew it
   std::uint32_t steps = 0;
   bool survived = false;
   double final_distance_m = 0;
@@ -51,9 +52,10 @@ Flight fly(const EnvironmentParameters<float>& flown, std::uint64_t seed, int ep
   Rng rng = Rng::derived(seed, static_cast<std::uint64_t>(episode));
   QuadrotorEnvironment<float> env(flown);
   env.reset(rng, true);
+  Flight flight;
+  flight.start = env.state();
   Eigen::MatrixXf observation(layout::actor_observation_size(flown.action_history_length), 1), action(4, 1);
   env.observe_actor(observation.data(), rng);
-  Flight flight;
   for (;;) {
     policy(observation, action);
     std::array<float, 4> a;
@@ -97,18 +99,12 @@ RecoverabilityResult search_recoverability(const EnvironmentParameters<float>& p
   for (int episode = 0; episode < options.evaluation.episodes; ++episode) {
     StartRecovery start;
     start.episode = episode;
-    {
-      Rng rng = Rng::derived(options.evaluation.seed, static_cast<std::uint64_t>(episode));
-      QuadrotorEnvironment<float> env(flown);
-      env.reset(rng, true);
-      const auto& s = env.state();
-      const auto& q = s.orientation;
-      start.start_height_m = s.position_m[2];
-      start.start_vertical_speed_mps = s.linear_velocity_mps[2];
-      // The body z axis' world z component is 1 - 2 (qx^2 + qy^2).
-      start.start_tilt_rad = std::acos(std::clamp(1.0f - 2.0f * (q[1] * q[1] + q[2] * q[2]), -1.0f, 1.0f));
-    }
     Flight best = fly(flown, options.evaluation.seed, episode, initial);
+    const auto& q = best.start.orientation;
+    start.start_height_m = best.start.position_m[2];
+    start.start_vertical_speed_mps = best.start.linear_velocity_mps[2];
+    // The body z axis' world z component is 1 - 2 (qx^2 + qy^2).
+    start.start_tilt_rad = std::acos(std::clamp(1.0f - 2.0f * (q[1] * q[1] + q[2] * q[2]), -1.0f, 1.0f));
     start.initial_steps = best.steps;
     start.initial_saved = best.survived;
     start.best_gains = initial;
