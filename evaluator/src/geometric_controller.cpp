@@ -38,6 +38,8 @@ BatchPolicy geometric_controller(const QuadrotorParameters<float>& P, const Geom
   const Eigen::Matrix4f mixer = A.inverse();
   return [P, gains, mixer](const Eigen::MatrixXf& obs, Eigen::MatrixXf& actions) {
     const float g = P.gravity_mps2;
+    // Rotor thrust at throttle 0 and 1 (the range torque-priority mixing fits into).
+    const float f_min = P.thrust_coefficients_n[0], f_max = f_min + P.thrust_coefficients_n[1] + P.thrust_coefficients_n[2];
     const float max_horizontal = g * std::tan(gains.max_tilt_rad);
     const Eigen::Vector3f J(P.inertia_kgm2[0], P.inertia_kgm2[1], P.inertia_kgm2[2]);
     actions.resize(layout::kActionSize, obs.cols());
@@ -72,7 +74,6 @@ BatchPolicy geometric_controller(const QuadrotorParameters<float>& P, const Geom
       if (gains.torque_priority) {
         // Shift all four together (same torques, other collective) into [f(0), f(1)]; if their
         // spread is wider than that range, shrink it about its middle to fit.
-        const float f_min = P.thrust_coefficients_n[0], f_max = f_min + P.thrust_coefficients_n[1] + P.thrust_coefficients_n[2];
         const float hi = f.maxCoeff(), lo = f.minCoeff();
         if (hi - lo <= f_max - f_min) {
           if (hi > f_max) f.array() -= hi - f_max;
