@@ -81,9 +81,7 @@ void QuadrotorActor::step() {
     float noise[4] = {0, 0, 0, 0};
     if (explore) exploration_rng_.fill_normal(noise, 4);
     for (int k = 0; k < 4; ++k) {
-      const float noisy = actions_(k, column) + options_.exploration_noise_std * noise[k];
-      // A non-finite policy output would poison the replay: fly (and store) motors off instead.
-      action[static_cast<std::size_t>(k)] = std::isfinite(noisy) ? std::clamp(noisy, -1.0f, 1.0f) : -1.0f;
+      action[static_cast<std::size_t>(k)] = flown_action(actions_(k, column) + options_.exploration_noise_std * noise[k]);
     }
     if (adder_ != nullptr) {
       record.env_id = static_cast<std::uint32_t>(i);

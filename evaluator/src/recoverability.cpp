@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "l2f/actor/actor.hpp"
 #include "l2f/actor/evaluation.hpp"
 #include "l2f/rng.hpp"
 
@@ -59,7 +60,7 @@ Flight fly(const EnvironmentParameters<float>& flown, std::uint64_t seed, int ep
   for (;;) {
     policy(observation, action);
     std::array<float, 4> a;
-    for (int k = 0; k < 4; ++k) a[static_cast<std::size_t>(k)] = std::isfinite(action(k, 0)) ? std::clamp(action(k, 0), -1.0f, 1.0f) : -1.0f;
+    for (int k = 0; k < 4; ++k) a[static_cast<std::size_t>(k)] = actor::flown_action(action(k, 0));
     const auto outcome = env.step(a);
     ++flight.steps;
     if (outcome.terminated()) break;

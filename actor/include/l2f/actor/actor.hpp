@@ -6,7 +6,9 @@
 // evaluator is an actor without an adder. Pure: no DDS here; tests use the in-process fakes below.
 #pragma once
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -19,6 +21,10 @@
 #include "l2f/step_record.hpp"
 
 namespace l2f::actor {
+
+// The motor command an environment flies for a policy output: clamped to [-1, 1], and motors
+// off for a non-finite output (which would otherwise poison the replay or the flight).
+inline float flown_action(float output) { return std::isfinite(output) ? std::clamp(output, -1.0f, 1.0f) : -1.0f; }
 
 // Writes experience somewhere (a replay buffer in-process, the transitions topic over DDS).
 class Adder {
