@@ -80,7 +80,26 @@ find_program(L2F_ROSIDL rosidl)
 find_path(L2F_ROSIDL_INCLUDE_ROOT rosidl_typesupport_introspection_cpp/rosidl_typesupport_introspection_cpp/message_introspection.hpp)
 find_library(L2F_ROSIDL_INTROSPECTION_CPP rosidl_typesupport_introspection_cpp)
 find_library(L2F_ROSIDL_RUNTIME_C rosidl_runtime_c)
-if(L2F_ROSIDL AND L2F_ROSIDL_INCLUDE_ROOT AND L2F_ROSIDL_INTROSPECTION_CPP AND L2F_ROSIDL_RUNTIME_C)
+# The generators are separate packages (rosidl-generator-c-cpp, and python3-empy for its
+# templates) that rosidl-tools does not pull in: generate the message once here, so that a
+# machine without them leaves the suite out instead of failing the build.
+set(L2F_ROSIDL_GENERATES FALSE)
+if(L2F_ROSIDL)
+  set(l2f_rosidl_probe ${CMAKE_CURRENT_BINARY_DIR}/ros2_interface_probe)
+  file(REMOVE_RECURSE ${l2f_rosidl_probe})
+  execute_process(COMMAND ${L2F_ROSIDL} generate -o ${l2f_rosidl_probe} -t cpp -ts introspection_cpp l2f
+                          ${CMAKE_SOURCE_DIR}/idl/ros2/l2f:msg/PolicySnapshot.msg
+                  RESULT_VARIABLE l2f_rosidl_status OUTPUT_QUIET ERROR_VARIABLE l2f_rosidl_error)
+  file(REMOVE_RECURSE ${l2f_rosidl_probe})
+  if(l2f_rosidl_status EQUAL 0)
+    set(L2F_ROSIDL_GENERATES TRUE)
+  else()
+    string(STRIP "${l2f_rosidl_error}" l2f_rosidl_error)
+    string(REGEX REPLACE "^.*\n" "" l2f_rosidl_error "${l2f_rosidl_error}")
+    message(STATUS "rosidl generate fails here: ${l2f_rosidl_error}")
+  endif()
+endif()
+if(L2F_ROSIDL AND L2F_ROSIDL_GENERATES AND L2F_ROSIDL_INCLUDE_ROOT AND L2F_ROSIDL_INTROSPECTION_CPP AND L2F_ROSIDL_RUNTIME_C)
   set(ros2_generated ${CMAKE_CURRENT_BINARY_DIR}/ros2_interface)
   set(ros2_msg ${CMAKE_SOURCE_DIR}/idl/ros2/l2f/msg/PolicySnapshot.msg)
   set(ros2_type_support ${ros2_generated}/include/l2f/msg/detail/policy_snapshot__type_support.cpp)
@@ -102,7 +121,7 @@ if(L2F_ROSIDL AND L2F_ROSIDL_INCLUDE_ROOT AND L2F_ROSIDL_INTROSPECTION_CPP AND L
     ${L2F_ROSIDL_INCLUDE_ROOT}/rosidl_typesupport_introspection_c)
   target_link_libraries(ros2_interface_test PRIVATE ${L2F_ROSIDL_INTROSPECTION_CPP} ${L2F_ROSIDL_RUNTIME_C})
 else()
-  message(STATUS "ROS 2 interface generators not found (rosidl-tools, librosidl-typesupport-introspection-c-cpp-dev): "
+  message(STATUS "ROS 2 interface generators not found (rosidl-tools, rosidl-generator-c-cpp, python3-empy, librosidl-typesupport-introspection-c-cpp-dev): "
                  "ros2_interface_test is left out")
 endif()
 
