@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -42,6 +43,18 @@ nlohmann::json summary(const nlohmann::json& result) {
   return s;
 }
 
+// The highest validation survival the run has seen (kept in best_policy.json); records of
+// earlier versions, without the field, count their own policy's survival.
+double highest_survival_rate(const nlohmann::json& record) {
+  const double own = number_or(record["validation"], "survival_rate", -std::numeric_limits<double>::infinity());
+  return std::max(own, number_or(record, "highest_validation_survival_rate", own));
+}
+
+constexpr const char* kSelectionRule =
+    "highest validation survival_rate, where it differs by more than one episode; within one episode the lowest "
+    "final_position_error_m (never below the highest survival seen less one episode); then mean_episode_steps, "
+    "then lowest position_rmse_m";
+
 void write_json(const std::string& path, const nlohmann::json& j) { write_file_atomically(path, j.dump() + "\n"); }
 
 // An exclusive advisory lock (flock) on a file, held for the object's lifetime; released by the
@@ -67,16 +80,46 @@ class FileLock {
 
 }  // namespace
 
-bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
+namespace {
+
+double survival_tolerance(const nlohmann::json& validation) {
+  const double episodes = number_or(validation, "episodes", 0.0);
+  // One episode, and a little more so that 0.99 against 1.00 of 100 episodes is within it
+  // whatever the rounding of the two rates.
+  return episodes >= 1.0 ? 1.0 / episodes + 1e-9 : 0.0;
+}
+
+}  // namespace
+
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent,
+                       double highest_survival_rate) {
   const double worst = -std::numeric_limits<double>::infinity();
+  const double inf = std::numeric_limits<double>::infinity();
   const double s_new = number_or(candidate, "survival_rate", worst), s_old = number_or(incumbent, "survival_rate", worst);
-  if (s_new != s_old) return s_new > s_old;
+  const double tolerance = survival_tolerance(incumbent);
+  // Survival first, where it differs by more than one episode. The bound on the highest
+  // survival seen keeps a chain of equal-within-one-episode replacements from drifting down.
+  if (s_new < highest_survival_rate - tolerance) return false;
+  if (std::abs(s_new - s_old) > tolerance || !std::isfinite(s_new) || !std::isfinite(s_old)) {
+    if (s_new != s_old) return s_new > s_old;
+  } else {
+    // Within one episode, survival no longer separates the policies (the test starts move it
+    // by more than that): the more precise hover wins, measured as the bar measures it.
+    const double e_new = number_or(candidate, "final_position_error_m", inf),
+                 e_old = number_or(incumbent, "final_position_error_m", inf);
+    if (e_new != e_old) return e_new < e_old;
+    if (s_new != s_old) return s_new > s_old;
+  }
   // Among equal survival, the longer flights (a policy that falls at once has a small RMSE).
   const double l_new = number_or(candidate, "mean_episode_steps", worst),
                l_old = number_or(incumbent, "mean_episode_steps", worst);
   if (l_new != l_old) return l_new > l_old;
-  const double inf = std::numeric_limits<double>::infinity();
   return number_or(candidate, "position_rmse_m", inf) < number_or(incumbent, "position_rmse_m", inf);
+}
+
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
+  return better_validation(candidate, incumbent,
+                           number_or(incumbent, "survival_rate", -std::numeric_limits<double>::infinity()));
 }
 
 BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id)
@@ -132,12 +175,25 @@ bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohm
                  snapshot.policy_version());
     best_.reset();
   }
-  if (best_ && !better_validation(validation, (*best_)["validation"])) return false;
+  const double survival = number_or(validation, "survival_rate", -std::numeric_limits<double>::infinity());
+  if (best_) {
+    const double highest = highest_survival_rate(*best_);
+    if (!better_validation(validation, (*best_)["validation"], highest)) {
+      // Rejected, but a higher survival than any seen raises the bound later candidates face.
+      if (survival > highest) {
+        (*best_)["highest_validation_survival_rate"] = survival;
+        write_json(record_path(), *best_);
+      }
+      return false;
+    }
+  }
   nlohmann::json record = {{"run_id", run_id_},
                            {"policy_version", snapshot.policy_version()},
                            {"training_step", snapshot.training_step()},
-                           {"rule", "highest validation survival_rate, then mean_episode_steps, then lowest position_rmse_m"},
-                           {"validation", summary(validation)}};
+                           {"rule", kSelectionRule},
+                           {"validation", summary(validation)},
+                           {"highest_validation_survival_rate",
+                            best_ ? std::max(survival, highest_survival_rate(*best_)) : survival}};
   // The snapshot first: a crash between the two writes leaves a record naming another version,
   // which the next keeper notices (constructor) instead of trusting a wrong pair.
   policy::save_snapshot(snapshot, policy_path());

@@ -72,6 +72,57 @@ TEST(BetterValidation, SurvivalFirstThenEpisodeLengthThenPositionRmse) {
   EXPECT_FALSE(better_validation(hover_result(0.5, std::numeric_limits<double>::infinity()), hover_result(0.5, 0.3)));
 }
 
+nlohmann::json precise_result(double survival_rate, double final_position_error_m, int episodes = 100) {
+  nlohmann::json r = hover_result(survival_rate, 0.2);
+  r["final_position_error_m"] = final_position_error_m;
+  r["episodes"] = episodes;
+  return r;
+}
+
+TEST(BetterValidation, WithinOneEpisodeOfSurvivalTheLowerFinalErrorWins) {
+  EXPECT_TRUE(better_validation(precise_result(0.99, 0.03), precise_result(1.00, 0.05)))
+      << "0.99 at 0.03 m lost to 1.00 at 0.05 m: one episode of 100 decided over precision";
+  EXPECT_FALSE(better_validation(precise_result(1.00, 0.05), precise_result(0.99, 0.03)));
+  EXPECT_TRUE(better_validation(precise_result(1.00, 0.03), precise_result(0.99, 0.05)));
+  // Two episodes apart, survival decides whatever the precision.
+  EXPECT_FALSE(better_validation(precise_result(0.98, 0.01), precise_result(1.00, 0.05)));
+  EXPECT_TRUE(better_validation(precise_result(1.00, 0.05), precise_result(0.98, 0.01)));
+  // Equal final errors: the higher survival, then the longer flights.
+  EXPECT_TRUE(better_validation(precise_result(1.00, 0.04), precise_result(0.99, 0.04)));
+  EXPECT_FALSE(better_validation(precise_result(0.99, 0.04), precise_result(1.00, 0.04)));
+  // One episode is the incumbent's: 0.1 of 10 episodes.
+  EXPECT_TRUE(better_validation(precise_result(0.9, 0.03, 10), precise_result(1.0, 0.05, 10)));
+  EXPECT_FALSE(better_validation(precise_result(0.8, 0.03, 10), precise_result(1.0, 0.05, 10)));
+  // A missing final error counts as worst.
+  nlohmann::json no_error = precise_result(1.00, 0.0);
+  no_error.erase("final_position_error_m");
+  EXPECT_TRUE(better_validation(precise_result(0.99, 0.5), no_error));
+}
+
+TEST(BetterValidation, ReplacementsWithinOneEpisodeCannotDriftBelowTheHighestSurvivalSeen) {
+  // 0.98 is within one episode of the kept 0.99, but two below the 1.00 the run has seen.
+  EXPECT_FALSE(better_validation(precise_result(0.98, 0.01), precise_result(0.99, 0.05), 1.00));
+  EXPECT_TRUE(better_validation(precise_result(0.98, 0.01), precise_result(0.99, 0.05), 0.99));
+  EXPECT_TRUE(better_validation(precise_result(0.99, 0.01), precise_result(0.99, 0.05), 1.00));
+}
+
+TEST_F(SelectionTest, TheHighestSurvivalSeenIsKeptAcrossRejectionsAndRestarts) {
+  {
+    BestPolicyKeeper keeper(dir_.string(), kRunId);
+    ASSERT_TRUE(keeper.offer(constant_snapshot(0.1f, 1), precise_result(0.99, 0.03)));
+    // Within one episode and less precise: rejected, but it raises the highest survival seen.
+    EXPECT_FALSE(keeper.offer(constant_snapshot(0.2f, 2), precise_result(1.00, 0.05)));
+  }
+  const auto record = read_json(dir_ / "best_policy.json");
+  EXPECT_EQ(record["policy_version"].get<std::uint64_t>(), 1u);
+  EXPECT_DOUBLE_EQ(record["highest_validation_survival_rate"].get<double>(), 1.00);
+  BestPolicyKeeper again(dir_.string(), kRunId);
+  EXPECT_FALSE(again.offer(constant_snapshot(0.3f, 3), precise_result(0.98, 0.01)))
+      << "a policy two episodes below the highest survival seen replaced the kept one";
+  EXPECT_TRUE(again.offer(constant_snapshot(0.4f, 4), precise_result(1.00, 0.02)));
+  EXPECT_EQ(policy::load_snapshot(again.policy_path()).policy_version(), 4u);
+}
+
 TEST_F(SelectionTest, KeepsOnlyImprovementsAndContinuesAfterARestart) {
   {
     BestPolicyKeeper keeper(dir_.string(), kRunId);

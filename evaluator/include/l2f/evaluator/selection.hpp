@@ -9,7 +9,8 @@
 //   - test: the hover protocol with the FACTS section 9 seed 0.
 // Files in the run directory:
 //   best_policy.pb    the best validated policy snapshot so far (l2f/file_io.hpp writes);
-//   best_policy.json  what chose it: run id, version, training step and its validation result;
+//   best_policy.json  what chose it: run id, version, training step and its validation result,
+//                     the rule, and the highest validation survival the run has seen;
 //   eval.json         the test evaluation of the delivered policy, with a "selection" block;
 //   eval-final-policy.json  the test evaluation of the learner's last policy (policy.pb);
 //   best_policy.lock  the lock file of the keepers (see BestPolicyKeeper).
@@ -30,9 +31,20 @@ namespace l2f::evaluator {
 // starts), so the chosen policy's test evaluation is on starts it was not chosen on.
 inline constexpr std::uint64_t kValidationSeed = 1;
 
-// True when hover result `candidate` is strictly better than `incumbent`: higher
-// survival_rate, then higher mean_episode_steps, then lower position_rmse_m (a missing or
-// non-finite value counts as worst).
+// True when hover result `candidate` is strictly better than `incumbent`:
+//   - a survival_rate more than one episode (1 / the incumbent's "episodes") higher wins, more
+//     than one episode lower loses;
+//   - within one episode, the lower final_position_error_m wins, then the higher survival_rate:
+//     one validation episode is below what separates policies on other starts (a policy at
+//     0.99 on the validation starts gives 0.99-1.00 on the test starts), and the bar measures
+//     precision by the final error;
+//   - a candidate more than one episode below `highest_survival_rate` (the best the run has
+//     seen) never wins, so that replacements within one episode cannot drift down;
+//   - then the higher mean_episode_steps, then the lower position_rmse_m.
+// A missing or non-finite value counts as worst. The two-argument form takes the incumbent's
+// survival as the highest seen.
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent,
+                       double highest_survival_rate);
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent);
 
 // Keeps best_policy.pb / best_policy.json of one run directory. A keeper built on a directory
