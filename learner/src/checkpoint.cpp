@@ -82,14 +82,32 @@ class File {
   int fd_;
 };
 
-void write_record(File& file, RecordType type, const void* payload, std::size_t bytes) {
+// Where a checkpoint's bytes go: the file itself (File::write_all), or memory for a writer thread
+// (MemorySink); both receive the same bytes in the same order.
+class MemorySink {
+ public:
+  explicit MemorySink(std::vector<std::string>& parts) : parts_(parts) {}
+  void write_all(const void* data, std::size_t bytes) {
+    // One part per record payload (about 4 MiB each, see ReplayBuffer::save), the small
+    // pieces between them joined: no single allocation of the whole buffer's size.
+    if (bytes >= (1u << 16) || parts_.empty()) parts_.emplace_back();
+    parts_.back().append(static_cast<const char*>(data), bytes);
+    if (bytes >= (1u << 16)) parts_.emplace_back();
+  }
+
+ private:
+  std::vector<std::string>& parts_;
+};
+
+template <typename Sink>
+void write_record(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
   if (bytes > kMaxRecordBytes) throw CheckpointError("checkpoint record of " + std::to_string(bytes) + " bytes");
   unsigned char head[12];
   put_u32(head, type);
   put_u32(head + 4, static_cast<std::uint32_t>(bytes));
   put_u32(head + 8, policy::crc32(payload, bytes));
-  file.write_all(head, sizeof head);
-  file.write_all(payload, bytes);
+  sink.write_all(head, sizeof head);
+  sink.write_all(payload, bytes);
 }
 
 // Reads records in order, checking each one's frame and CRC.
@@ -272,36 +290,48 @@ std::string non_finite_in(const checkpoint::Td3State& td3) {
   return bad;
 }
 
-void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
-                      const CheckpointWriteOptions& options) {
-  if (const auto bad = non_finite_in(header.td3()); !bad.empty())
-    throw CheckpointError("refusing to write checkpoint " + path + ": " + bad);
+namespace {
+
+// The whole file (magic, header, replay records, end record) into `sink`. Refuses a
+// non-finite network or optimizer state before anything is written.
+template <typename Sink>
+void emit_checkpoint(Sink& sink, const std::string& what, checkpoint::CheckpointHeader header,
+                     const ReplayBuffer* replay) {
+  if (const auto bad = learner::non_finite_in(header.td3()); !bad.empty())
+    throw CheckpointError("refusing to write checkpoint " + what + ": " + bad);
   header.set_format_version(kCheckpointFormatVersion);
   header.set_has_replay(replay != nullptr);
   std::string bytes;
-  if (!header.SerializeToString(&bytes)) throw CheckpointError("cannot serialize the checkpoint header for " + path);
+  if (!header.SerializeToString(&bytes)) throw CheckpointError("cannot serialize the checkpoint header for " + what);
+  sink.write_all(kMagic, sizeof kMagic);
+  write_record(sink, kHeader, bytes.data(), bytes.size());
+  bytes.clear();
+  bytes.shrink_to_fit();
+  checkpoint::CheckpointTrailer trailer;
+  std::uint64_t replay_bytes = 0, replay_records = 0;
+  if (replay != nullptr) {
+    // Each chunk the buffer hands out becomes one record: nothing more is buffered here.
+    replay->save([&](const std::string& record) {
+      write_record(sink, kReplay, record.data(), record.size());
+      replay_bytes += record.size();
+      ++replay_records;
+    });
+  }
+  trailer.set_replay_bytes(replay_bytes);
+  trailer.set_replay_records(replay_records);
+  const std::string end = trailer.SerializeAsString();
+  write_record(sink, kEnd, end.data(), end.size());
+}
+
+// Writes `path` atomically: `fill(file)` writes the content to path.tmp, which is fsynced,
+// closed and renamed over `path` (and the directory fsynced) when the options ask for it.
+template <typename Fill>
+void write_atomically(const std::string& path, const CheckpointWriteOptions& options, Fill&& fill) {
   const std::string temporary = path + ".tmp";
   try {
     File file(temporary, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC);
     if (!file.ok()) throw CheckpointError("cannot create checkpoint " + temporary + ": " + errno_text());
-    file.write_all(kMagic, sizeof kMagic);
-    write_record(file, kHeader, bytes.data(), bytes.size());
-    bytes.clear();
-    bytes.shrink_to_fit();
-    checkpoint::CheckpointTrailer trailer;
-    std::uint64_t replay_bytes = 0, replay_records = 0;
-    if (replay != nullptr) {
-      // Each chunk the buffer hands out becomes one record: nothing is buffered here.
-      replay->save([&](const std::string& record) {
-        write_record(file, kReplay, record.data(), record.size());
-        replay_bytes += record.size();
-        ++replay_records;
-      });
-    }
-    trailer.set_replay_bytes(replay_bytes);
-    trailer.set_replay_records(replay_records);
-    const std::string end = trailer.SerializeAsString();
-    write_record(file, kEnd, end.data(), end.size());
+    fill(file);
     if (options.durable && ::fsync(file.fd()) != 0)
       throw CheckpointError("cannot fsync checkpoint " + temporary + ": " + errno_text());
     file.close_checked();
@@ -315,6 +345,48 @@ void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader head
     throw CheckpointError("cannot rename " + temporary + " to " + path + ": " + why);
   }
   if (options.durable) sync_directory(path);
+}
+
+std::string periodic_checkpoint_path(const std::string& directory, std::uint64_t step) {
+  char name[40];
+  std::snprintf(name, sizeof name, "checkpoint-%012llu.pb", static_cast<unsigned long long>(step));
+  return (std::filesystem::path(directory) / name).string();
+}
+
+void prune_periodic_checkpoints(const std::string& directory, std::uint32_t keep) {
+  auto all = list_periodic_checkpoints(directory);
+  const std::size_t kept = std::max<std::uint32_t>(keep, 1);
+  for (std::size_t i = 0; i + kept < all.size(); ++i) std::filesystem::remove(all[i]);
+}
+
+}  // namespace
+
+void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
+                      const CheckpointWriteOptions& options) {
+  // Checked before the temporary file exists: a refused state leaves nothing behind.
+  if (const auto bad = non_finite_in(header.td3()); !bad.empty())
+    throw CheckpointError("refusing to write checkpoint " + path + ": " + bad);
+  write_atomically(path, options, [&](File& file) { emit_checkpoint(file, path, std::move(header), replay); });
+}
+
+std::size_t SerializedCheckpoint::bytes() const {
+  std::size_t n = 0;
+  for (const auto& part : parts) n += part.size();
+  return n;
+}
+
+SerializedCheckpoint serialize_checkpoint(checkpoint::CheckpointHeader header, const ReplayBuffer* replay) {
+  SerializedCheckpoint out;
+  MemorySink sink(out.parts);
+  emit_checkpoint(sink, "in memory", std::move(header), replay);
+  return out;
+}
+
+void write_checkpoint(const std::string& path, const SerializedCheckpoint& checkpoint,
+                      const CheckpointWriteOptions& options) {
+  write_atomically(path, options, [&](File& file) {
+    for (const auto& part : checkpoint.parts) file.write_all(part.data(), part.size());
+  });
 }
 
 checkpoint::CheckpointHeader read_checkpoint(const std::string& path, ReplayBuffer* replay) {
@@ -415,14 +487,42 @@ std::string write_periodic_checkpoint(const std::string& directory, std::uint64_
                                       const checkpoint::CheckpointHeader& header, const ReplayBuffer* replay,
                                       const CheckpointWriteOptions& options) {
   std::filesystem::create_directories(directory);
-  char name[40];
-  std::snprintf(name, sizeof name, "checkpoint-%012llu.pb", static_cast<unsigned long long>(step));
-  const std::string path = (std::filesystem::path(directory) / name).string();
+  const std::string path = periodic_checkpoint_path(directory, step);
   write_checkpoint(path, header, replay, options);
-  auto all = list_periodic_checkpoints(directory);
-  const std::size_t kept = std::max<std::uint32_t>(keep, 1);
-  for (std::size_t i = 0; i + kept < all.size(); ++i) std::filesystem::remove(all[i]);
+  prune_periodic_checkpoints(directory, keep);
   return path;
+}
+
+std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
+                                      const SerializedCheckpoint& checkpoint, const CheckpointWriteOptions& options) {
+  std::filesystem::create_directories(directory);
+  const std::string path = periodic_checkpoint_path(directory, step);
+  write_checkpoint(path, checkpoint, options);
+  prune_periodic_checkpoints(directory, keep);
+  return path;
+}
+
+BackgroundCheckpointWriter::~BackgroundCheckpointWriter() {
+  if (!pending_.valid()) return;
+  try {
+    spdlog::info("checkpoint {}", pending_.get());
+  } catch (const std::exception& e) {
+    spdlog::error("the periodic checkpoint written in the background failed: {}", e.what());
+  }
+}
+
+void BackgroundCheckpointWriter::write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep,
+                                                SerializedCheckpoint checkpoint, CheckpointWriteOptions options) {
+  wait();
+  pending_ = std::async(std::launch::async, [directory = std::move(directory), step, keep,
+                                             checkpoint = std::move(checkpoint), options] {
+    return write_periodic_checkpoint(directory, step, keep, checkpoint, options);
+  });
+}
+
+std::optional<std::string> BackgroundCheckpointWriter::wait() {
+  if (!pending_.valid()) return std::nullopt;
+  return pending_.get();
 }
 
 std::string policy_version_reservation_path(const std::string& run_directory) {

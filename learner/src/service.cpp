@@ -525,12 +525,18 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
     report(false);
     if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && !run_directory_.empty()) {
       if (!networks_finite()) roll_back("non-finite network parameters before a checkpoint");
-      const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(), policy_version_,
-                                                   inserted_);
-      const auto path = write_periodic_checkpoint(run_directory_ + "/checkpoints", inserted_,
-                                                  config_.service().checkpoints_kept(), checkpoint_header(),
-                                                  config_.service().checkpoint_replay() ? replay_.get() : nullptr);
-      spdlog::info("checkpoint {}", path);
+      finish_periodic_checkpoint();
+      SerializedCheckpoint serialized;
+      {
+        const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(),
+                                                     policy_version_, inserted_);
+        serialized = serialize_checkpoint(checkpoint_header(),
+                                          config_.service().checkpoint_replay() ? replay_.get() : nullptr);
+      }
+      // The file is written, fsynced and renamed while updates go on (a 1M-step buffer is about
+      // 235 MB: about a second of disk per checkpoint on the test machine).
+      checkpoint_writer_.write_periodic(run_directory_ + "/checkpoints", inserted_,
+                                        config_.service().checkpoints_kept(), std::move(serialized));
       next_checkpoint_step_ += config_.service().checkpoint_interval_steps();
       charge(time_.checkpoints_s);
     }
@@ -568,8 +574,14 @@ void LearnerService::write_checkpoint(const std::string& path) const {
   learner::write_checkpoint(path, checkpoint_header(), config_.service().checkpoint_replay() ? replay_.get() : nullptr);
 }
 
+void LearnerService::finish_periodic_checkpoint() {
+  if (const auto path = checkpoint_writer_.wait()) spdlog::info("checkpoint {}", *path);
+}
+
 void LearnerService::write_final_files() {
   if (run_directory_.empty()) return;
+  // The periodic checkpoint in flight lands first: the final one is the newest file.
+  finish_periodic_checkpoint();
   std::filesystem::create_directories(run_directory_);
   if (!networks_finite()) roll_back("non-finite network parameters at the end of the run");
   const auto snapshot = publish_policy();

@@ -243,6 +243,60 @@ TEST(Checkpoint, PeriodicCheckpointsKeepTheNewest) {
   EXPECT_EQ(read_checkpoint(kept[2], nullptr).td3().critic_updates(), 2000u);
 }
 
+TEST(Checkpoint, SerializedInMemoryIsTheStreamedFileByteForByte) {
+  Rng rng(4);
+  const ReplayBuffer replay = synthetic_replay(5000, 7000, rng);
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 6, 1);
+  td3.update_critic(replay);
+  const std::string dir = temp_dir();
+  write_checkpoint(dir + "/streamed.pb", header_of(td3), &replay, CheckpointWriteOptions{false});
+  const SerializedCheckpoint serialized = serialize_checkpoint(header_of(td3), &replay);
+  EXPECT_EQ(serialized.bytes(), fs::file_size(dir + "/streamed.pb"));
+  write_checkpoint(dir + "/serialized.pb", serialized, CheckpointWriteOptions{false});
+  EXPECT_TRUE(read_bytes(dir + "/serialized.pb") == read_bytes(dir + "/streamed.pb"))
+      << "the serialized checkpoint's file differs from the streamed one";
+  EXPECT_GT(serialized.parts.size(), 2u) << "the replay records are not parts of their own";
+  // Non-finite state is refused before anything is serialized.
+  auto bad = header_of(td3);
+  bad.mutable_td3()->mutable_actor()->set_parameters(0, std::nanf(""));
+  EXPECT_NE(error_of([&] { serialize_checkpoint(bad, &replay); }).find("td3.actor.parameters[0]"), std::string::npos);
+}
+
+TEST(Checkpoint, BackgroundWriterWritesPrunesAndReportsFailures) {
+  Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 11, 1);
+  const std::string dir = temp_dir() + "/background";
+  fs::remove_all(dir);
+  {
+    BackgroundCheckpointWriter writer;
+    EXPECT_FALSE(writer.wait().has_value()) << "a writer with nothing in flight reported a write";
+    for (std::uint64_t step : {100, 200, 300, 400}) {
+      td3.set_update_counts(step, 0);
+      writer.write_periodic(dir, step, 2, serialize_checkpoint(header_of(td3), nullptr), CheckpointWriteOptions{false});
+    }
+    const auto last = writer.wait();
+    ASSERT_TRUE(last.has_value());
+    EXPECT_NE(last->find("checkpoint-000000000400.pb"), std::string::npos) << *last;
+    EXPECT_FALSE(writer.wait().has_value()) << "one write reported twice";
+  }
+  const auto kept = list_periodic_checkpoints(dir);
+  ASSERT_EQ(kept.size(), 2u);
+  EXPECT_EQ(read_checkpoint(kept[0], nullptr).td3().critic_updates(), 300u);
+  EXPECT_EQ(read_checkpoint(kept[1], nullptr).td3().critic_updates(), 400u);
+
+  // A write that fails (a directory stands where the temporary file goes) is reported by the
+  // next wait, and the files before it stay.
+  BackgroundCheckpointWriter writer;
+  fs::create_directories(dir + "/checkpoint-000000000500.pb.tmp");
+  td3.set_update_counts(500, 0);
+  writer.write_periodic(dir, 500, 2, serialize_checkpoint(header_of(td3), nullptr), CheckpointWriteOptions{false});
+  EXPECT_NE(error_of([&] { writer.wait(); }).find("checkpoint-000000000500.pb.tmp"), std::string::npos);
+  EXPECT_EQ(list_periodic_checkpoints(dir), kept) << "a failed background write touched the kept checkpoints";
+  fs::remove_all(dir + "/checkpoint-000000000500.pb.tmp");
+  writer.write_periodic(dir, 500, 2, serialize_checkpoint(header_of(td3), nullptr), CheckpointWriteOptions{false});
+  EXPECT_TRUE(writer.wait().has_value());
+  EXPECT_EQ(read_checkpoint(list_periodic_checkpoints(dir).back(), nullptr).td3().critic_updates(), 500u);
+}
+
 // A checkpoint file framed by hand as checkpoint.proto documents it (magic, then
 // [type][bytes][CRC-32][payload] records), so that even state write_checkpoint refuses can be
 // put on disk with valid CRCs.

@@ -1,11 +1,14 @@
 // Learner checkpoints (learner/proto/checkpoint.proto): TD3 state, the trainer's state and the
-// replay buffer, written atomically (temporary file, fsync, rename) and streamed record by
-// record so that writing one never holds a second copy of the replay buffer in memory.
+// replay buffer, written atomically (temporary file, fsync, rename). write_checkpoint streams
+// record by record and never holds a second copy of the replay buffer in memory; the learner
+// service's periodic checkpoints instead serialize into memory and are written by a thread of
+// their own (BackgroundCheckpointWriter), so that updates go on while the disk works.
 // A truncated or corrupt file is rejected with CheckpointError saying where and why.
 #pragma once
 
 #include <cstdint>
 #include <functional>
+#include <future>
 #include <stdexcept>
 #include <optional>
 #include <string>
@@ -54,6 +57,19 @@ struct CheckpointWriteOptions {
 void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
                       const CheckpointWriteOptions& options = {});
 
+// A checkpoint file's bytes, serialized in memory (parts in file order; about 235 bytes per
+// stored step with the paper's action history).
+struct SerializedCheckpoint {
+  std::vector<std::string> parts;
+  std::size_t bytes() const;
+};
+// The bytes write_checkpoint(path, header, replay) would write. Throws CheckpointError for
+// non-finite state, as write_checkpoint does.
+SerializedCheckpoint serialize_checkpoint(checkpoint::CheckpointHeader header, const ReplayBuffer* replay);
+// Writes serialized bytes to `path` atomically, as write_checkpoint does.
+void write_checkpoint(const std::string& path, const SerializedCheckpoint& checkpoint,
+                      const CheckpointWriteOptions& options = {});
+
 // Reads and checks the header; when the file holds a replay buffer and `replay` is not null,
 // streams it into *replay (which must have the stored capacity and history length). Every
 // record's CRC is checked and the END record must be present; a non-finite network parameter or
@@ -76,6 +92,32 @@ std::string choose_resume_checkpoint(const std::string& run_directory);
 std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
                                       const checkpoint::CheckpointHeader& header, const ReplayBuffer* replay,
                                       const CheckpointWriteOptions& options = {});
+std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
+                                      const SerializedCheckpoint& checkpoint, const CheckpointWriteOptions& options = {});
+
+// Writes periodic checkpoints on a thread of its own, one at a time: the caller serializes
+// (serialize_checkpoint, a consistent state) and goes on while the file is written, fsynced,
+// renamed and the old ones pruned. Holds the serialized copy until the write is done.
+class BackgroundCheckpointWriter {
+ public:
+  BackgroundCheckpointWriter() = default;
+  // Waits for the write in flight and logs its outcome.
+  ~BackgroundCheckpointWriter();
+  BackgroundCheckpointWriter(const BackgroundCheckpointWriter&) = delete;
+  BackgroundCheckpointWriter& operator=(const BackgroundCheckpointWriter&) = delete;
+
+  // Waits for the previous write (rethrowing its failure, see wait), then starts writing
+  // `checkpoint` as write_periodic_checkpoint(directory, step, keep, ...) does.
+  void write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep, SerializedCheckpoint checkpoint,
+                      CheckpointWriteOptions options = {});
+  // Waits for the write in flight: the path it wrote, nullopt when none was in flight; its
+  // CheckpointError (or filesystem error) is thrown here, once. The older files stay.
+  std::optional<std::string> wait();
+
+ private:
+  std::future<std::string> pending_;
+};
+
 // The periodic checkpoints in `directory`, oldest first.
 std::vector<std::string> list_periodic_checkpoints(const std::string& directory);
 

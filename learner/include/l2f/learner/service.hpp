@@ -19,6 +19,7 @@
 #include "config.pb.h"
 #include "l2f/transition_batch.hpp"
 #include "l2f/learner/rate_limiter.hpp"
+#include "l2f/learner/checkpoint.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
 #include "l2f/log.hpp"
@@ -280,6 +281,10 @@ class LearnerService {
   std::uint64_t policy_version_ = 0;
   std::uint64_t actor_updates_at_last_publish_ = 0;
   std::uint64_t next_checkpoint_step_ = 0;
+  // Periodic checkpoints are serialized here and written by this writer's thread while
+  // training goes on; the final checkpoint waits for it.
+  BackgroundCheckpointWriter checkpoint_writer_;
+  void finish_periodic_checkpoint();
   double wall_before_s_ = 0;
   TimeShares time_;
   bool resumed_ = false;
