@@ -249,6 +249,11 @@ void validate(const RunConfig& config) {
   if (s.max_actors() < 1) sc.fail("max_actors", 0, ">= 1");
   if (s.max_envs_per_actor() < 1) sc.fail("max_envs_per_actor", 0, ">= 1");
   if (config.total_steps() < 1) Checker{"run"}.fail("total_steps", 0, ">= 1");
+  for (int i = 0; i < config.selection().validation_airframes_size(); ++i) {
+    EnvironmentConfig flown = config.environment();
+    *flown.mutable_dynamics() = config.selection().validation_airframes(i);
+    validate(flown, "selection.validation_airframes[" + std::to_string(i) + "]");
+  }
 }
 
 std::string to_text(const RunConfig& config) {

@@ -108,7 +108,9 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
     const std::uint64_t rejected = policies.rejected();
     const policy::PolicySnapshot snapshot = *newest;
     reporter.heartbeat("evaluating", snapshot.policy_version(), snapshot.training_step(), true);
-    nlohmann::json result = run_benchmark(snapshot, benchmark);
+    // Hover versions are validated as the run's selection says (its validation airframes too).
+    nlohmann::json result = benchmark.benchmark == Benchmark::kHover ? run_validation(snapshot, benchmark, run->run_config)
+                                                                     : run_benchmark(snapshot, benchmark);
     result["training_step"] = snapshot.training_step();
     result["policy_version"] = snapshot.policy_version();
     result["evaluator_id"] = options.evaluator_id;

@@ -38,7 +38,7 @@ bool is_hover_result(const nlohmann::json& j) {
 nlohmann::json summary(const nlohmann::json& result) {
   nlohmann::json s;
   for (const char* key : {"benchmark", "seed", "episodes", "survival_rate", "mean_episode_steps", "position_rmse_m",
-                          "final_position_error_m"})
+                          "final_position_error_m", "environment_survival_rate", "airframes"})
     if (result.contains(key)) s[key] = result[key];
   return s;
 }
@@ -120,6 +120,38 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
   return better_validation(candidate, incumbent,
                            number_or(incumbent, "survival_rate", -std::numeric_limits<double>::infinity()));
+}
+
+nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const BenchmarkOptions& validation,
+                              const config::RunConfig& run) {
+  BenchmarkOptions options = validation;
+  options.environment = run.environment();
+  nlohmann::json result = run_benchmark(snapshot, options);
+  const auto& extra = run.selection().validation_airframes();
+  if (extra.empty()) return result;
+  const double worst = -std::numeric_limits<double>::infinity();
+  const auto figures = [](const std::string& name, const nlohmann::json& r) {
+    nlohmann::json f = {{"airframe", name}};
+    for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"})
+      if (r.contains(key)) f[key] = r[key];
+    return f;
+  };
+  nlohmann::json airframes = nlohmann::json::array({figures("environment", result)});
+  double lowest_survival = number_or(result, "survival_rate", worst);
+  double shortest = number_or(result, "mean_episode_steps", worst);
+  for (int i = 0; i < extra.size(); ++i) {
+    BenchmarkOptions flown = options;
+    *flown.environment.mutable_dynamics() = extra[i];
+    const nlohmann::json r = run_benchmark(snapshot, flown);
+    airframes.push_back(figures("selection.validation_airframes[" + std::to_string(i) + "]", r));
+    lowest_survival = std::min(lowest_survival, number_or(r, "survival_rate", worst));
+    shortest = std::min(shortest, number_or(r, "mean_episode_steps", worst));
+  }
+  result["environment_survival_rate"] = result["survival_rate"];
+  result["survival_rate"] = lowest_survival;
+  result["mean_episode_steps"] = shortest;
+  result["airframes"] = std::move(airframes);
+  return result;
 }
 
 BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id)
@@ -228,7 +260,7 @@ nlohmann::json finish_run(const std::string& run_directory, const RunResultOptio
   nlohmann::json selection = {{"policy_file", "policy.pb"}, {"rule", "the final policy"}};
   if (options.select_best) {
     BestPolicyKeeper keeper(run_directory, final_policy.run_id());
-    const nlohmann::json final_validation = run_benchmark(final_policy, validation);
+    const nlohmann::json final_validation = run_validation(final_policy, validation, run_config);
     keeper.offer(final_policy, final_validation);
     const nlohmann::json& best = *keeper.best();
     selection = {{"policy_file", "best_policy.pb"},

@@ -73,7 +73,7 @@ nlohmann::json run_train_command(const TrainCommand& c, const std::function<bool
     out.validation_interval_steps = c.keep_best_every_steps;
     out.on_validation_point = [&](Trainer& t) {
       const auto snapshot = t.snapshot();
-      if (keeper->offer(snapshot, evaluator::run_benchmark(snapshot, validation)))
+      if (keeper->offer(snapshot, evaluator::run_validation(snapshot, validation, config)))
         spdlog::info("step {}: version {} is the best validated policy so far", t.steps(), snapshot.policy_version());
     };
   }

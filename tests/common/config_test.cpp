@@ -139,6 +139,12 @@ TEST(Config, RandomizationRangesAndTheMotorFallingConstantAreChecked) {
   EXPECT_DOUBLE_EQ(P.dynamics.motor_falling_time_constant_s, 0.2);
 }
 
+TEST(Config, ValidationAirframesAreCheckedAsDynamics) {
+  const std::string bad = error_of("selection { validation_airframes { mass_kg: 0.03 } validation_airframes { mass_kg: -1 } }");
+  EXPECT_NE(bad.find("selection.validation_airframes[1].dynamics.mass_kg"), std::string::npos) << bad;
+  EXPECT_EQ(error_of("selection { validation_airframes { mass_kg: 0.0306 motor_falling_time_constant_s: 0.25 } }"), "");
+}
+
 // deploy/airframes/crazyflie-heavy.textproto is FACTS section 10's airframe: its hover throttle
 // (4 f(u) = m g) and thrust-to-weight ratio are the ones FACTS states; crazyflie-2024 is the
 // paper's (the schema defaults).

@@ -123,6 +123,38 @@ TEST_F(SelectionTest, TheHighestSurvivalSeenIsKeptAcrossRejectionsAndRestarts) {
   EXPECT_EQ(policy::load_snapshot(again.policy_path()).policy_version(), 4u);
 }
 
+// The paper airframe's hover throttle, held: it hovers (with drift) on the paper's airframe and
+// falls on the heavier one of FACTS section 10.
+TEST(RunValidation, AValidationAirframeCountsByItsWorstFlight) {
+  const auto snapshot = constant_snapshot(static_cast<float>(2 * QuadrotorParameters<float>{}.hover_throttle() - 1), 1);
+  BenchmarkOptions options;
+  options.benchmark = Benchmark::kHover;
+  options.seed = kValidationSeed;
+  options.episodes = 20;
+  options.record_trajectories = false;
+  config::RunConfig run = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  const nlohmann::json alone = run_validation(snapshot, options, run);
+  options.environment = run.environment();
+  EXPECT_EQ(alone.dump(), run_benchmark(snapshot, options).dump()) << "without validation airframes it is run_benchmark";
+  EXPECT_FALSE(alone.contains("airframes"));
+
+  *run.mutable_selection()->add_validation_airframes() =
+      config::load_airframe_file(std::string(L2F_SOURCE_DIR) + "/deploy/airframes/crazyflie-heavy.textproto");
+  const nlohmann::json both = run_validation(snapshot, options, run);
+  ASSERT_EQ(both["airframes"].size(), 2u);
+  const auto& own = both["airframes"][0];
+  const auto& heavy = both["airframes"][1];
+  EXPECT_EQ(own["mean_episode_steps"].get<double>(), alone["mean_episode_steps"].get<double>());
+  EXPECT_LT(heavy["mean_episode_steps"].get<double>(), own["mean_episode_steps"].get<double>())
+      << "the paper's hover throttle flew as long on the heavy airframe";
+  EXPECT_EQ(both["mean_episode_steps"].get<double>(), heavy["mean_episode_steps"].get<double>());
+  EXPECT_EQ(both["survival_rate"].get<double>(),
+            std::min(own["survival_rate"].get<double>(), heavy["survival_rate"].get<double>()));
+  EXPECT_EQ(both["environment_survival_rate"].get<double>(), alone["survival_rate"].get<double>());
+  EXPECT_EQ(both["position_rmse_m"].get<double>(), alone["position_rmse_m"].get<double>())
+      << "the precision figures are not the environment airframe's";
+}
+
 TEST_F(SelectionTest, KeepsOnlyImprovementsAndContinuesAfterARestart) {
   {
     BestPolicyKeeper keeper(dir_.string(), kRunId);

@@ -263,8 +263,19 @@ TEST(Configs, RobustGrace2mIsRobustWithAGracePeriodTrainedTwiceAsLong) {
       << "robust-grace-2m differs from robust in more than its grace period and length";
 }
 
-TEST(Configs, RobustGrace4mDiffersFromRobustGrace2mOnlyInTheStepCount) {
-  expect_longer_and_nothing_else("robust-grace-2m", "robust-grace-4m", 2);
+TEST(Configs, RobustGrace4mDiffersFromRobustGrace2mInTheStepCountAndValidatesOnTheHeavyAirframe) {
+  const std::string root = std::string(L2F_SOURCE_DIR) + "/deploy/";
+  auto longer = config::load_file(root + "configs/robust-grace-4m.textproto");
+  ASSERT_EQ(longer.selection().validation_airframes_size(), 1) << "robust-grace-4m's validation airframes";
+  EXPECT_EQ(longer.selection().validation_airframes(0).SerializeAsString(),
+            config::load_airframe_file(root + "airframes/crazyflie-heavy.textproto").SerializeAsString())
+      << "robust-grace-4m's validation airframe is not deploy/airframes/crazyflie-heavy.textproto";
+  const auto base = config::load_file(root + "configs/robust-grace-2m.textproto");
+  EXPECT_EQ(longer.total_steps(), 2 * base.total_steps());
+  longer.set_total_steps(base.total_steps());
+  longer.clear_selection();
+  EXPECT_EQ(longer.SerializeAsString(), base.SerializeAsString())
+      << "robust-grace-4m differs from robust-grace-2m in more than its length and validation airframes";
 }
 
 // deploy/configs/reference.textproto is the paper's run with the reference code's three loop

@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "l2f/evaluator/benchmark.hpp"
+#include "config.pb.h"
 #include "policy.pb.h"
 
 namespace l2f::evaluator {
@@ -46,6 +47,15 @@ inline constexpr std::uint64_t kValidationSeed = 1;
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent,
                        double highest_survival_rate);
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent);
+
+// The validation of `snapshot` for run `run`: the hover benchmark of `validation` (seed,
+// episodes) on the run's environment and, when run.selection() names validation airframes, on
+// each of them too (the same starts and disturbances, the airframe's dynamics). With airframes
+// the result is the environment's, with survival_rate and mean_episode_steps replaced by their
+// lowest over every airframe flown, environment_survival_rate keeping the environment's own,
+// and "airframes" listing each one's figures. Without, it is run_benchmark's result.
+nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const BenchmarkOptions& validation,
+                              const config::RunConfig& run);
 
 // Keeps best_policy.pb / best_policy.json of one run directory. A keeper built on a directory
 // that already holds them for the same run id continues from them (a resumed run, a restarted
