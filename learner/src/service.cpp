@@ -435,7 +435,8 @@ void LearnerService::report(bool force) {
       {"time_updates_s", time_.updates_s},
       {"time_ingest_s", time_.ingest_s},
       {"time_waiting_s", time_.waiting_s},
-      {"time_checkpoints_s", time_.checkpoints_s}};
+      {"time_checkpoints_s", time_.checkpoints_s},
+      {"checkpoint_failures", static_cast<double>(checkpoint_failures_)}};
   for (const auto& [reason, count] : validator_.rejections())
     values.emplace_back("rejected_batches_" + reason, static_cast<double>(count));
   for (const auto& [actor, stream] : validator_.streams())
@@ -575,7 +576,13 @@ void LearnerService::write_checkpoint(const std::string& path) const {
 }
 
 void LearnerService::finish_periodic_checkpoint() {
-  if (const auto path = checkpoint_writer_.wait()) spdlog::info("checkpoint {}", *path);
+  try {
+    if (const auto path = checkpoint_writer_.wait()) spdlog::info("checkpoint {}", *path);
+  } catch (const std::exception& e) {
+    // Training goes on: the older periodic checkpoints stay, and the next one tries again.
+    ++checkpoint_failures_;
+    spdlog::error("periodic checkpoint failed ({} so far): {}", checkpoint_failures_, e.what());
+  }
 }
 
 void LearnerService::write_final_files() {

@@ -14,6 +14,7 @@
 
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
+#include "../support/file_bytes.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
 
@@ -611,6 +612,35 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   EXPECT_EQ(t.reporter.from_other_threads["training"] + t.reporter.from_other_threads["warmup"], 0)
       << "other heartbeats come from the service thread";
   EXPECT_TRUE(std::filesystem::exists(dir + "/checkpoint.pb"));
+  std::filesystem::remove_all(dir);
+}
+
+// Periodic checkpoints are written by a thread of their own; one that fails (here: a file
+// stands where their directory goes) is counted and logged, and training and the final files
+// go on.
+TEST(LearnerService, AFailedPeriodicCheckpointIsCountedAndTrainingGoesOn) {
+  ServiceUnderTest t("checkpoint-run", 2000);
+  const std::string dir = "/tmp/l2f-service-failed-checkpoint-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  test::write_bytes(dir + "/checkpoints", "not a directory");
+  LearnerOptions options;
+  options.config = small_config();
+  options.config.mutable_service()->set_checkpoint_interval_steps(500);
+  options.run_id = "checkpoint-run";
+  options.workers = 1;
+  options.total_steps = 2000;
+  t.service = std::make_unique<LearnerService>(options, t.source, t.publisher, t.reporter);
+  t.service->set_run_directory(dir);
+  t.queue("checkpoint-run", t.hash, 0, 2000, 50);
+  ASSERT_TRUE(t.run()) << "a failed periodic checkpoint stopped training";
+  double failures = -1;
+  for (const auto& [name, value] : t.reporter.last)
+    if (name == "checkpoint_failures") failures = value;
+  EXPECT_GE(failures, 1.0) << "checkpoint_failures metric";
+  t.service->write_final_files();
+  EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).service().inserted_steps(), 2000u)
+      << "the final checkpoint";
   std::filesystem::remove_all(dir);
 }
 

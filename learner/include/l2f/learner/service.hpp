@@ -284,6 +284,9 @@ class LearnerService {
   // Periodic checkpoints are serialized here and written by this writer's thread while
   // training goes on; the final checkpoint waits for it.
   BackgroundCheckpointWriter checkpoint_writer_;
+  std::uint64_t checkpoint_failures_ = 0;
+  // Waits for the periodic checkpoint in flight; a failure is logged and counted
+  // (checkpoint_failures metric), not fatal.
   void finish_periodic_checkpoint();
   double wall_before_s_ = 0;
   TimeShares time_;
