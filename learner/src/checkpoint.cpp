@@ -88,11 +88,14 @@ class MemorySink {
  public:
   explicit MemorySink(std::vector<std::string>& parts) : parts_(parts) {}
   void write_all(const void* data, std::size_t bytes) {
-    // One part per record payload (about 4 MiB each, see ReplayBuffer::save), the small
-    // pieces between them joined: no single allocation of the whole buffer's size.
-    if (bytes >= (1u << 16) || parts_.empty()) parts_.emplace_back();
+    if (parts_.empty() || parts_.back().size() >= (1u << 16)) parts_.emplace_back();
     parts_.back().append(static_cast<const char*>(data), bytes);
-    if (bytes >= (1u << 16)) parts_.emplace_back();
+  }
+  // A record payload (about 4 MiB, see ReplayBuffer::save) becomes a part of its own, taken
+  // over rather than copied: no single allocation of the whole buffer's size, and no copy.
+  void take(std::string& payload) {
+    parts_.push_back(std::move(payload));
+    payload.clear();
   }
 
  private:
@@ -100,14 +103,28 @@ class MemorySink {
 };
 
 template <typename Sink>
-void write_record(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
+void write_record_head(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
   if (bytes > kMaxRecordBytes) throw CheckpointError("checkpoint record of " + std::to_string(bytes) + " bytes");
   unsigned char head[12];
   put_u32(head, type);
   put_u32(head + 4, static_cast<std::uint32_t>(bytes));
   put_u32(head + 8, policy::crc32(payload, bytes));
   sink.write_all(head, sizeof head);
+}
+
+template <typename Sink>
+void write_record(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
+  write_record_head(sink, type, payload, bytes);
   sink.write_all(payload, bytes);
+}
+
+// The same record; a memory sink takes the payload's bytes instead of copying them.
+void write_record(File& file, RecordType type, std::string& payload) {
+  write_record(file, type, payload.data(), payload.size());
+}
+void write_record(MemorySink& sink, RecordType type, std::string& payload) {
+  write_record_head(sink, type, payload.data(), payload.size());
+  sink.take(payload);
 }
 
 // Reads records in order, checking each one's frame and CRC.
@@ -311,10 +328,10 @@ void emit_checkpoint(Sink& sink, const std::string& what, checkpoint::Checkpoint
   std::uint64_t replay_bytes = 0, replay_records = 0;
   if (replay != nullptr) {
     // Each chunk the buffer hands out becomes one record: nothing more is buffered here.
-    replay->save([&](const std::string& record) {
-      write_record(sink, kReplay, record.data(), record.size());
+    replay->save([&](std::string& record) {
       replay_bytes += record.size();
       ++replay_records;
+      write_record(sink, kReplay, record);
     });
   }
   trailer.set_replay_bytes(replay_bytes);

@@ -440,7 +440,7 @@ void ReplayBuffer::clear() {
 
 // Records (checkpoint.proto, ReplayRecord): the header, the per-slot arrays of slots 0 .. size - 1,
 // the sampleable set in its order, the final states, the streams, the end.
-void ReplayBuffer::save(const std::function<void(const std::string& record)>& write_record) const {
+void ReplayBuffer::save(const std::function<void(std::string& record)>& write_record) const {
   checkpoint::ReplayRecord record;
   std::string bytes;
   const auto emit = [&] {

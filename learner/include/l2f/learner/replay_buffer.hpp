@@ -126,8 +126,9 @@ class ReplayBuffer {
   // l2f.checkpoint.ReplayRecord (learner/proto/checkpoint.proto says their order) of about 4 MiB,
   // so that writing never doubles memory; the checkpoint file frames and checksums each one.
   // Exact: a restored buffer samples identically to the original with the same rng state, and
-  // accepts the same further steps.
-  void save(const std::function<void(const std::string& record)>& write_record) const;
+  // accepts the same further steps. `write_record` may take the record's bytes (move them out):
+  // the next record is serialized into a fresh string.
+  void save(const std::function<void(std::string& record)>& write_record) const;
   // next_record() returns the next record's bytes, nullopt after the last one. Throws
   // std::runtime_error with a clear message on missing, malformed or inconsistent records, or
   // on a checkpoint of another capacity or history length; the buffer is then left empty.
