@@ -46,7 +46,9 @@ nlohmann::json summary(const nlohmann::json& result) {
 // The highest validation survival the run has seen (kept in best_policy.json); records of
 // earlier versions, without the field, count their own policy's survival.
 double highest_survival_rate(const nlohmann::json& record) {
-  const double own = number_or(record["validation"], "survival_rate", -std::numeric_limits<double>::infinity());
+  const double own = record.contains("validation")
+                         ? number_or(record["validation"], "survival_rate", -std::numeric_limits<double>::infinity())
+                         : -std::numeric_limits<double>::infinity();
   return std::max(own, number_or(record, "highest_validation_survival_rate", own));
 }
 
@@ -54,6 +56,13 @@ constexpr const char* kSelectionRule =
     "highest validation survival_rate, where it differs by more than one episode; within one episode the lowest "
     "final_position_error_m (never below the highest survival seen less one episode); then mean_episode_steps, "
     "then lowest position_rmse_m";
+
+// One validation episode of `validation`'s, and a little more so that 0.99 against 1.00 of 100
+// episodes is within it whatever the rounding of the two rates.
+double survival_tolerance(const nlohmann::json& validation) {
+  const double episodes = number_or(validation, "episodes", 0.0);
+  return episodes >= 1.0 ? 1.0 / episodes + 1e-9 : 0.0;
+}
 
 void write_json(const std::string& path, const nlohmann::json& j) { write_file_atomically(path, j.dump() + "\n"); }
 
@@ -77,17 +86,6 @@ class FileLock {
  private:
   int fd_;
 };
-
-}  // namespace
-
-namespace {
-
-double survival_tolerance(const nlohmann::json& validation) {
-  const double episodes = number_or(validation, "episodes", 0.0);
-  // One episode, and a little more so that 0.99 against 1.00 of 100 episodes is within it
-  // whatever the rounding of the two rates.
-  return episodes >= 1.0 ? 1.0 / episodes + 1e-9 : 0.0;
-}
 
 }  // namespace
 
