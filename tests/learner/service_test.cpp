@@ -587,6 +587,21 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   std::filesystem::remove_all(dir);
 }
 
+// Replaces t's service with one of run "checkpoint-run" that checkpoints every 500 of its 2000
+// steps into `dir` (heartbeat period `heartbeat_s` when > 0), and queues those 2000 steps.
+void set_up_periodic_checkpoints(ServiceUnderTest& t, const std::string& dir, double heartbeat_s = 0) {
+  LearnerOptions options;
+  options.config = small_config();
+  options.config.mutable_service()->set_checkpoint_interval_steps(500);
+  if (heartbeat_s > 0) options.config.mutable_service()->set_heartbeat_interval_s(heartbeat_s);
+  options.run_id = "checkpoint-run";
+  options.workers = 1;
+  options.total_steps = 2000;
+  t.service = std::make_unique<LearnerService>(options, t.source, t.publisher, t.reporter);
+  t.service->set_run_directory(dir);
+  t.queue("checkpoint-run", t.hash, 0, 2000, 50);
+}
+
 // Writing a checkpoint of a full replay buffer takes seconds, longer than the monitor waits
 // before calling the learner lost: the service keeps heartbeating from another thread meanwhile.
 TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
@@ -594,16 +609,7 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   const std::string dir = "/tmp/l2f-service-heartbeat-" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   // The same service with periodic checkpoints and a heartbeat period far below a write's time.
-  LearnerOptions options;
-  options.config = small_config();
-  options.config.mutable_service()->set_checkpoint_interval_steps(500);
-  options.config.mutable_service()->set_heartbeat_interval_s(0.001);
-  options.run_id = "checkpoint-run";
-  options.workers = 1;
-  options.total_steps = 2000;
-  t.service = std::make_unique<LearnerService>(options, t.source, t.publisher, t.reporter);
-  t.service->set_run_directory(dir);
-  t.queue("checkpoint-run", t.hash, 0, 2000, 50);
+  set_up_periodic_checkpoints(t, dir, 0.001);
   ASSERT_TRUE(t.run());
   t.service->write_final_files();
   EXPECT_GE(t.reporter.states["checkpointing"], 5) << "checkpointing heartbeats (4 periodic checkpoints and the final one)";
@@ -624,15 +630,7 @@ TEST(LearnerService, AFailedPeriodicCheckpointIsCountedAndTrainingGoesOn) {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   test::write_bytes(dir + "/checkpoints", "not a directory");
-  LearnerOptions options;
-  options.config = small_config();
-  options.config.mutable_service()->set_checkpoint_interval_steps(500);
-  options.run_id = "checkpoint-run";
-  options.workers = 1;
-  options.total_steps = 2000;
-  t.service = std::make_unique<LearnerService>(options, t.source, t.publisher, t.reporter);
-  t.service->set_run_directory(dir);
-  t.queue("checkpoint-run", t.hash, 0, 2000, 50);
+  set_up_periodic_checkpoints(t, dir);
   ASSERT_TRUE(t.run()) << "a failed periodic checkpoint stopped training";
   double failures = -1;
   for (const auto& [name, value] : t.reporter.last)
