@@ -249,6 +249,13 @@ void validate(const RunConfig& config) {
   if (s.max_actors() < 1) sc.fail("max_actors", 0, ">= 1");
   if (s.max_envs_per_actor() < 1) sc.fail("max_envs_per_actor", 0, ">= 1");
   if (config.total_steps() < 1) Checker{"run"}.fail("total_steps", 0, ">= 1");
+  const auto& selection = config.selection();
+  Checker selection_checker{"selection"};
+  selection_checker.in_closed("min_survival_rate", selection.min_survival_rate(), 0, 1, "in [0, 1]");
+  selection_checker.in_closed("min_airframe_survival_rate", selection.min_airframe_survival_rate(), 0, 1, "in [0, 1]");
+  if (selection.min_airframe_survival_rate() > 0 && selection.validation_airframes().empty())
+    selection_checker.fail("min_airframe_survival_rate", selection.min_airframe_survival_rate(),
+                           "0 when selection.validation_airframes is empty (no airframe to hold to it)");
   for (int i = 0; i < config.selection().validation_airframes_size(); ++i) {
     EnvironmentConfig flown = config.environment();
     *flown.mutable_dynamics() = config.selection().validation_airframes(i);

@@ -57,12 +57,29 @@ constexpr const char* kSelectionRule =
     "final_position_error_m (never below the highest survival seen less one episode); then mean_episode_steps, "
     "then lowest position_rmse_m";
 
+constexpr const char* kFloorsRule =
+    "versions reaching the survival floors (survival_floors) first, among them the lowest final_position_error_m; "
+    "below the floors: ";
+
 // One validation episode of `validation`'s, and a little more so that 0.99 against 1.00 of 100
 // episodes is within it whatever the rounding of the two rates.
 double survival_tolerance(const nlohmann::json& validation) {
   const double episodes = number_or(validation, "episodes", 0.0);
   return episodes >= 1.0 ? 1.0 / episodes + 1e-9 : 0.0;
 }
+
+// The last keys of every rule: among equal survival and precision, the longer flights (a
+// policy that falls at once has a small RMSE), then the lower RMSE.
+bool longer_then_lower_rmse(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
+  const double l_new = number_or(candidate, "mean_episode_steps", -std::numeric_limits<double>::infinity()),
+               l_old = number_or(incumbent, "mean_episode_steps", -std::numeric_limits<double>::infinity());
+  if (l_new != l_old) return l_new > l_old;
+  const double inf = std::numeric_limits<double>::infinity();
+  return number_or(candidate, "position_rmse_m", inf) < number_or(incumbent, "position_rmse_m", inf);
+}
+
+// Survival rates are counts over episodes: a floor is reached up to rounding.
+constexpr double kFloorRounding = 1e-9;
 
 void write_json(const std::string& path, const nlohmann::json& j) { write_file_atomically(path, j.dump() + "\n"); }
 
@@ -108,16 +125,52 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
     if (e_new != e_old) return e_new < e_old;
     if (s_new != s_old) return s_new > s_old;
   }
-  // Among equal survival, the longer flights (a policy that falls at once has a small RMSE).
-  const double l_new = number_or(candidate, "mean_episode_steps", worst),
-               l_old = number_or(incumbent, "mean_episode_steps", worst);
-  if (l_new != l_old) return l_new > l_old;
-  return number_or(candidate, "position_rmse_m", inf) < number_or(incumbent, "position_rmse_m", inf);
+  return longer_then_lower_rmse(candidate, incumbent);
 }
 
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
   return better_validation(candidate, incumbent,
                            number_or(incumbent, "survival_rate", -std::numeric_limits<double>::infinity()));
+}
+
+SurvivalFloors survival_floors(const config::SelectionConfig& selection) {
+  return {selection.min_survival_rate(), selection.min_airframe_survival_rate()};
+}
+
+bool reaches_floors(const nlohmann::json& result, const SurvivalFloors& floors) {
+  const double worst = -std::numeric_limits<double>::infinity();
+  if (floors.environment > 0) {
+    const double own = number_or(result, "environment_survival_rate", number_or(result, "survival_rate", worst));
+    if (own < floors.environment - kFloorRounding) return false;
+  }
+  if (floors.airframes > 0) {
+    // run_validation's list: the environment's entry first, then each validation airframe.
+    if (!result.is_object() || !result.contains("airframes") || !result["airframes"].is_array()) return false;
+    bool any_airframe = false;
+    for (const auto& airframe : result["airframes"]) {
+      if (airframe.is_object() && airframe.value("airframe", "") == "environment") continue;
+      any_airframe = true;
+      if (number_or(airframe, "survival_rate", worst) < floors.airframes - kFloorRounding) return false;
+    }
+    if (!any_airframe) return false;
+  }
+  return true;
+}
+
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent,
+                       double highest_survival_rate, const SurvivalFloors& floors) {
+  if (!floors.any()) return better_validation(candidate, incumbent, highest_survival_rate);
+  const bool candidate_reaches = reaches_floors(candidate, floors), incumbent_reaches = reaches_floors(incumbent, floors);
+  if (candidate_reaches != incumbent_reaches) return candidate_reaches;
+  if (!candidate_reaches) return better_validation(candidate, incumbent, highest_survival_rate);
+  // Both fly well enough everywhere: the more precise hover wins, as the bar measures it.
+  const double inf = std::numeric_limits<double>::infinity(), worst = -inf;
+  const double e_new = number_or(candidate, "final_position_error_m", inf),
+               e_old = number_or(incumbent, "final_position_error_m", inf);
+  if (e_new != e_old) return e_new < e_old;
+  const double s_new = number_or(candidate, "survival_rate", worst), s_old = number_or(incumbent, "survival_rate", worst);
+  if (s_new != s_old) return s_new > s_old;
+  return longer_then_lower_rmse(candidate, incumbent);
 }
 
 nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const BenchmarkOptions& validation,
@@ -152,8 +205,8 @@ nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const Benc
   return result;
 }
 
-BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id)
-    : run_directory_(std::move(run_directory)), run_id_(std::move(run_id)) {
+BestPolicyKeeper::BestPolicyKeeper(std::string run_directory, std::string run_id, SurvivalFloors floors)
+    : run_directory_(std::move(run_directory)), run_id_(std::move(run_id)), floors_(floors) {
   const FileLock lock(run_directory_ + "/best_policy.lock");
   reload(/*report=*/true);
   if (best_)
@@ -208,7 +261,7 @@ bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohm
   const double survival = number_or(validation, "survival_rate", -std::numeric_limits<double>::infinity());
   if (best_) {
     const double highest = highest_survival_rate(*best_);
-    if (!better_validation(validation, (*best_)["validation"], highest)) {
+    if (!better_validation(validation, (*best_)["validation"], highest, floors_)) {
       // Rejected, but a higher survival than any seen raises the bound later candidates face.
       if (survival > highest) {
         (*best_)["highest_validation_survival_rate"] = survival;
@@ -220,10 +273,15 @@ bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohm
   nlohmann::json record = {{"run_id", run_id_},
                            {"policy_version", snapshot.policy_version()},
                            {"training_step", snapshot.training_step()},
-                           {"rule", kSelectionRule},
+                           {"rule", floors_.any() ? std::string(kFloorsRule) + kSelectionRule : kSelectionRule},
                            {"validation", summary(validation)},
                            {"highest_validation_survival_rate",
                             best_ ? std::max(survival, highest_survival_rate(*best_)) : survival}};
+  if (floors_.any()) {
+    record["survival_floors"] = {{"min_survival_rate", floors_.environment},
+                                 {"min_airframe_survival_rate", floors_.airframes}};
+    record["reaches_survival_floors"] = reaches_floors(validation, floors_);
+  }
   // The snapshot first: a crash between the two writes leaves a record naming another version,
   // which the next keeper notices (constructor) instead of trusting a wrong pair.
   policy::save_snapshot(snapshot, policy_path());
@@ -257,7 +315,7 @@ nlohmann::json finish_run(const std::string& run_directory, const RunResultOptio
   nlohmann::json delivered = final_test;
   nlohmann::json selection = {{"policy_file", "policy.pb"}, {"rule", "the final policy"}};
   if (options.select_best) {
-    BestPolicyKeeper keeper(run_directory, final_policy.run_id());
+    BestPolicyKeeper keeper(run_directory, final_policy.run_id(), survival_floors(run_config.selection()));
     const nlohmann::json final_validation = run_validation(final_policy, validation, run_config);
     keeper.offer(final_policy, final_validation);
     const nlohmann::json& best = *keeper.best();

@@ -65,7 +65,8 @@ nlohmann::json run_train_command(const TrainCommand& c, const std::function<bool
     std::filesystem::create_directories(c.out_directory);
     // finish_run reads the run's environment from here, as in a deploy/train.sh run directory.
     write_file_atomically(c.out_directory + "/config.textproto", config::to_text(config));
-    keeper = std::make_unique<evaluator::BestPolicyKeeper>(c.out_directory, trainer->run_id());
+    keeper = std::make_unique<evaluator::BestPolicyKeeper>(c.out_directory, trainer->run_id(),
+                                                            evaluator::survival_floors(config.selection()));
     validation.benchmark = evaluator::Benchmark::kHover;
     validation.seed = evaluator::kValidationSeed;
     validation.environment = config.environment();

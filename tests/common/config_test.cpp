@@ -145,6 +145,18 @@ TEST(Config, ValidationAirframesAreCheckedAsDynamics) {
   EXPECT_EQ(error_of("selection { validation_airframes { mass_kg: 0.0306 motor_falling_time_constant_s: 0.25 } }"), "");
 }
 
+TEST(Config, SurvivalFloorsAreRatesAndTheAirframeFloorNeedsAnAirframe) {
+  EXPECT_NE(error_of("selection { min_survival_rate: 1.5 }").find("selection.min_survival_rate = 1.5"), std::string::npos)
+      << error_of("selection { min_survival_rate: 1.5 }");
+  EXPECT_NE(error_of("selection { min_survival_rate: nan }").find("selection.min_survival_rate"), std::string::npos);
+  const std::string lonely = error_of("selection { min_airframe_survival_rate: 0.96 }");
+  EXPECT_NE(lonely.find("selection.min_airframe_survival_rate = 0.96"), std::string::npos) << lonely;
+  EXPECT_NE(lonely.find("validation_airframes is empty"), std::string::npos) << lonely;
+  EXPECT_EQ(error_of("selection { min_survival_rate: 0.99 min_airframe_survival_rate: 0.96 "
+                     "validation_airframes { mass_kg: 0.0306 } }"),
+            "");
+}
+
 // deploy/airframes/crazyflie-heavy.textproto is FACTS section 10's airframe: its hover throttle
 // (4 f(u) = m g) and thrust-to-weight ratio are the ones FACTS states; crazyflie-2024 is the
 // paper's (the schema defaults).

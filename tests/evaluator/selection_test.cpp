@@ -123,6 +123,65 @@ TEST_F(SelectionTest, TheHighestSurvivalSeenIsKeptAcrossRejectionsAndRestarts) {
   EXPECT_EQ(policy::load_snapshot(again.policy_path()).policy_version(), 4u);
 }
 
+// A validation on the environment's airframe and one validation airframe, as run_validation
+// reports it: survival_rate the lower of the two.
+nlohmann::json two_airframe_result(double environment_survival, double airframe_survival, double final_error_m) {
+  nlohmann::json r = precise_result(std::min(environment_survival, airframe_survival), final_error_m);
+  r["environment_survival_rate"] = environment_survival;
+  r["airframes"] = {{{"airframe", "environment"}, {"survival_rate", environment_survival}},
+                    {{"airframe", "selection.validation_airframes[0]"}, {"survival_rate", airframe_survival}}};
+  return r;
+}
+
+TEST(BetterValidation, UnderSurvivalFloorsAVersionReachingThemWinsAndThenTheLowerFinalError) {
+  const SurvivalFloors floors{0.99, 0.96};
+  EXPECT_TRUE(reaches_floors(two_airframe_result(0.99, 0.96, 0.03), floors));
+  EXPECT_FALSE(reaches_floors(two_airframe_result(0.98, 1.00, 0.03), floors)) << "environment at 0.98 < 0.99";
+  EXPECT_FALSE(reaches_floors(two_airframe_result(1.00, 0.95, 0.03), floors)) << "airframe at 0.95 < 0.96";
+  EXPECT_FALSE(reaches_floors(precise_result(1.00, 0.03), floors)) << "no airframe figures reached an airframe floor";
+  EXPECT_TRUE(reaches_floors(precise_result(0.99, 0.03), SurvivalFloors{0.99, 0}))
+      << "without validation airframes the environment's survival is survival_rate";
+
+  // The train.sh runs' case: 1.00 on both at 0.06 m kept, 0.99 / 0.96 at 0.03 m offered. Without
+  // floors the survival four episodes lower loses; with them it reaches the floors and is more precise.
+  const auto early = two_airframe_result(1.00, 1.00, 0.06), precise = two_airframe_result(0.99, 0.96, 0.03);
+  EXPECT_FALSE(better_validation(precise, early, 1.00, SurvivalFloors{}));
+  EXPECT_TRUE(better_validation(precise, early, 1.00, floors))
+      << "a version at the floors and 0.03 m lost to one at 1.00 and 0.06 m";
+  EXPECT_FALSE(better_validation(early, precise, 1.00, floors));
+  // Reaching the floors beats any precision below them, and below them nothing replaces it.
+  EXPECT_TRUE(better_validation(two_airframe_result(0.99, 0.96, 0.09), two_airframe_result(1.00, 0.95, 0.01), 1.00, floors));
+  EXPECT_FALSE(better_validation(two_airframe_result(1.00, 0.95, 0.01), two_airframe_result(0.99, 0.96, 0.09), 1.00, floors));
+  // Both at the floors and equally precise: the higher survival, then the longer flights.
+  EXPECT_TRUE(better_validation(two_airframe_result(1.00, 0.98, 0.03), two_airframe_result(0.99, 0.97, 0.03), 1.00, floors));
+  // Neither reaches them: the rule without floors (survival, then within one episode the error).
+  const auto low = two_airframe_result(0.90, 0.80, 0.10), lower = two_airframe_result(0.90, 0.70, 0.01);
+  EXPECT_EQ(better_validation(low, lower, 0.80, floors), better_validation(low, lower, 0.80));
+  EXPECT_TRUE(better_validation(low, lower, 0.80, floors)) << "0.80 lost to 0.70 below the floors";
+}
+
+TEST_F(SelectionTest, AKeeperUnderFloorsKeepsThePreciseVersionThatReachesThemAndRecordsThem) {
+  const SurvivalFloors floors{0.99, 0.96};
+  {
+    BestPolicyKeeper keeper(dir_.string(), kRunId, floors);
+    ASSERT_TRUE(keeper.offer(constant_snapshot(0.1f, 1), two_airframe_result(1.00, 1.00, 0.06)));
+    EXPECT_FALSE(keeper.offer(constant_snapshot(0.2f, 2), two_airframe_result(1.00, 0.93, 0.02)))
+        << "a version below the airframe floor replaced one that reaches it";
+    EXPECT_TRUE(keeper.offer(constant_snapshot(0.3f, 3), two_airframe_result(0.99, 0.96, 0.03)));
+  }
+  const auto record = read_json(dir_ / "best_policy.json");
+  EXPECT_EQ(record["policy_version"].get<std::uint64_t>(), 3u);
+  EXPECT_DOUBLE_EQ(record["survival_floors"]["min_survival_rate"].get<double>(), 0.99);
+  EXPECT_DOUBLE_EQ(record["survival_floors"]["min_airframe_survival_rate"].get<double>(), 0.96);
+  EXPECT_TRUE(record["reaches_survival_floors"].get<bool>());
+  EXPECT_EQ(record["validation"]["airframes"].size(), 2u) << "the record lost the per-airframe figures";
+  // A restarted keeper compares the kept record's per-airframe figures under the same floors.
+  BestPolicyKeeper again(dir_.string(), kRunId, floors);
+  EXPECT_FALSE(again.offer(constant_snapshot(0.4f, 4), two_airframe_result(0.98, 1.00, 0.01)));
+  EXPECT_TRUE(again.offer(constant_snapshot(0.5f, 5), two_airframe_result(1.00, 0.97, 0.025)));
+  EXPECT_EQ(policy::load_snapshot(again.policy_path()).policy_version(), 5u);
+}
+
 // The paper airframe's hover throttle, held: it hovers (with drift) on the paper's airframe and
 // falls on the heavier one of FACTS section 10.
 TEST(RunValidation, AValidationAirframeCountsByItsWorstFlight) {
@@ -153,6 +212,10 @@ TEST(RunValidation, AValidationAirframeCountsByItsWorstFlight) {
   EXPECT_EQ(both["environment_survival_rate"].get<double>(), alone["survival_rate"].get<double>());
   EXPECT_EQ(both["position_rmse_m"].get<double>(), alone["position_rmse_m"].get<double>())
       << "the precision figures are not the environment airframe's";
+  // The floors read run_validation's own list: its heavy entry decides the airframe floor.
+  const double heavy_survival = heavy["survival_rate"].get<double>();
+  EXPECT_TRUE(reaches_floors(both, SurvivalFloors{0, heavy_survival}));
+  if (heavy_survival < 1.0) EXPECT_FALSE(reaches_floors(both, SurvivalFloors{0, heavy_survival + 0.05}));
 }
 
 TEST_F(SelectionTest, KeepsOnlyImprovementsAndContinuesAfterARestart) {

@@ -263,13 +263,17 @@ TEST(Configs, RobustGrace2mIsRobustWithAGracePeriodTrainedTwiceAsLong) {
       << "robust-grace-2m differs from robust in more than its grace period and length";
 }
 
-TEST(Configs, RobustGrace4mDiffersFromRobustGrace2mInTheStepCountAndValidatesOnTheHeavyAirframe) {
+TEST(Configs, RobustGrace4mDiffersFromRobustGrace2mInTheStepCountAndSelectsOnTheHeavyAirframe) {
   const std::string root = std::string(L2F_SOURCE_DIR) + "/deploy/";
   auto longer = config::load_file(root + "configs/robust-grace-4m.textproto");
   ASSERT_EQ(longer.selection().validation_airframes_size(), 1) << "robust-grace-4m's validation airframes";
   EXPECT_EQ(longer.selection().validation_airframes(0).SerializeAsString(),
             config::load_airframe_file(root + "airframes/crazyflie-heavy.textproto").SerializeAsString())
       << "robust-grace-4m's validation airframe is not deploy/airframes/crazyflie-heavy.textproto";
+  // Its survival floors: the delivered policy's 0.99 on the paper airframe, and 0.95 with one
+  // episode of margin on the heavier one (the header says why).
+  EXPECT_DOUBLE_EQ(longer.selection().min_survival_rate(), 0.99);
+  EXPECT_DOUBLE_EQ(longer.selection().min_airframe_survival_rate(), 0.96);
   const auto base = config::load_file(root + "configs/robust-grace-2m.textproto");
   EXPECT_EQ(longer.total_steps(), 2 * base.total_steps());
   longer.set_total_steps(base.total_steps());

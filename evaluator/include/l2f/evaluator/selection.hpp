@@ -48,6 +48,28 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
                        double highest_survival_rate);
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent);
 
+// The survival floors of a run's selection (config.proto SelectionConfig; 0 sets none).
+struct SurvivalFloors {
+  double environment = 0;  // min_survival_rate: the environment's airframe
+  double airframes = 0;    // min_airframe_survival_rate: each of selection.validation_airframes
+  bool any() const { return environment > 0 || airframes > 0; }
+};
+SurvivalFloors survival_floors(const config::SelectionConfig& selection);
+
+// True when validation result `result` (run_validation's) reaches every floor: its environment
+// airframe's survival (environment_survival_rate, or survival_rate without validation
+// airframes) and the survival of each listed validation airframe. A missing figure does not
+// reach a floor that is set.
+bool reaches_floors(const nlohmann::json& result, const SurvivalFloors& floors);
+
+// better_validation under survival floors: a candidate that reaches them beats an incumbent
+// that does not and loses to none that does not; when both reach them the lower
+// final_position_error_m wins, then the higher survival_rate, the longer flights, the lower
+// RMSE; when neither does, the rule above (with `highest_survival_rate`). Without floors it is
+// the rule above.
+bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent,
+                       double highest_survival_rate, const SurvivalFloors& floors);
+
 // The validation of `snapshot` for run `run`: the hover benchmark of `validation` (seed,
 // episodes) on the run's environment and, when run.selection() names validation airframes, on
 // each of them too (the same starts and disturbances, the airframe's dynamics). With airframes
@@ -66,7 +88,9 @@ nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const Benc
 // starts (seed or episode count) does not compare and is replaced (log warning).
 class BestPolicyKeeper {
  public:
-  BestPolicyKeeper(std::string run_directory, std::string run_id);
+  // `floors`: the run's survival floors (survival_floors(run_config.selection())), which
+  // every offer is compared under and best_policy.json records.
+  BestPolicyKeeper(std::string run_directory, std::string run_id, SurvivalFloors floors = {});
 
   // Offers a verified snapshot of this run with its hover validation result (run_benchmark
   // JSON). Saves it when it beats the kept one (better_validation) and returns true.
@@ -84,6 +108,7 @@ class BestPolicyKeeper {
   void reload(bool report);
 
   std::string run_directory_, run_id_;
+  SurvivalFloors floors_;
   std::optional<nlohmann::json> best_;
 };
 
