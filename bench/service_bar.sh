@@ -4,12 +4,16 @@
 # and one JSON line per pair with both wall times, their ratio (bar: at most 1.25 with 1 actor x
 # 1 env) and the test survival of the service's last and delivered policies (bar: delivered
 # survival_rate >= 0.95, seed 0). Needs a build (deploy/setup.sh); takes ~90 s per pair.
+# --same-selection: l2f-train also validates a version every 20,000 steps and keeps the best
+# (--keep-best-every 20000, the cadence of train.sh's live evaluator), so that both runs do the
+# same work and deliver the same way; without it l2f-train validates nothing.
 #   bench/service_bar.sh [--pairs P] [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
-#                        [--out DIR]
+#                        [--same-selection] [--out DIR]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../deploy/common.sh"
 root="$L2F_ROOT"
 pairs=1 actors=1 envs=1 steps=1000000 seed=0 config="$root/deploy/configs/paper.textproto"
+keep_best=()
 out="${TMPDIR:-/tmp}/l2f-service-bar-$$"
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -20,6 +24,7 @@ while [[ $# -gt 0 ]]; do
     --config) config="$2"; shift 2 ;;
     --seed) seed="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
+    --same-selection) keep_best=(--keep-best-every 20000); shift ;;
     -h|--help) l2f_help; exit 0 ;;
     --version) l2f_version; exit 0 ;;
     *) l2f_usage_error "unknown argument '$1'" ;;
@@ -32,24 +37,26 @@ now() { date +%s.%N; }
 for (( i = 0; i < pairs; ++i )); do
   rm -rf "$out/train-$i" "$out/service-$i"
   t0=$(now)
-  "$bin/l2f-train" --config "$config" --seed "$seed" --steps "$steps" --out "$out/train-$i" \
+  "$bin/l2f-train" --config "$config" --seed "$seed" --steps "$steps" --out "$out/train-$i" "${keep_best[@]}" \
     > "$out/train-$i.json" 2> "$out/train-$i.log"
   t1=$(now)
   # The whole main job after the build: its setup step finds nothing to do.
   "$root/deploy/train.sh" --steps "$steps" --config "$config" --seed "$seed" --actors "$actors" \
     --envs "$envs" --run-dir "$out/service-$i" > "$out/service-$i.log" 2>&1
   t2=$(now)
-  python3 - "$t0" "$t1" "$t2" "$out/train-$i.json" "$out/service-$i/eval.json" "$actors" "$envs" <<'PY'
+  python3 - "$t0" "$t1" "$t2" "$out/train-$i.json" "$out/service-$i/eval.json" "$actors" "$envs" \
+    "${#keep_best[@]}" <<'PY'
 import json, sys
 t0, t1, t2 = map(float, sys.argv[1:4])
 trainer = json.loads(open(sys.argv[4]).read().strip().splitlines()[-1])
 service = json.load(open(sys.argv[5]))
 last = service["selection"]["final_policy"]
 print(json.dumps({
-    "actors": int(sys.argv[6]), "envs": int(sys.argv[7]),
+    "actors": int(sys.argv[6]), "envs": int(sys.argv[7]), "l2f_train_keeps_best": sys.argv[8] != "0",
     "l2f_train_wall_s": round(t1 - t0, 2), "train_sh_wall_s": round(t2 - t1, 2),
     "wall_ratio": round((t2 - t1) / (t1 - t0), 3),
     "l2f_train_survival_rate": trainer.get("survival_rate"),
+    "l2f_train_delivered_survival_rate": trainer.get("delivered", {}).get("survival_rate"),
     "train_sh_last_policy_survival_rate": last.get("survival_rate"),
     "train_sh_delivered_survival_rate": service.get("survival_rate"),
     "train_sh_delivered_final_position_error_m": service.get("final_position_error_m"),
