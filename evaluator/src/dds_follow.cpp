@@ -93,7 +93,8 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
   std::filesystem::create_directories(options.run_directory);
   JsonLines log(options.run_directory + "/evaluations.jsonl");
   std::optional<BestPolicyKeeper> keeper;
-  if (options.keep_best && benchmark.benchmark == Benchmark::kHover) keeper.emplace(options.run_directory, run->run_id, survival_floors(run->run_config.selection()));
+  if (options.keep_best && benchmark.benchmark == Benchmark::kHover)
+    keeper.emplace(options.run_directory, run->run_id, survival_floors(run->run_config.selection()));
   std::uint64_t evaluated_version = 0, last_evaluated_step = 0, evaluations = 0;
   bool evaluated_any = false;
   while (!stop) {

@@ -10,7 +10,8 @@
 // Files in the run directory:
 //   best_policy.pb    the best validated policy snapshot so far (l2f/file_io.hpp writes);
 //   best_policy.json  what chose it: run id, version, training step and its validation result,
-//                     the rule, and the highest validation survival the run has seen;
+//                     the rule, the highest validation survival the run has seen, and the
+//                     run's survival floors with whether the kept version reaches them;
 //   eval.json         the test evaluation of the delivered policy, with a "selection" block;
 //   eval-final-policy.json  the test evaluation of the learner's last policy (policy.pb);
 //   best_policy.lock  the lock file of the keepers (see BestPolicyKeeper).
