@@ -215,7 +215,8 @@ TEST(RunValidation, AValidationAirframeCountsByItsWorstFlight) {
   // The floors read run_validation's own list: its heavy entry decides the airframe floor.
   const double heavy_survival = heavy["survival_rate"].get<double>();
   EXPECT_TRUE(reaches_floors(both, SurvivalFloors{0, heavy_survival}));
-  if (heavy_survival < 1.0) EXPECT_FALSE(reaches_floors(both, SurvivalFloors{0, heavy_survival + 0.05}));
+  ASSERT_LT(heavy_survival, 1.0) << "the heavy airframe's shorter flights lost no episode";
+  EXPECT_FALSE(reaches_floors(both, SurvivalFloors{0, heavy_survival + 0.05}));
 }
 
 TEST_F(SelectionTest, KeepsOnlyImprovementsAndContinuesAfterARestart) {
