@@ -78,6 +78,18 @@ bool longer_then_lower_rmse(const nlohmann::json& candidate, const nlohmann::jso
   return number_or(candidate, "position_rmse_m", inf) < number_or(incumbent, "position_rmse_m", inf);
 }
 
+// Where survival does not decide: the lower final_position_error_m, then the higher
+// survival_rate, then longer_then_lower_rmse.
+bool more_precise_then_surviving(const nlohmann::json& candidate, const nlohmann::json& incumbent) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const double e_new = number_or(candidate, "final_position_error_m", inf),
+               e_old = number_or(incumbent, "final_position_error_m", inf);
+  if (e_new != e_old) return e_new < e_old;
+  const double s_new = number_or(candidate, "survival_rate", -inf), s_old = number_or(incumbent, "survival_rate", -inf);
+  if (s_new != s_old) return s_new > s_old;
+  return longer_then_lower_rmse(candidate, incumbent);
+}
+
 // Survival rates are counts over episodes: a floor is reached up to rounding.
 constexpr double kFloorRounding = 1e-9;
 
@@ -109,7 +121,6 @@ class FileLock {
 bool better_validation(const nlohmann::json& candidate, const nlohmann::json& incumbent,
                        double highest_survival_rate) {
   const double worst = -std::numeric_limits<double>::infinity();
-  const double inf = std::numeric_limits<double>::infinity();
   const double s_new = number_or(candidate, "survival_rate", worst), s_old = number_or(incumbent, "survival_rate", worst);
   const double tolerance = survival_tolerance(incumbent);
   // Survival first, where it differs by more than one episode. The bound on the highest
@@ -120,10 +131,7 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
   } else {
     // Within one episode, survival no longer separates the policies (the test starts move it
     // by more than that): the more precise hover wins, measured as the bar measures it.
-    const double e_new = number_or(candidate, "final_position_error_m", inf),
-                 e_old = number_or(incumbent, "final_position_error_m", inf);
-    if (e_new != e_old) return e_new < e_old;
-    if (s_new != s_old) return s_new > s_old;
+    return more_precise_then_surviving(candidate, incumbent);
   }
   return longer_then_lower_rmse(candidate, incumbent);
 }
@@ -164,13 +172,7 @@ bool better_validation(const nlohmann::json& candidate, const nlohmann::json& in
   if (candidate_reaches != incumbent_reaches) return candidate_reaches;
   if (!candidate_reaches) return better_validation(candidate, incumbent, highest_survival_rate);
   // Both fly well enough everywhere: the more precise hover wins, as the bar measures it.
-  const double inf = std::numeric_limits<double>::infinity(), worst = -inf;
-  const double e_new = number_or(candidate, "final_position_error_m", inf),
-               e_old = number_or(incumbent, "final_position_error_m", inf);
-  if (e_new != e_old) return e_new < e_old;
-  const double s_new = number_or(candidate, "survival_rate", worst), s_old = number_or(incumbent, "survival_rate", worst);
-  if (s_new != s_old) return s_new > s_old;
-  return longer_then_lower_rmse(candidate, incumbent);
+  return more_precise_then_surviving(candidate, incumbent);
 }
 
 nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const BenchmarkOptions& validation,
