@@ -12,7 +12,9 @@
 //  "gemm_peak_gflops": ... (Eigen float GEMM at the update's own shapes, one per worker thread at
 //  once), "gemm_peak_gflops_per_core": ..., "efficiency": update_gflops / gemm_peak_gflops (median
 //  of the rounds' ratios), "efficiency_min": ..., "efficiency_max": ...,
-//  "efficiency_fresh_actor_batch": ...}.
+//  "efficiency_fresh_actor_batch": ..., "checkpoint_serialize_s": ... (the learner service's
+//  periodic checkpoint of the full buffer serialized in memory, median of the rounds),
+//  "checkpoint_mb": ... (its size)}.
 #include <CLI/CLI.hpp>
 
 #include <Eigen/Core>
@@ -26,6 +28,7 @@
 
 #include "l2f/cli.hpp"
 #include "l2f/environment.hpp"
+#include "l2f/learner/checkpoint.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
 
@@ -136,6 +139,10 @@ int main(int argc, char** argv) {
   double gemm_seconds = 2.0;
   app.add_option("--gemm-seconds", gemm_seconds, "How long the GEMM ceiling is measured per round [s] (0: not measured)")
       ->check(CLI::NonNegativeNumber);
+  int checkpoint_rounds = 3;
+  app.add_option("--checkpoint-rounds", checkpoint_rounds,
+                 "Rounds that also time a checkpoint's serialization (0: not measured)")
+      ->check(CLI::Range(0, 100));
   L2F_CLI_PARSE(app, argc, argv);
   // Eigen's own threads would compete with the worker team and the GEMM ceiling's threads.
   Eigen::setNbThreads(1);
@@ -155,7 +162,8 @@ int main(int argc, char** argv) {
   const double cycle_flop = 2 * critic_flop + actor_flop;
 
   std::vector<double> sample_us, critic_rate, actor_rate, critic_cpu_us, actor_cpu_us, cycle_rate, peak, peak_one,
-      efficiency, efficiency_fresh;
+      efficiency, efficiency_fresh, checkpoint_s;
+  double checkpoint_mb = 0;
   l2f::learner::Batch batch;
   double checksum = 0;
   for (int round = 0; round < repeats; ++round) {
@@ -190,6 +198,16 @@ int main(int argc, char** argv) {
     const double fresh = cycle_flop / (2 / critic_rate.back() + 1 / actor_rate.back()) * 1e-9;
     efficiency.push_back(all > 0 ? cycle_rate.back() * cycle_flop * 1e-9 / all : 0.0);
     efficiency_fresh.push_back(all > 0 ? fresh / all : 0.0);
+    if (checkpoint_rounds > round) {
+      // What LearnerService does every checkpoint_interval_steps on its own thread, before the
+      // background writer takes the bytes (learner/src/service.cpp).
+      start = Clock::now();
+      l2f::checkpoint::CheckpointHeader header;
+      l2f::learner::save_td3(agent, header.mutable_td3());
+      const auto serialized = l2f::learner::serialize_checkpoint(std::move(header), &replay);
+      checkpoint_s.push_back(seconds_since(start));
+      checkpoint_mb = double(serialized.bytes()) * 1e-6;
+    }
   }
   const double critic = median(critic_rate), actor = median(actor_rate), cycle = median(cycle_rate);
   std::printf(
@@ -198,12 +216,13 @@ int main(int argc, char** argv) {
       "\"critic_update_cpu_us\": %.1f, \"actor_update_cpu_us\": %.1f, \"cycles_per_s\": %.1f, "
       "\"update_gflops\": %.1f, \"update_gflops_fresh_actor_batch\": %.1f, \"gemm_peak_gflops\": %.1f, "
       "\"gemm_peak_gflops_per_core\": %.1f, \"efficiency\": %.3f, \"efficiency_min\": %.3f, "
-      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f}\n",
+      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f, \"checkpoint_serialize_s\": %.3f, "
+      "\"checkpoint_mb\": %.1f}\n",
       td3.batch_size(), workers, repeats, critic, actor, critic * critic_flop * 1e-9, actor * actor_flop * 1e-9,
       median(sample_us), median(critic_cpu_us), median(actor_cpu_us), cycle, cycle * cycle_flop * 1e-9,
       cycle_flop / (2 / critic + 1 / actor) * 1e-9, median(peak), median(peak_one), median(efficiency),
       *std::min_element(efficiency.begin(), efficiency.end()), *std::max_element(efficiency.begin(), efficiency.end()),
-      median(efficiency_fresh));
+      median(efficiency_fresh), checkpoint_s.empty() ? 0.0 : median(checkpoint_s), checkpoint_mb);
   if (checksum == 1234.5678) std::printf("%f\n", checksum);
   return 0;
 }

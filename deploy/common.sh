@@ -29,13 +29,25 @@ l2f_version() {
   echo "$(basename "$0") $(cat "$L2F_ROOT/VERSION") (commit ${commit:-unknown})"
 }
 
+# l2f_alive PID: the process runs. An exited process whose parent has not reaped it yet (a
+# zombie) does not: processes started by start-*.sh are orphans once the script returns, and an
+# init that reaps late (some containers' and VMs') would otherwise make every stop wait for it
+# (1.3 s at the end of each deploy/train.sh run on such a machine).
+l2f_alive() {
+  kill -0 "$1" 2>/dev/null || return 1
+  local stat
+  stat="$(cat "/proc/$1/stat" 2>/dev/null)" || return 0
+  stat="${stat##*) }"
+  [[ "${stat%% *}" != Z ]]
+}
+
 # l2f_start NAME RUN_DIR COMMAND...: starts COMMAND in the background with its output in
 # RUN_DIR/logs/NAME.log and its pid in RUN_DIR/pids/NAME.pid.
 l2f_start() {
   local name="$1" run_dir="$2"; shift 2
   mkdir -p "$run_dir/logs" "$run_dir/pids"
   local pid_file="$run_dir/pids/$name.pid"
-  if [[ -f "$pid_file" ]] && kill -0 "$(cat "$pid_file")" 2>/dev/null; then
+  if [[ -f "$pid_file" ]] && l2f_alive "$(cat "$pid_file")"; then
     l2f_die "$name is already running (pid $(cat "$pid_file"))"
   fi
   "$@" >>"$run_dir/logs/$name.log" 2>&1 &
@@ -52,7 +64,7 @@ l2f_stop_pid_files() {
   for f in "$@"; do
     [[ -f "$f" ]] || continue
     pid="$(cat "$f")"
-    if kill -0 "$pid" 2>/dev/null; then
+    if l2f_alive "$pid"; then
       kill -TERM "$pid" 2>/dev/null || true
       pids+=("$pid")
       files+=("$f")
@@ -63,13 +75,13 @@ l2f_stop_pid_files() {
   local waited=0 alive i
   while :; do
     alive=0
-    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=$((alive + 1)); done
+    for pid in "${pids[@]}"; do l2f_alive "$pid" && alive=$((alive + 1)); done
     (( alive == 0 || waited >= timeout * 20 )) && break
     sleep 0.05
     waited=$((waited + 1))
   done
   for i in "${!pids[@]}"; do
-    if kill -0 "${pids[$i]}" 2>/dev/null; then
+    if l2f_alive "${pids[$i]}"; then
       echo "$(basename "${files[$i]}" .pid) did not stop in ${timeout} s: SIGKILL" >&2
       kill -KILL "${pids[$i]}" 2>/dev/null || true
     fi

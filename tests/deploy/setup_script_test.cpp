@@ -212,4 +212,38 @@ TEST_F(SetupScript, ScriptFailureNamesTheCommandAndLine) {
   EXPECT_EQ(output.find("after"), std::string::npos) << output;
 }
 
+// common.sh's l2f_alive and l2f_stop_pid_files: a process that exited but that its parent has
+// not reaped (a zombie; an orphan of start-*.sh under an init that reaps late) has stopped, and
+// the stop returns at once instead of polling until its timeout; a running one is alive and is
+// stopped by SIGTERM.
+TEST_F(SetupScript, AnUnreapedExitedProcessCountsAsStopped) {
+  // `exec sleep` replaces the shell that started the child with a program that never waits, so
+  // the child stays a zombie for the parent's 20 s.
+  write_executable(dir_ / "repo/deploy/zombie.sh",
+                   "#!/usr/bin/env bash\nset -euo pipefail\nsource \"$(dirname \"$0\")/common.sh\"\n"
+                   "bash -c 'true & echo $! > \"$1\"; exec sleep 20' _ \"$1/child.pid\" &\nparent=$!\n"
+                   "for i in $(seq 100); do [[ -s \"$1/child.pid\" ]] && break; sleep 0.05; done\n"
+                   "child=$(cat \"$1/child.pid\")\n"
+                   "for i in $(seq 100); do [[ $(awk '{print $3}' /proc/$child/stat 2>/dev/null) == Z ]] && break; sleep 0.05; done\n"
+                   "kill -0 \"$child\" && echo \"signalable zombie\"\n"
+                   "l2f_alive \"$child\" && echo \"zombie alive\" || echo \"zombie stopped\"\n"
+                   "l2f_alive \"$parent\" && echo \"parent alive\"\n"
+                   "echo \"$child\" > \"$1/zombie.pid\"\n"
+                   "start=$SECONDS\nl2f_stop_pid_files 10 \"$1/zombie.pid\"\n"
+                   "echo \"zombie stop took $((SECONDS - start)) s\"\n"
+                   "echo \"$parent\" > \"$1/parent.pid\"\n"
+                   "l2f_stop_pid_files 10 \"$1/parent.pid\"\n"
+                   "l2f_alive \"$parent\" && echo \"parent still alive\" || echo \"parent stopped\"\n");
+  const std::string command = "bash '" + (dir_ / "repo/deploy/zombie.sh").string() + "' '" + dir_.string() +
+                              "' > '" + (dir_ / "output").string() + "' 2>&1";
+  const int raw = std::system(command.c_str());
+  const std::string output = read_text(dir_ / "output");
+  EXPECT_EQ(WEXITSTATUS(raw), 0) << output;
+  EXPECT_NE(output.find("signalable zombie"), std::string::npos) << "kill -0 alone counts the zombie:\n" << output;
+  EXPECT_NE(output.find("zombie stopped"), std::string::npos) << output;
+  EXPECT_NE(output.find("parent alive"), std::string::npos) << output;
+  EXPECT_NE(output.find("zombie stop took 0 s"), std::string::npos) << output;
+  EXPECT_NE(output.find("parent stopped"), std::string::npos) << output;
+}
+
 }  // namespace
