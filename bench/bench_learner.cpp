@@ -12,9 +12,10 @@
 //  "gemm_peak_gflops": ... (Eigen float GEMM at the update's own shapes, one per worker thread at
 //  once), "gemm_peak_gflops_per_core": ..., "efficiency": update_gflops / gemm_peak_gflops (median
 //  of the rounds' ratios), "efficiency_min": ..., "efficiency_max": ...,
-//  "efficiency_fresh_actor_batch": ..., "checkpoint_serialize_s": ... (the learner service's
-//  periodic checkpoint of the full buffer serialized in memory, median of the rounds),
-//  "checkpoint_mb": ... (its size)}.
+//  "efficiency_fresh_actor_batch": ..., "checkpoint_state_s": ... (the learner service's periodic
+//  checkpoint of the full buffer: what its service thread spends taking the state, median of the
+//  rounds), "checkpoint_write_s": ... (what its background writer spends serializing and writing
+//  it, without fsync), "checkpoint_mb": ... (the file's size)}.
 #include <CLI/CLI.hpp>
 
 #include <Eigen/Core>
@@ -22,9 +23,12 @@
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
 #include <algorithm>
 #include <thread>
 #include <vector>
+
+#include <unistd.h>
 
 #include "l2f/cli.hpp"
 #include "l2f/environment.hpp"
@@ -162,7 +166,7 @@ int main(int argc, char** argv) {
   const double cycle_flop = 2 * critic_flop + actor_flop;
 
   std::vector<double> sample_us, critic_rate, actor_rate, critic_cpu_us, actor_cpu_us, cycle_rate, peak, peak_one,
-      efficiency, efficiency_fresh, checkpoint_s;
+      efficiency, efficiency_fresh, checkpoint_state_s, checkpoint_write_s;
   double checkpoint_mb = 0;
   l2f::learner::Batch batch;
   double checksum = 0;
@@ -199,14 +203,20 @@ int main(int argc, char** argv) {
     efficiency.push_back(all > 0 ? cycle_rate.back() * cycle_flop * 1e-9 / all : 0.0);
     efficiency_fresh.push_back(all > 0 ? fresh / all : 0.0);
     if (checkpoint_rounds > round) {
-      // What LearnerService does every checkpoint_interval_steps on its own thread, before the
-      // background writer takes the bytes (learner/src/service.cpp).
+      // What LearnerService does every checkpoint_interval_steps on its own thread (taking the
+      // state), then what its background writer does (serializing and writing it; not durable
+      // here: the disk's fsync is not the code's figure), learner/src/service.cpp.
       start = Clock::now();
       l2f::checkpoint::CheckpointHeader header;
       l2f::learner::save_td3(agent, header.mutable_td3());
-      const auto serialized = l2f::learner::serialize_checkpoint(std::move(header), &replay);
-      checkpoint_s.push_back(seconds_since(start));
-      checkpoint_mb = double(serialized.bytes()) * 1e-6;
+      const auto state = l2f::learner::take_checkpoint_state(std::move(header), &replay);
+      checkpoint_state_s.push_back(seconds_since(start));
+      const auto path = std::filesystem::temp_directory_path() / ("l2f-bench-checkpoint-" + std::to_string(::getpid()));
+      start = Clock::now();
+      l2f::learner::write_checkpoint(path.string(), state, l2f::learner::CheckpointWriteOptions{false});
+      checkpoint_write_s.push_back(seconds_since(start));
+      checkpoint_mb = double(std::filesystem::file_size(path)) * 1e-6;
+      std::filesystem::remove(path);
     }
   }
   const double critic = median(critic_rate), actor = median(actor_rate), cycle = median(cycle_rate);
@@ -216,13 +226,14 @@ int main(int argc, char** argv) {
       "\"critic_update_cpu_us\": %.1f, \"actor_update_cpu_us\": %.1f, \"cycles_per_s\": %.1f, "
       "\"update_gflops\": %.1f, \"update_gflops_fresh_actor_batch\": %.1f, \"gemm_peak_gflops\": %.1f, "
       "\"gemm_peak_gflops_per_core\": %.1f, \"efficiency\": %.3f, \"efficiency_min\": %.3f, "
-      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f, \"checkpoint_serialize_s\": %.3f, "
-      "\"checkpoint_mb\": %.1f}\n",
+      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f, \"checkpoint_state_s\": %.3f, "
+      "\"checkpoint_write_s\": %.3f, \"checkpoint_mb\": %.1f}\n",
       td3.batch_size(), workers, repeats, critic, actor, critic * critic_flop * 1e-9, actor * actor_flop * 1e-9,
       median(sample_us), median(critic_cpu_us), median(actor_cpu_us), cycle, cycle * cycle_flop * 1e-9,
       cycle_flop / (2 / critic + 1 / actor) * 1e-9, median(peak), median(peak_one), median(efficiency),
       *std::min_element(efficiency.begin(), efficiency.end()), *std::max_element(efficiency.begin(), efficiency.end()),
-      median(efficiency_fresh), checkpoint_s.empty() ? 0.0 : median(checkpoint_s), checkpoint_mb);
+      median(efficiency_fresh), checkpoint_state_s.empty() ? 0.0 : median(checkpoint_state_s),
+      checkpoint_write_s.empty() ? 0.0 : median(checkpoint_write_s), checkpoint_mb);
   if (checksum == 1234.5678) std::printf("%f\n", checksum);
   return 0;
 }

@@ -82,26 +82,7 @@ class File {
   int fd_;
 };
 
-// Where a checkpoint's bytes go: the file itself (File::write_all), or memory for a writer thread
-// (MemorySink); both receive the same bytes in the same order.
-class MemorySink {
- public:
-  explicit MemorySink(std::vector<std::string>& parts) : parts_(parts) {}
-  void write_all(const void* data, std::size_t bytes) {
-    if (parts_.empty() || parts_.back().size() >= (1u << 16)) parts_.emplace_back();
-    parts_.back().append(static_cast<const char*>(data), bytes);
-  }
-  // A record payload (about 4 MiB, see ReplayBuffer::save) becomes a part of its own, taken
-  // over rather than copied: no single allocation of the whole buffer's size, and no copy.
-  void take(std::string& payload) {
-    parts_.push_back(std::move(payload));
-    payload.clear();
-  }
-
- private:
-  std::vector<std::string>& parts_;
-};
-
+// A record's frame (type, length, CRC of the payload), then its payload.
 template <typename Sink>
 void write_record_head(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
   if (bytes > kMaxRecordBytes) throw CheckpointError("checkpoint record of " + std::to_string(bytes) + " bytes");
@@ -118,13 +99,8 @@ void write_record(Sink& sink, RecordType type, const void* payload, std::size_t 
   sink.write_all(payload, bytes);
 }
 
-// The same record; a memory sink takes the payload's bytes instead of copying them.
 void write_record(File& file, RecordType type, std::string& payload) {
   write_record(file, type, payload.data(), payload.size());
-}
-void write_record(MemorySink& sink, RecordType type, std::string& payload) {
-  write_record_head(sink, type, payload.data(), payload.size());
-  sink.take(payload);
 }
 
 // Reads records in order, checking each one's frame and CRC.
@@ -309,11 +285,11 @@ std::string non_finite_in(const checkpoint::Td3State& td3) {
 
 namespace {
 
-// The whole file (magic, header, replay records, end record) into `sink`. Refuses a
-// non-finite network or optimizer state before anything is written.
-template <typename Sink>
-void emit_checkpoint(Sink& sink, const std::string& what, checkpoint::CheckpointHeader header,
-                     const ReplayBuffer* replay) {
+// The whole file (magic, header, replay records, end record) into `sink`; `Replay` is a
+// ReplayBuffer or a ReplaySnapshot. Refuses a non-finite network or optimizer state before
+// anything is written.
+template <typename Sink, typename Replay>
+void emit_checkpoint(Sink& sink, const std::string& what, checkpoint::CheckpointHeader header, const Replay* replay) {
   if (const auto bad = learner::non_finite_in(header.td3()); !bad.empty())
     throw CheckpointError("refusing to write checkpoint " + what + ": " + bad);
   header.set_format_version(kCheckpointFormatVersion);
@@ -386,23 +362,20 @@ void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader head
   write_atomically(path, options, [&](File& file) { emit_checkpoint(file, path, std::move(header), replay); });
 }
 
-std::size_t SerializedCheckpoint::bytes() const {
-  std::size_t n = 0;
-  for (const auto& part : parts) n += part.size();
-  return n;
+CheckpointState take_checkpoint_state(checkpoint::CheckpointHeader header, const ReplayBuffer* replay) {
+  if (const auto bad = non_finite_in(header.td3()); !bad.empty())
+    throw CheckpointError("refusing to take a checkpoint: " + bad);
+  CheckpointState state;
+  state.header = std::move(header);
+  if (replay != nullptr) state.replay = replay->snapshot();
+  return state;
 }
 
-SerializedCheckpoint serialize_checkpoint(checkpoint::CheckpointHeader header, const ReplayBuffer* replay) {
-  SerializedCheckpoint out;
-  MemorySink sink(out.parts);
-  emit_checkpoint(sink, "in memory", std::move(header), replay);
-  return out;
-}
-
-void write_checkpoint(const std::string& path, const SerializedCheckpoint& checkpoint,
-                      const CheckpointWriteOptions& options) {
+void write_checkpoint(const std::string& path, const CheckpointState& state, const CheckpointWriteOptions& options) {
+  if (const auto bad = non_finite_in(state.header.td3()); !bad.empty())
+    throw CheckpointError("refusing to write checkpoint " + path + ": " + bad);
   write_atomically(path, options, [&](File& file) {
-    for (const auto& part : checkpoint.parts) file.write_all(part.data(), part.size());
+    emit_checkpoint(file, path, state.header, state.replay ? &*state.replay : nullptr);
   });
 }
 
@@ -511,10 +484,10 @@ std::string write_periodic_checkpoint(const std::string& directory, std::uint64_
 }
 
 std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
-                                      const SerializedCheckpoint& checkpoint, const CheckpointWriteOptions& options) {
+                                      const CheckpointState& state, const CheckpointWriteOptions& options) {
   std::filesystem::create_directories(directory);
   const std::string path = periodic_checkpoint_path(directory, step);
-  write_checkpoint(path, checkpoint, options);
+  write_checkpoint(path, state, options);
   prune_periodic_checkpoints(directory, keep);
   return path;
 }
@@ -529,11 +502,11 @@ BackgroundCheckpointWriter::~BackgroundCheckpointWriter() {
 }
 
 void BackgroundCheckpointWriter::write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep,
-                                                SerializedCheckpoint checkpoint, CheckpointWriteOptions options) {
+                                                CheckpointState state, CheckpointWriteOptions options) {
   wait();
-  pending_ = std::async(std::launch::async, [directory = std::move(directory), step, keep,
-                                             checkpoint = std::move(checkpoint), options] {
-    return write_periodic_checkpoint(directory, step, keep, checkpoint, options);
+  pending_ = std::async(std::launch::async, [directory = std::move(directory), step, keep, state = std::move(state),
+                                             options] {
+    return write_periodic_checkpoint(directory, step, keep, state, options);
   });
 }
 

@@ -93,6 +93,28 @@ ReplayBuffer::ReplayBuffer(std::size_t capacity, int action_history_length)
   sampleable_.reserve(capacity);
 }
 
+ReplayBuffer::ReplayBuffer(const ReplayBuffer& source, std::size_t stored_slots)
+    : capacity_(source.capacity_),
+      history_length_(source.history_length_),
+      states_(source.states_.begin(), source.states_.begin() + static_cast<std::ptrdiff_t>(stored_slots * kStateSize)),
+      slots_(source.slots_.begin(), source.slots_.begin() + static_cast<std::ptrdiff_t>(stored_slots)),
+      initial_history_actions_(source.initial_history_actions_.begin(),
+                               source.initial_history_actions_.begin() + static_cast<std::ptrdiff_t>(stored_slots)),
+      sampleable_position_(source.sampleable_position_.begin(),
+                           source.sampleable_position_.begin() + static_cast<std::ptrdiff_t>(stored_slots)),
+      sampleable_(source.sampleable_),
+      final_states_(source.final_states_),
+      final_front_id_(source.final_front_id_),
+      size_(source.size_),
+      total_added_(source.total_added_),
+      streams_(source.streams_),
+      rejections_(source.rejections_),
+      episodes_cut_short_(source.episodes_cut_short_) {}
+
+ReplaySnapshot ReplayBuffer::snapshot() const {
+  return ReplaySnapshot(std::unique_ptr<const ReplayBuffer>(new ReplayBuffer(*this, size_)));
+}
+
 ReplayBuffer ReplayBuffer::from_config(const config::RunConfig& config) {
   return ReplayBuffer(static_cast<std::size_t>(config.td3().replay_capacity()),
                       static_cast<int>(config.environment().action_history_length()));

@@ -18,10 +18,10 @@ namespace l2f::learner {
 
 namespace {
 
-// Heartbeats ("checkpointing") from a thread of its own while the service thread writes a
-// checkpoint: with a full replay buffer that is seconds of serialization and fsync, longer than
-// the few heartbeat periods after which l2f-monitor (and deploy/train.sh's progress line) call a
-// process lost.
+// Heartbeats ("checkpointing") from a thread of its own while the service thread takes or writes
+// a checkpoint: the final one, with a full replay buffer, is seconds of serialization and fsync,
+// longer than the few heartbeat periods after which l2f-monitor (and deploy/train.sh's progress
+// line) call a process lost.
 class HeartbeatWhileCheckpointing {
  public:
   HeartbeatWhileCheckpointing(LearnerReporter& reporter, double period_s, std::uint64_t policy_version,
@@ -527,17 +527,18 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
     if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && !run_directory_.empty()) {
       if (!networks_finite()) roll_back("non-finite network parameters before a checkpoint");
       finish_periodic_checkpoint();
-      SerializedCheckpoint serialized;
+      CheckpointState state;
       {
         const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(),
                                                      policy_version_, inserted_);
-        serialized = serialize_checkpoint(checkpoint_header(),
-                                          config_.service().checkpoint_replay() ? replay_.get() : nullptr);
+        state = take_checkpoint_state(checkpoint_header(),
+                                      config_.service().checkpoint_replay() ? replay_.get() : nullptr);
       }
-      // The file is written, fsynced and renamed while updates go on (a 1M-step buffer is about
-      // 235 MB: about a second of disk per checkpoint on the test machine).
+      // The state is serialized, written, fsynced and renamed while updates go on (a 1M-step
+      // buffer is about 235 MB: 0.6 s of serialization and about a second of disk per
+      // checkpoint on the test machine, against 0.15 s of copying here).
       checkpoint_writer_.write_periodic(run_directory_ + "/checkpoints", inserted_,
-                                        config_.service().checkpoints_kept(), std::move(serialized));
+                                        config_.service().checkpoints_kept(), std::move(state));
       next_checkpoint_step_ += config_.service().checkpoint_interval_steps();
       charge(time_.checkpoints_s);
     }

@@ -243,23 +243,37 @@ TEST(Checkpoint, PeriodicCheckpointsKeepTheNewest) {
   EXPECT_EQ(read_checkpoint(kept[2], nullptr).td3().critic_updates(), 2000u);
 }
 
-TEST(Checkpoint, SerializedInMemoryIsTheStreamedFileByteForByte) {
+// A taken state is the buffer as it was: steps added afterwards are not in its file, which is
+// byte for byte the file streamed from the buffer at that moment.
+TEST(Checkpoint, ATakenStateWritesTheBufferAsItWasWhenTaken) {
   Rng rng(4);
-  const ReplayBuffer replay = synthetic_replay(5000, 7000, rng);
+  ReplayBuffer replay = synthetic_replay(8000, 5000, rng);
   Td3 td3(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 6, 1);
   td3.update_critic(replay);
   const std::string dir = temp_dir();
   write_checkpoint(dir + "/streamed.pb", header_of(td3), &replay, CheckpointWriteOptions{false});
-  const SerializedCheckpoint serialized = serialize_checkpoint(header_of(td3), &replay);
-  EXPECT_EQ(serialized.bytes(), fs::file_size(dir + "/streamed.pb"));
-  write_checkpoint(dir + "/serialized.pb", serialized, CheckpointWriteOptions{false});
-  EXPECT_TRUE(read_bytes(dir + "/serialized.pb") == read_bytes(dir + "/streamed.pb"))
-      << "the serialized checkpoint's file differs from the streamed one";
-  EXPECT_GT(serialized.parts.size(), 2u) << "the replay records are not parts of their own";
-  // Non-finite state is refused before anything is serialized.
+  const CheckpointState state = take_checkpoint_state(header_of(td3), &replay);
+  ASSERT_TRUE(state.replay.has_value());
+  EXPECT_EQ(state.replay->size(), replay.size());
+  EXPECT_LT(state.replay->memory_bytes(), replay.memory_bytes())
+      << "the snapshot of a buffer at " << replay.size() << " of " << replay.capacity()
+      << " steps holds the whole capacity";
+  // The buffer goes on (it wraps and evicts), and the networks change.
+  const std::size_t before = replay.size();
+  ASSERT_EQ(test::add_synthetic_episodes(replay, 4000, 37, test::EpisodeEnd::kTerminated, rng, 1000), 4000u);
+  ASSERT_EQ(replay.size(), replay.capacity()) << "the buffer did not fill up after the state was taken";
+  td3.update_critic(replay);
+  write_checkpoint(dir + "/taken.pb", state, CheckpointWriteOptions{false});
+  EXPECT_TRUE(read_bytes(dir + "/taken.pb") == read_bytes(dir + "/streamed.pb"))
+      << "the taken state's file differs from the file streamed when it was taken";
+  // And it restores: the restored buffer holds the steps of that moment.
+  ReplayBuffer restored(replay.capacity(), replay.action_history_length());
+  read_checkpoint(dir + "/taken.pb", &restored);
+  EXPECT_EQ(restored.size(), before);
+  // Non-finite state is refused before anything is copied.
   auto bad = header_of(td3);
   bad.mutable_td3()->mutable_actor()->set_parameters(0, std::nanf(""));
-  EXPECT_NE(error_of([&] { serialize_checkpoint(bad, &replay); }).find("td3.actor.parameters[0]"), std::string::npos);
+  EXPECT_NE(error_of([&] { take_checkpoint_state(bad, &replay); }).find("td3.actor.parameters[0]"), std::string::npos);
 }
 
 TEST(Checkpoint, BackgroundWriterWritesPrunesAndReportsFailures) {
@@ -271,7 +285,7 @@ TEST(Checkpoint, BackgroundWriterWritesPrunesAndReportsFailures) {
     EXPECT_FALSE(writer.wait().has_value()) << "a writer with nothing in flight reported a write";
     for (std::uint64_t step : {100, 200, 300, 400}) {
       td3.set_update_counts(step, 0);
-      writer.write_periodic(dir, step, 2, serialize_checkpoint(header_of(td3), nullptr), CheckpointWriteOptions{false});
+      writer.write_periodic(dir, step, 2, take_checkpoint_state(header_of(td3), nullptr), CheckpointWriteOptions{false});
     }
     const auto last = writer.wait();
     ASSERT_TRUE(last.has_value());
@@ -288,11 +302,11 @@ TEST(Checkpoint, BackgroundWriterWritesPrunesAndReportsFailures) {
   BackgroundCheckpointWriter writer;
   fs::create_directories(dir + "/checkpoint-000000000500.pb.tmp");
   td3.set_update_counts(500, 0);
-  writer.write_periodic(dir, 500, 2, serialize_checkpoint(header_of(td3), nullptr), CheckpointWriteOptions{false});
+  writer.write_periodic(dir, 500, 2, take_checkpoint_state(header_of(td3), nullptr), CheckpointWriteOptions{false});
   EXPECT_NE(error_of([&] { writer.wait(); }).find("checkpoint-000000000500.pb.tmp"), std::string::npos);
   EXPECT_EQ(list_periodic_checkpoints(dir), kept) << "a failed background write touched the kept checkpoints";
   fs::remove_all(dir + "/checkpoint-000000000500.pb.tmp");
-  writer.write_periodic(dir, 500, 2, serialize_checkpoint(header_of(td3), nullptr), CheckpointWriteOptions{false});
+  writer.write_periodic(dir, 500, 2, take_checkpoint_state(header_of(td3), nullptr), CheckpointWriteOptions{false});
   EXPECT_TRUE(writer.wait().has_value());
   EXPECT_EQ(read_checkpoint(list_periodic_checkpoints(dir).back(), nullptr).td3().critic_updates(), 500u);
 }

@@ -14,11 +14,11 @@ enum class EpisodeEnd { kTerminated, kTruncated };
 
 // Appends `steps` steps of episodes `episode_length` steps long (values uniform in [-1, 1],
 // each episode's last step terminated or truncated, its next state explicit); returns how many
-// the buffer accepted.
+// the buffer accepted. A later call continues the stream with first_episode above the last one.
 inline std::size_t add_synthetic_episodes(learner::ReplayBuffer& replay, std::size_t steps, std::uint32_t episode_length,
-                                          EpisodeEnd end, Rng& rng) {
+                                          EpisodeEnd end, Rng& rng, std::uint64_t first_episode = 0) {
   learner::StepRecord r;
-  std::uint64_t episode = 0;
+  std::uint64_t episode = first_episode;
   std::uint32_t t = 0;
   std::size_t accepted = 0;
   for (std::size_t i = 0; i < steps; ++i) {

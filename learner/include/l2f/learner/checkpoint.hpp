@@ -1,8 +1,8 @@
 // Learner checkpoints (learner/proto/checkpoint.proto): TD3 state, the trainer's state and the
 // replay buffer, written atomically (temporary file, fsync, rename). write_checkpoint streams
 // record by record and never holds a second copy of the replay buffer in memory; the learner
-// service's periodic checkpoints instead serialize into memory and are written by a thread of
-// their own (BackgroundCheckpointWriter), so that updates go on while the disk works.
+// service's periodic checkpoints instead copy the state (a replay snapshot) and are serialized
+// and written by a thread of their own (BackgroundCheckpointWriter), so that updates go on.
 // A truncated or corrupt file is rejected with CheckpointError saying where and why.
 #pragma once
 
@@ -57,17 +57,18 @@ struct CheckpointWriteOptions {
 void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader header, const ReplayBuffer* replay,
                       const CheckpointWriteOptions& options = {});
 
-// A checkpoint file's bytes, serialized in memory (parts in file order; about 235 bytes per
-// stored step with the paper's action history).
-struct SerializedCheckpoint {
-  std::vector<std::string> parts;
-  std::size_t bytes() const;
+// A checkpoint's state taken at one moment, to be written later: the header and a snapshot of
+// the replay buffer (none when the checkpoint leaves the buffer out). Taking it copies memory
+// (about 0.15 s for a full 1M-step buffer, bench/bench_learner.cpp's checkpoint_state_s), a
+// fraction of serializing it, which the writer does.
+struct CheckpointState {
+  checkpoint::CheckpointHeader header;
+  std::optional<ReplaySnapshot> replay;
 };
-// The bytes write_checkpoint(path, header, replay) would write. Throws CheckpointError for
-// non-finite state, as write_checkpoint does.
-SerializedCheckpoint serialize_checkpoint(checkpoint::CheckpointHeader header, const ReplayBuffer* replay);
-// Writes serialized bytes to `path` atomically, as write_checkpoint does.
-void write_checkpoint(const std::string& path, const SerializedCheckpoint& checkpoint,
+// Throws CheckpointError for non-finite state, as write_checkpoint does, before copying anything.
+CheckpointState take_checkpoint_state(checkpoint::CheckpointHeader header, const ReplayBuffer* replay);
+// Writes the state as write_checkpoint(path, header, replay) would have when it was taken.
+void write_checkpoint(const std::string& path, const CheckpointState& state,
                       const CheckpointWriteOptions& options = {});
 
 // Reads and checks the header; when the file holds a replay buffer and `replay` is not null,
@@ -93,11 +94,11 @@ std::string write_periodic_checkpoint(const std::string& directory, std::uint64_
                                       const checkpoint::CheckpointHeader& header, const ReplayBuffer* replay,
                                       const CheckpointWriteOptions& options = {});
 std::string write_periodic_checkpoint(const std::string& directory, std::uint64_t step, std::uint32_t keep,
-                                      const SerializedCheckpoint& checkpoint, const CheckpointWriteOptions& options = {});
+                                      const CheckpointState& state, const CheckpointWriteOptions& options = {});
 
-// Writes periodic checkpoints on a thread of its own, one at a time: the caller serializes
-// (serialize_checkpoint, a consistent state) and goes on while the file is written, fsynced,
-// renamed and the old ones pruned. Holds the serialized copy until the write is done.
+// Writes periodic checkpoints on a thread of its own, one at a time: the caller takes the state
+// (take_checkpoint_state, consistent at one moment) and goes on while it is serialized, written,
+// fsynced, renamed and the old ones pruned. Holds the state until the write is done.
 class BackgroundCheckpointWriter {
  public:
   BackgroundCheckpointWriter() = default;
@@ -107,8 +108,8 @@ class BackgroundCheckpointWriter {
   BackgroundCheckpointWriter& operator=(const BackgroundCheckpointWriter&) = delete;
 
   // Waits for the previous write (rethrowing its failure, see wait), then starts writing
-  // `checkpoint` as write_periodic_checkpoint(directory, step, keep, ...) does.
-  void write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep, SerializedCheckpoint checkpoint,
+  // `state` as write_periodic_checkpoint(directory, step, keep, ...) does.
+  void write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep, CheckpointState state,
                       CheckpointWriteOptions options = {});
   // Waits for the write in flight: the path it wrote, nullopt when none was in flight; its
   // CheckpointError (or filesystem error) is thrown here, once. The older files stay.

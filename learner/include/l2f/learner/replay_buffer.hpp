@@ -30,6 +30,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -85,6 +86,8 @@ struct RejectionCounts {
   bool set(const std::string& reason, std::uint64_t count);
 };
 
+class ReplaySnapshot;
+
 class ReplayBuffer {
  public:
   // capacity: stored steps (transitions), in [1, 2^32 - 2]; action_history_length H in [0, 65535].
@@ -135,8 +138,16 @@ class ReplayBuffer {
   // Every index read is checked, so no bytes can make a later add() or sample() step outside.
   void load(const std::function<std::optional<std::string_view>()>& next_record);
   std::size_t memory_bytes() const;  // bytes held, for reporting
+  // A copy of what save() writes (the stored slots, not the whole capacity), for saving later
+  // while this buffer goes on taking steps: memory copies only, a fraction of save()'s time.
+  ReplaySnapshot snapshot() const;
 
  private:
+  friend class ReplaySnapshot;
+  // The snapshot's copy: `source`'s state with the per-slot arrays cut to its stored slots. Only
+  // save() and memory_bytes() may be called on it.
+  ReplayBuffer(const ReplayBuffer& source, std::size_t stored_slots);
+
   // Per-stream state for order checks and for linking an episode's steps.
   struct Stream {
     std::uint64_t episode_id = 0;
@@ -222,6 +233,19 @@ class ReplayBuffer {
   std::map<std::uint64_t, Stream> streams_;  // key: actor_id << 32 | env_id
   RejectionCounts rejections_;
   std::uint64_t episodes_cut_short_ = 0;
+};
+
+// ReplayBuffer::snapshot's copy: saves exactly what the buffer's save() wrote when it was taken.
+class ReplaySnapshot {
+ public:
+  void save(const std::function<void(std::string& record)>& write_record) const { copy_->save(write_record); }
+  std::size_t memory_bytes() const { return copy_->memory_bytes(); }
+  std::size_t size() const { return copy_->size(); }  // stored steps
+
+ private:
+  friend class ReplayBuffer;
+  explicit ReplaySnapshot(std::unique_ptr<const ReplayBuffer> copy) : copy_(std::move(copy)) {}
+  std::unique_ptr<const ReplayBuffer> copy_;
 };
 
 }  // namespace l2f::learner
