@@ -188,6 +188,11 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   const auto periodic = list_periodic_checkpoints(dir + "/checkpoints");
   ASSERT_EQ(periodic.size(), 1u) << "newest periodic checkpoint only";
   EXPECT_NE(periodic[0].find("checkpoint-000000002000.pb"), std::string::npos) << periodic[0];
+  // Written in the background while training went on to 2,500 steps: the state of step 2,000.
+  ReplayBuffer periodic_replay(t.replay().capacity(), t.replay().action_history_length());
+  const auto periodic_header = read_checkpoint(periodic[0], &periodic_replay);
+  EXPECT_EQ(periodic_header.trainer().environment_steps(), 2000u);
+  EXPECT_EQ(periodic_replay.total_added(), 2000u);
   std::ifstream curve(dir + "/curve.jsonl");
   std::string line;
   std::vector<nlohmann::json> records;

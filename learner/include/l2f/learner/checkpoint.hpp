@@ -108,9 +108,10 @@ class BackgroundCheckpointWriter {
   BackgroundCheckpointWriter& operator=(const BackgroundCheckpointWriter&) = delete;
 
   // Waits for the previous write (rethrowing its failure, see wait), then starts writing
-  // `state` as write_periodic_checkpoint(directory, step, keep, ...) does.
-  void write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep, CheckpointState state,
-                      CheckpointWriteOptions options = {});
+  // `state` as write_periodic_checkpoint(directory, step, keep, ...) does; returns the path the
+  // previous write wrote (nullopt when none was in flight).
+  std::optional<std::string> write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep,
+                                            CheckpointState state, CheckpointWriteOptions options = {});
   // Waits for the write in flight: the path it wrote, nullopt when none was in flight; its
   // CheckpointError (or filesystem error) is thrown here, once. The older files stay.
   std::optional<std::string> wait();
