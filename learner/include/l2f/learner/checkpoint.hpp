@@ -1,8 +1,9 @@
 // Learner checkpoints (learner/proto/checkpoint.proto): TD3 state, the trainer's state and the
 // replay buffer, written atomically (temporary file, fsync, rename). write_checkpoint streams
-// record by record and never holds a second copy of the replay buffer in memory; the learner
-// service's periodic checkpoints instead copy the state (a replay snapshot) and are serialized
-// and written by a thread of their own (BackgroundCheckpointWriter), so that updates go on.
+// record by record and never holds a second copy of the replay buffer in memory; periodic
+// checkpoints (the learner service's and l2f-train's) instead copy the state (a replay snapshot)
+// and are serialized and written by a thread of their own (BackgroundCheckpointWriter), so that
+// training goes on.
 // A truncated or corrupt file is rejected with CheckpointError saying where and why.
 #pragma once
 
@@ -59,7 +60,7 @@ void write_checkpoint(const std::string& path, checkpoint::CheckpointHeader head
 
 // A checkpoint's state taken at one moment, to be written later: the header and a snapshot of
 // the replay buffer (none when the checkpoint leaves the buffer out). Taking it copies memory
-// (about 0.15 s for a full 1M-step buffer, bench/bench_learner.cpp's checkpoint_state_s), a
+// (about 0.1 s for a full 1M-step buffer, bench/bench_learner.cpp's checkpoint_state_s), a
 // fraction of serializing it, which the writer does.
 struct CheckpointState {
   checkpoint::CheckpointHeader header;
