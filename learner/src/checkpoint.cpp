@@ -501,15 +501,13 @@ BackgroundCheckpointWriter::~BackgroundCheckpointWriter() {
   }
 }
 
-std::optional<std::string> BackgroundCheckpointWriter::write_periodic(std::string directory, std::uint64_t step,
-                                                                      std::uint32_t keep, CheckpointState state,
-                                                                      CheckpointWriteOptions options) {
-  auto previous = wait();
+void BackgroundCheckpointWriter::write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep,
+                                                CheckpointState state, CheckpointWriteOptions options) {
+  wait();
   pending_ = std::async(std::launch::async, [directory = std::move(directory), step, keep, state = std::move(state),
                                              options] {
     return write_periodic_checkpoint(directory, step, keep, state, options);
   });
-  return previous;
 }
 
 std::optional<std::string> BackgroundCheckpointWriter::wait() {

@@ -325,10 +325,6 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
       p.extra = fmt::format("critic loss {:.4g}, Q {:.4g}", 0.5 * (c.loss[0] + c.loss[1]), -t.td3().last_actor_stats().loss);
     return p;
   };
-  BackgroundCheckpointWriter checkpoints;
-  const auto log_written = [](const std::optional<std::string>& path) {
-    if (path) spdlog::info("checkpoint {}", *path);
-  };
   spdlog::info("training to step {} from step {} ({} update workers), output in {}", out.total_steps, start_step,
                trainer.td3().workers(), out.directory);
   while (trainer.steps() < out.total_steps) {
@@ -363,18 +359,16 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
       out.on_validation_point(trainer);
     if (out.checkpoint_interval_steps > 0 && s % out.checkpoint_interval_steps == 0 && s < out.total_steps) {
       progress_printer.finish();
-      // The state is copied here (0.1 s for a full 1M-step buffer) and serialized, written and
-      // fsynced on the writer's thread while training goes on (written here, that was 1.7 s per
-      // checkpoint, 15 of the paper run's 104 s on the test machine). A failed write is thrown
-      // at the next checkpoint or at the end.
-      log_written(checkpoints.write_periodic((dir / "checkpoints").string(), s, out.checkpoints_kept,
-                                             take_checkpoint_state(trainer.checkpoint_header(),
-                                                                   out.checkpoint_replay ? &trainer.replay() : nullptr),
-                                             write_options));
+      // Streamed from the buffer on this thread, as the learner service's are not: a background
+      // write holds a copy of the buffer meanwhile (tried: the paper's run then peaked at 557 MB
+      // resident instead of 256 MB, above issue 16's 512 MB). At the default 250,000-step
+      // interval a 1M-step run writes three.
+      const std::string path =
+          write_periodic_checkpoint((dir / "checkpoints").string(), s, out.checkpoints_kept, trainer.checkpoint_header(),
+                                    out.checkpoint_replay ? &trainer.replay() : nullptr, write_options);
+      spdlog::info("checkpoint {}", path);
     }
   }
-  // The periodic checkpoint in flight lands first: the final one is the newest file.
-  log_written(checkpoints.wait());
   progress_printer.update(progress_of(trainer), 0, true);
   progress_printer.finish();
   TrainResult result;

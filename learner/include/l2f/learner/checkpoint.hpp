@@ -1,9 +1,9 @@
 // Learner checkpoints (learner/proto/checkpoint.proto): TD3 state, the trainer's state and the
 // replay buffer, written atomically (temporary file, fsync, rename). write_checkpoint streams
-// record by record and never holds a second copy of the replay buffer in memory; periodic
-// checkpoints (the learner service's and l2f-train's) instead copy the state (a replay snapshot)
-// and are serialized and written by a thread of their own (BackgroundCheckpointWriter), so that
-// training goes on.
+// record by record and never holds a second copy of the replay buffer in memory (l2f-train's
+// checkpoints); the learner service's periodic checkpoints instead copy the state (a replay
+// snapshot) and are serialized and written by a thread of their own (BackgroundCheckpointWriter),
+// so that updates go on.
 // A truncated or corrupt file is rejected with CheckpointError saying where and why.
 #pragma once
 
@@ -109,10 +109,9 @@ class BackgroundCheckpointWriter {
   BackgroundCheckpointWriter& operator=(const BackgroundCheckpointWriter&) = delete;
 
   // Waits for the previous write (rethrowing its failure, see wait), then starts writing
-  // `state` as write_periodic_checkpoint(directory, step, keep, ...) does; returns the path the
-  // previous write wrote (nullopt when none was in flight).
-  std::optional<std::string> write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep,
-                                            CheckpointState state, CheckpointWriteOptions options = {});
+  // `state` as write_periodic_checkpoint(directory, step, keep, ...) does.
+  void write_periodic(std::string directory, std::uint64_t step, std::uint32_t keep, CheckpointState state,
+                      CheckpointWriteOptions options = {});
   // Waits for the write in flight: the path it wrote, nullopt when none was in flight; its
   // CheckpointError (or filesystem error) is thrown here, once. The older files stay.
   std::optional<std::string> wait();
