@@ -536,7 +536,7 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
       }
       // The state is serialized, written, fsynced and renamed while updates go on (a 1M-step
       // buffer is about 235 MB: 0.6 s of serialization and about a second of disk per
-      // checkpoint on the test machine, against 0.15 s of copying here).
+      // checkpoint on the test machine, against 0.1 s of copying here).
       checkpoint_writer_.write_periodic(run_directory_ + "/checkpoints", inserted_,
                                         config_.service().checkpoints_kept(), std::move(state));
       next_checkpoint_step_ += config_.service().checkpoint_interval_steps();

@@ -361,7 +361,7 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
       progress_printer.finish();
       // Streamed from the buffer on this thread, as the learner service's are not: a background
       // write holds a copy of the buffer meanwhile (tried: the paper's run then peaked at 557 MB
-      // resident instead of 256 MB, above issue 16's 512 MB). At the default 250,000-step
+      // resident instead of 256 MB, above the 512 MB it may take). At the default 250,000-step
       // interval a 1M-step run writes three.
       const std::string path =
           write_periodic_checkpoint((dir / "checkpoints").string(), s, out.checkpoints_kept, trainer.checkpoint_header(),
