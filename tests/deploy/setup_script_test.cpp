@@ -218,12 +218,14 @@ TEST_F(SetupScript, ScriptFailureNamesTheCommandAndLine) {
 // stopped by SIGTERM.
 TEST_F(SetupScript, AnUnreapedExitedProcessCountsAsStopped) {
   // `exec sleep` replaces the shell that started the child with a program that never waits, so
-  // the child stays a zombie for the parent's 20 s.
+  // the child, which exits only once that has happened ("go"), stays a zombie for the 20 s.
   write_executable(dir_ / "repo/deploy/zombie.sh",
                    "#!/usr/bin/env bash\nset -euo pipefail\nsource \"$(dirname \"$0\")/common.sh\"\n"
-                   "bash -c 'true & echo $! > \"$1\"; exec sleep 20' _ \"$1/child.pid\" &\nparent=$!\n"
-                   "for i in $(seq 100); do [[ -s \"$1/child.pid\" ]] && break; sleep 0.05; done\n"
-                   "child=$(cat \"$1/child.pid\")\n"
+                   "bash -c 'while [[ ! -e \"$2\" ]]; do sleep 0.01; done & echo $! > \"$1\"; exec sleep 20' _ "
+                   "\"$1/child.pid\" \"$1/go\" &\nparent=$!\n"
+                   "for i in $(seq 200); do [[ -s \"$1/child.pid\" && $(cat /proc/$parent/comm) == sleep ]] && break; "
+                   "sleep 0.05; done\n"
+                   "touch \"$1/go\"\nchild=$(cat \"$1/child.pid\")\n"
                    "for i in $(seq 100); do [[ $(awk '{print $3}' /proc/$child/stat 2>/dev/null) == Z ]] && break; sleep 0.05; done\n"
                    "kill -0 \"$child\" && echo \"signalable zombie\"\n"
                    "l2f_alive \"$child\" && echo \"zombie alive\" || echo \"zombie stopped\"\n"
