@@ -232,7 +232,7 @@ TEST_F(SetupScript, AnUnreapedExitedProcessCountsAsStopped) {
                    "l2f_alive \"$parent\" && echo \"parent alive\"\n"
                    "echo \"$child\" > \"$1/zombie.pid\"\n"
                    "start=$SECONDS\nl2f_stop_pid_files 10 \"$1/zombie.pid\"\n"
-                   "echo \"zombie stop took $((SECONDS - start)) s\"\n"
+                   "(( SECONDS - start <= 1 )) && echo \"zombie stop at once\" || echo \"zombie stop took $((SECONDS - start)) s\"\n"
                    "echo \"$parent\" > \"$1/parent.pid\"\n"
                    "l2f_stop_pid_files 10 \"$1/parent.pid\"\n"
                    "l2f_alive \"$parent\" && echo \"parent still alive\" || echo \"parent stopped\"\n");
@@ -244,7 +244,8 @@ TEST_F(SetupScript, AnUnreapedExitedProcessCountsAsStopped) {
   EXPECT_NE(output.find("signalable zombie"), std::string::npos) << "kill -0 alone counts the zombie:\n" << output;
   EXPECT_NE(output.find("zombie stopped"), std::string::npos) << output;
   EXPECT_NE(output.find("parent alive"), std::string::npos) << output;
-  EXPECT_NE(output.find("zombie stop took 0 s"), std::string::npos) << output;
+  // Within a second (whole seconds of bash's clock) of the stop's 10 s timeout.
+  EXPECT_NE(output.find("zombie stop at once"), std::string::npos) << output;
   EXPECT_NE(output.find("parent stopped"), std::string::npos) << output;
 }
 
