@@ -83,24 +83,14 @@ class File {
 };
 
 // A record's frame (type, length, CRC of the payload), then its payload.
-template <typename Sink>
-void write_record_head(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
+void write_record(File& file, RecordType type, const void* payload, std::size_t bytes) {
   if (bytes > kMaxRecordBytes) throw CheckpointError("checkpoint record of " + std::to_string(bytes) + " bytes");
   unsigned char head[12];
   put_u32(head, type);
   put_u32(head + 4, static_cast<std::uint32_t>(bytes));
   put_u32(head + 8, policy::crc32(payload, bytes));
-  sink.write_all(head, sizeof head);
-}
-
-template <typename Sink>
-void write_record(Sink& sink, RecordType type, const void* payload, std::size_t bytes) {
-  write_record_head(sink, type, payload, bytes);
-  sink.write_all(payload, bytes);
-}
-
-void write_record(File& file, RecordType type, std::string& payload) {
-  write_record(file, type, payload.data(), payload.size());
+  file.write_all(head, sizeof head);
+  file.write_all(payload, bytes);
 }
 
 // Reads records in order, checking each one's frame and CRC.
@@ -285,19 +275,19 @@ std::string non_finite_in(const checkpoint::Td3State& td3) {
 
 namespace {
 
-// The whole file (magic, header, replay records, end record) into `sink`; `Replay` is a
+// The whole file (magic, header, replay records, end record) into `file`; `Replay` is a
 // ReplayBuffer or a ReplaySnapshot. Refuses a non-finite network or optimizer state before
 // anything is written.
-template <typename Sink, typename Replay>
-void emit_checkpoint(Sink& sink, const std::string& what, checkpoint::CheckpointHeader header, const Replay* replay) {
+template <typename Replay>
+void emit_checkpoint(File& file, const std::string& what, checkpoint::CheckpointHeader header, const Replay* replay) {
   if (const auto bad = learner::non_finite_in(header.td3()); !bad.empty())
     throw CheckpointError("refusing to write checkpoint " + what + ": " + bad);
   header.set_format_version(kCheckpointFormatVersion);
   header.set_has_replay(replay != nullptr);
   std::string bytes;
   if (!header.SerializeToString(&bytes)) throw CheckpointError("cannot serialize the checkpoint header for " + what);
-  sink.write_all(kMagic, sizeof kMagic);
-  write_record(sink, kHeader, bytes.data(), bytes.size());
+  file.write_all(kMagic, sizeof kMagic);
+  write_record(file, kHeader, bytes.data(), bytes.size());
   bytes.clear();
   bytes.shrink_to_fit();
   checkpoint::CheckpointTrailer trailer;
@@ -307,13 +297,13 @@ void emit_checkpoint(Sink& sink, const std::string& what, checkpoint::Checkpoint
     replay->save([&](std::string& record) {
       replay_bytes += record.size();
       ++replay_records;
-      write_record(sink, kReplay, record);
+      write_record(file, kReplay, record.data(), record.size());
     });
   }
   trailer.set_replay_bytes(replay_bytes);
   trailer.set_replay_records(replay_records);
   const std::string end = trailer.SerializeAsString();
-  write_record(sink, kEnd, end.data(), end.size());
+  write_record(file, kEnd, end.data(), end.size());
 }
 
 // Writes `path` atomically: `fill(file)` writes the content to path.tmp, which is fsynced,
