@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   int checkpoint_rounds = 3;
   app.add_option("--checkpoint-rounds", checkpoint_rounds,
-                 "Rounds that also time a checkpoint's serialization (0: not measured)")
+                 "Rounds that also time taking a full checkpoint's state and writing it (0: not measured)")
       ->check(CLI::Range(0, 100));
   L2F_CLI_PARSE(app, argc, argv);
   // Eigen's own threads would compete with the worker team and the GEMM ceiling's threads.

@@ -93,15 +93,15 @@ ReplayBuffer::ReplayBuffer(std::size_t capacity, int action_history_length)
   sampleable_.reserve(capacity);
 }
 
-ReplayBuffer::ReplayBuffer(const ReplayBuffer& source, std::size_t stored_slots)
+ReplayBuffer::ReplayBuffer(const ReplayBuffer& source, StoredSlotsOnly)
     : capacity_(source.capacity_),
       history_length_(source.history_length_),
-      states_(source.states_.begin(), source.states_.begin() + static_cast<std::ptrdiff_t>(stored_slots * kStateSize)),
-      slots_(source.slots_.begin(), source.slots_.begin() + static_cast<std::ptrdiff_t>(stored_slots)),
+      states_(source.states_.begin(), source.states_.begin() + static_cast<std::ptrdiff_t>(source.size_ * kStateSize)),
+      slots_(source.slots_.begin(), source.slots_.begin() + static_cast<std::ptrdiff_t>(source.size_)),
       initial_history_actions_(source.initial_history_actions_.begin(),
-                               source.initial_history_actions_.begin() + static_cast<std::ptrdiff_t>(stored_slots)),
+                               source.initial_history_actions_.begin() + static_cast<std::ptrdiff_t>(source.size_)),
       sampleable_position_(source.sampleable_position_.begin(),
-                           source.sampleable_position_.begin() + static_cast<std::ptrdiff_t>(stored_slots)),
+                           source.sampleable_position_.begin() + static_cast<std::ptrdiff_t>(source.size_)),
       sampleable_(source.sampleable_),
       final_states_(source.final_states_),
       final_front_id_(source.final_front_id_),
@@ -112,7 +112,7 @@ ReplayBuffer::ReplayBuffer(const ReplayBuffer& source, std::size_t stored_slots)
       episodes_cut_short_(source.episodes_cut_short_) {}
 
 ReplaySnapshot ReplayBuffer::snapshot() const {
-  return ReplaySnapshot(std::unique_ptr<const ReplayBuffer>(new ReplayBuffer(*this, size_)));
+  return ReplaySnapshot(std::unique_ptr<const ReplayBuffer>(new ReplayBuffer(*this, StoredSlotsOnly{})));
 }
 
 ReplayBuffer ReplayBuffer::from_config(const config::RunConfig& config) {

@@ -145,8 +145,10 @@ class ReplayBuffer {
  private:
   friend class ReplaySnapshot;
   // The snapshot's copy: `source`'s state with the per-slot arrays cut to its stored slots. Only
-  // save() and memory_bytes() may be called on it.
-  ReplayBuffer(const ReplayBuffer& source, std::size_t stored_slots);
+  // save() and memory_bytes() may be called on it. The tag tells it from the (deleted) copy
+  // constructor.
+  struct StoredSlotsOnly {};
+  ReplayBuffer(const ReplayBuffer& source, StoredSlotsOnly);
 
   // Per-stream state for order checks and for linking an episode's steps.
   struct Stream {
