@@ -11,12 +11,17 @@ add_executable(l2f-test-dds-probe support/dds_probe.cpp)
 target_link_libraries(l2f-test-dds-probe PRIVATE l2f::common l2f::idl CLI11::CLI11)
 set_target_properties(l2f-test-dds-probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 
+# Scratch directories that go when their test passes (tests/support/scratch_directory.hpp); an
+# object library so that its listener's registration is linked into every test.
+add_library(l2f_test_scratch OBJECT support/scratch_directory.cpp)
+target_link_libraries(l2f_test_scratch PRIVATE GTest::gtest)
+
 function(l2f_add_test source)
   get_filename_component(folder ${source} DIRECTORY)
   get_filename_component(folder ${folder} NAME)
   get_filename_component(name ${source} NAME_WE)
   set(target ${folder}_${name})
-  add_executable(${target} ${source})
+  add_executable(${target} ${source} $<TARGET_OBJECTS:l2f_test_scratch>)
   target_link_libraries(${target} PRIVATE l2f::common l2f::dds l2f::idl l2f::actor l2f::actor_dds l2f::learner
                         l2f::learner_dds l2f::evaluator l2f::evaluator_dds l2f::monitor l2f::monitor_dds l2f::export
                         l2f::follower_core l2f::follower l2f::follower_dds

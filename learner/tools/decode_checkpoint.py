@@ -13,6 +13,7 @@ import importlib
 import json
 import math
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -29,7 +30,12 @@ def load_messages():
     subprocess.run(["protoc", "-I", os.path.join(ROOT, "common/proto"), "-I", os.path.join(ROOT, "learner/proto"),
                     "--python_out", out] + protos, check=True)
     sys.path.insert(0, out)
-    return importlib.import_module("checkpoint_pb2")
+    try:
+        # Importing checkpoint_pb2 imports config_pb2 too: once loaded, the generated files can go.
+        return importlib.import_module("checkpoint_pb2")
+    finally:
+        sys.path.remove(out)
+        shutil.rmtree(out, ignore_errors=True)
 
 
 def records(data):

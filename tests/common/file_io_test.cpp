@@ -16,7 +16,7 @@ namespace l2f {
 namespace {
 
 TEST(AtomicFile, WritesReplacesAndLeavesNoTemporary) {
-  const std::string dir = test::fresh_test_directory("l2f-atomic-file-test");
+  const std::string dir = test::scratch_directory("l2f-atomic-file-test");
   const std::string path = dir + "/out.json";
   write_file_atomically(path, "first");
   EXPECT_EQ(test::read_bytes(path), "first");
@@ -30,7 +30,7 @@ TEST(AtomicFile, WritesReplacesAndLeavesNoTemporary) {
 }
 
 TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndNamesThePath) {
-  const std::string dir = test::fresh_test_directory("l2f-atomic-file-fail-test");
+  const std::string dir = test::scratch_directory("l2f-atomic-file-fail-test");
   const std::string path = dir + "/kept.txt";
   write_file_atomically(path, "old content");
   // The temporary's name is taken by a directory: the write cannot start.
@@ -47,7 +47,7 @@ TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndNamesThePath) {
 }
 
 TEST(FileIo, ReadFileReturnsEveryByteOrNulloptWithErrno) {
-  const std::string dir = test::fresh_test_directory("l2f-read-file-test");
+  const std::string dir = test::scratch_directory("l2f-read-file-test");
   std::string bytes(200000, '\0');  // more than one read(), NUL bytes included
   for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(i * 7);
   write_file_atomically(dir + "/data.bin", bytes, /*durable=*/false);

@@ -1,6 +1,7 @@
 // Policy snapshots (common/include/l2f/policy.hpp): CRC-32 against the standard check value,
 // the canonical bytes, build / verify / save / load round trip, the inference helper, and
 // rejection of corrupt and truncated snapshots with a clear error.
+#include "../support/scratch_directory.hpp"
 #include "../support/error_of.hpp"
 #include "../support/file_bytes.hpp"
 #include "l2f/policy.hpp"
@@ -38,9 +39,8 @@ SnapshotInfo info() {
 }
 
 std::string temp_path(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / ("l2f_policy_test_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  return (dir / name).string();
+  const std::string dir = test::scratch_directory("l2f_policy_test");
+  return dir + "/" + name;
 }
 
 using test::read_bytes;

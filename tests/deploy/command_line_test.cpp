@@ -142,19 +142,20 @@ TEST(CommandLine, RuntimeFailuresExitOne) {
   const std::string bad_dds = "CYCLONEDDS_URI=file:///l2f-no-such-config.xml";
   // A config file that exists but is not a valid run config: its content is a runtime failure
   // (a missing file is a usage error, caught by the flag's check).
-  const std::string bad_config = "/tmp/l2f-command-line-bad-" + std::to_string(::getpid()) + ".textproto";
+  const std::string scratch = l2f::test::scratch_directory("l2f-command-line");
+  const std::string bad_config = scratch + "/bad.textproto";
   std::ofstream(bad_config) << "no_such_field: 1\n";
   const std::vector<std::pair<std::string, std::string>> cases{
-      {"", bin + "/l2f-train --config " + bad_config + " --out /tmp/l2f-command-line-train"},
-      {"", bin + "/l2f-learner --config " + bad_config + " --run-dir /tmp/l2f-command-line-learner"},
+      {"", bin + "/l2f-train --config " + bad_config + " --out " + scratch + "/train"},
+      {"", bin + "/l2f-learner --config " + bad_config + " --run-dir " + scratch + "/learner"},
       {bad_dds, bin + "/l2f-actor --actor-id 0 --domain-id 150"},
       {bad_dds, bin + "/l2f-monitor --once --domain-id 150"},
       {"", bin + "/l2f-evaluator hover --policy /l2f-no-such-file"},
-      {"", bin + "/l2f-export --policy /l2f-no-such-file --out /tmp/l2f-command-line-export.h"},
+      {"", bin + "/l2f-export --policy /l2f-no-such-file --out " + scratch + "/export.h"},
       {"", bin + "/l2f-recoverability --airframe /l2f-no-such-file"},
       {"", bin + "/l2f-recoverability --config " + bad_config},
       {"", bin + "/l2f-report figure2 --constant-reward /l2f-no-such-file --error-integral /l2f-no-such-file "
-           "--out /tmp/l2f-command-line-report"},
+           "--out " + scratch + "/report"},
       {"L2F_SKIP_SETUP=1", "bash " + src + "/deploy/train.sh --config /l2f-no-such-file"},
       {"L2F_SKIP_SETUP=1", "bash " + src + "/deploy/train.sh --resume /l2f-no-such-dir"},
       {"L2F_BIN=/l2f-no-such-dir", "bash " + src + "/bench/service_bar.sh"},
@@ -164,7 +165,6 @@ TEST(CommandLine, RuntimeFailuresExitOne) {
     EXPECT_EQ(o.status, 1) << command << ": exit status " << o.status << "\n" << o.out << o.err;
     EXPECT_FALSE(o.err.empty()) << command << ": a failure says what failed";
   }
-  fs::remove(bad_config);
 }
 
 }  // namespace

@@ -227,7 +227,7 @@ TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePoli
     GTEST_SKIP() << "network namespaces are not permitted here (needs root or CAP_SYS_ADMIN): " << hosts.error();
   ASSERT_TRUE(hosts.error().empty()) << hosts.error();
 
-  const std::string dir = test::fresh_test_directory("l2f-partition-test");
+  const std::string dir = test::scratch_directory("l2f-partition-test");
   const std::string run_dir = dir + "/run";
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);

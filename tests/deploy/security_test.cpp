@@ -61,7 +61,7 @@ int run(const std::vector<std::string>& argv, const fs::path& log, const std::ve
 class Security : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = test::fresh_test_directory("l2f-security-test");
+    root_ = test::scratch_directory("l2f-security-test");
     const std::string script = std::string(L2F_SOURCE_DIR) + "/deploy/security/make-credentials.sh";
     ASSERT_EQ(run({"/bin/bash", script, "--out", root_ + "/creds"}, root_ + "/creds.log"), 0) << text_of(root_ + "/creds.log");
     // Another deployment: its certificates come from a CA the first one never trusted.

@@ -59,7 +59,7 @@ struct SetupRun {
 class SetupScript : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = l2f::test::fresh_test_directory("l2f-setup-script");
+    dir_ = l2f::test::scratch_directory("l2f-setup-script");
     // A copy of what setup.sh reads, so that nothing touches this checkout's build folder.
     fs::create_directories(dir_ / "repo/deploy");
     for (const char* f : {"deploy/setup.sh", "deploy/common.sh", "deploy/debian-packages.txt", "VERSION"})

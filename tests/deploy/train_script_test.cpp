@@ -71,16 +71,13 @@ std::vector<std::string> processes_of(const fs::path& run_dir) {
 class TrainScript : public ::testing::Test {
  protected:
   void SetUp() override {
-    run_dir_ = fs::temp_directory_path() / ("l2f-train-script-" + std::to_string(::getpid()));
-    fs::remove_all(run_dir_);
+    // train.sh makes the run directory itself; its output goes beside it.
+    run_dir_ = fs::path(l2f::test::scratch_directory("l2f-train-script")) / "run";
     // The build is what ctest runs from; train.sh's setup step would rebuild it under our feet.
     ::setenv("L2F_SKIP_SETUP", "1", 1);
     ::setenv("L2F_BIN", L2F_BIN_DIR, 1);
     ::setenv("L2F_DOMAIN_ID", kDomain, 1);
     ::unsetenv("CYCLONEDDS_URI");  // the scripts must choose loopback.xml themselves
-  }
-  void TearDown() override {
-    if (!HasFailure()) fs::remove_all(run_dir_);
   }
   fs::path run_dir_;
 };

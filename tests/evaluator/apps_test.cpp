@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../support/scratch_directory.hpp"
 #include "xml_check.hpp"
 
 namespace {
@@ -19,12 +20,10 @@ namespace fs = std::filesystem;
 class Apps : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("l2f_apps_test_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
+    dir_ = l2f::test::scratch_directory("l2f_apps_test");
     for (const char* app : {"l2f-evaluator", "l2f-report"})
       ASSERT_TRUE(fs::exists(bin(app))) << bin(app) << " is not built";
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   static std::string bin(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
   // Runs a command line, output to a log in the test folder; returns the exit status.

@@ -65,13 +65,8 @@ std::string named_form(const std::string& note) {
 class Subcommands : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("l2f_subcommands_test_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = l2f::test::scratch_directory("l2f_subcommands_test");
     ASSERT_TRUE(fs::exists(evaluator_)) << evaluator_ << " is not built";
-  }
-  void TearDown() override {
-    if (!HasFailure()) fs::remove_all(dir_);
   }
 
   // Runs l2f-evaluator with `args` (a shell line), stdout and stderr apart.

@@ -141,7 +141,7 @@ std::uint64_t now_ns() {
 }
 
 TEST(Adversary, RejectedByReasonTrainingGoesOnAndNobodyIsLockedOut) {
-  const std::string dir = test::fresh_test_directory("l2f-adversary");
+  const std::string dir = test::scratch_directory("l2f-adversary");
   const std::string run_dir = dir + "/run";
   const std::string config_path = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);

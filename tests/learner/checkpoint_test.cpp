@@ -1,6 +1,7 @@
 // Checkpoints (learner/include/l2f/learner/checkpoint.hpp): TD3 state round trip, file round
 // trip with the replay buffer streamed, periodic checkpoints keeping the newest few, atomic
 // replacement, and rejection of corrupt and truncated files with a clear error.
+#include "../support/scratch_directory.hpp"
 #include "l2f/learner/checkpoint.hpp"
 
 #include "../support/error_of.hpp"
@@ -40,9 +41,8 @@ ReplayBuffer synthetic_replay(std::size_t capacity, std::size_t steps, Rng& rng)
 }
 
 std::string temp_dir() {
-  const auto dir = fs::temp_directory_path() / ("l2f_checkpoint_test_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return dir.string();
+  const std::string dir = test::scratch_directory("l2f_checkpoint_test");
+  return dir;
 }
 
 using test::read_bytes;

@@ -44,7 +44,7 @@ CurveRecord sample(std::uint64_t step) {
 }
 
 TEST(Curve, JsonAndCsvCarryTheSameRecordsUnderTheSameColumns) {
-  const std::string dir = test::fresh_test_directory("l2f-curve");
+  const std::string dir = test::scratch_directory("l2f-curve");
   {
     CurveWriter writer(dir, false);
     writer.write(sample(1000));
@@ -79,7 +79,7 @@ TEST(Curve, JsonAndCsvCarryTheSameRecordsUnderTheSameColumns) {
 }
 
 TEST(Curve, AppendContinuesWithoutASecondHeaderAndFreshStartTruncates) {
-  const std::string dir = test::fresh_test_directory("l2f-curve-append");
+  const std::string dir = test::scratch_directory("l2f-curve-append");
   { CurveWriter(dir, false).write(sample(1000)); }
   { CurveWriter(dir, true).write(sample(2000)); }
   auto csv = lines_of(dir + "/curve.csv");

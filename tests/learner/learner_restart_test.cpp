@@ -21,7 +21,7 @@ using namespace std::chrono_literals;
 constexpr int kDomain = 153;
 
 TEST(LearnerRestart, VersionsContinueAboveWhatTheKilledLearnerPublished) {
-  const std::string dir = test::fresh_test_directory("l2f-learner-restart");
+  const std::string dir = test::scratch_directory("l2f-learner-restart");
   const std::string run_dir = dir + "/run";
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);

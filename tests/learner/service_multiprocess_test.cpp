@@ -47,7 +47,7 @@ class NoReports final : public learner::LearnerReporter {
 };
 
 TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
-  const std::string dir = test::fresh_test_directory("l2f-service-test");
+  const std::string dir = test::scratch_directory("l2f-service-test");
   const std::string run_dir = dir + "/run";
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const std::string domain = std::to_string(kDomain);

@@ -1,6 +1,7 @@
 // The single-process trainer (learner/include/l2f/learner/trainer.hpp): N steps, checkpoint,
 // resume for M equals N + M straight, bit for bit (networks, optimizers, RNGs, episode, replay);
 // the outputs of train(). (The learning test on a small task of its own is in td3_test.cpp.)
+#include "../support/scratch_directory.hpp"
 #include "l2f/learner/trainer.hpp"
 
 #include <gtest/gtest.h>
@@ -22,10 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::string temp_dir(const std::string& name) {
-  const auto dir = fs::temp_directory_path() / ("l2f_trainer_test_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
+  return test::scratch_directory("l2f_trainer_test-" + name);
 }
 
 // Small networks and early, frequent updates: a few thousand steps exercise every part.

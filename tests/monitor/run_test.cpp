@@ -1,6 +1,7 @@
 // l2f-monitor's loop against an in-process feed: what arrives reaches the table, the --json
 // stream, the progress line, the table file and the run directory's records; silent processes
 // are reported lost once; --once prints one snapshot after its wait.
+#include "../support/scratch_directory.hpp"
 #include "l2f/monitor/run.hpp"
 
 #include <gtest/gtest.h>
@@ -88,13 +89,9 @@ std::string contents_of(const std::string& path) {
 class MonitorRun : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("l2f_monitor_run_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = test::scratch_directory(std::string("l2f_monitor_run_test_") +
+                                   ::testing::UnitTest::GetInstance()->current_test_info()->name());
   }
-  void TearDown() override { fs::remove_all(dir_); }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
 
   fs::path dir_;

@@ -18,6 +18,8 @@
 #include <thread>
 #include <vector>
 
+#include "scratch_directory.hpp"
+
 extern char** environ;
 
 namespace l2f::test {
@@ -25,13 +27,6 @@ namespace l2f::test {
 // A program of this build (build/bin).
 inline std::string binary(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
 
-// An empty /tmp/<prefix>-<pid> for one multi-process test's logs and run directory.
-inline std::string fresh_test_directory(const std::string& prefix) {
-  const std::string dir = "/tmp/" + prefix + "-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir;
-}
 
 class ChildProcess {
  public:

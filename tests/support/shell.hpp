@@ -10,6 +10,8 @@
 #include <string>
 #include <unistd.h>
 
+#include "scratch_directory.hpp"
+
 namespace l2f::test {
 
 struct CommandResult {
@@ -36,12 +38,5 @@ inline std::string quoted(const std::string& text) {
   return out + "'";
 }
 
-// An empty temporary directory of this test process.
-inline std::string scratch_directory(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / (name + "-" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir.string();
-}
 
 }  // namespace l2f::test
