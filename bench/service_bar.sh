@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Issue 4's bar for the main job, measured: the single-process trainer (build/bin/l2f-train) and
-# then deploy/train.sh with the same config, seed and steps, one after the other on this machine,
-# and one JSON line per pair with both wall times, their ratio (bar: at most 1.25 with 1 actor x
-# 1 env) and the test survival of the service's last and delivered policies (bar: delivered
-# survival_rate >= 0.95, seed 0). Needs a build (deploy/setup.sh); takes ~90 s per pair.
+# The main job's speed bar, measured: the single-process trainer (build/bin/l2f-train) and then
+# deploy/train.sh with the same config, seed and steps, one after the other on this machine, and
+# one JSON line per pair with both wall times, their ratio (bar: at most 1.10 with 1 actor x 1
+# env) and the test survival of the service's last and delivered policies (bar: delivered
+# survival_rate >= 0.95, seed 0). Needs a build (deploy/setup.sh); a pair of 1M-step paper runs
+# takes 2.5 to 4 minutes on two cores. Pairs alternate, so a machine whose speed drifts affects
+# both sides of a pair alike: compare within a pair, and over several.
 # --same-selection: l2f-train also validates a version every 20,000 steps and keeps the best
 # (--keep-best-every 20000, the cadence of train.sh's live evaluator), so that both runs do the
 # same work and deliver the same way; without it l2f-train validates nothing.
