@@ -1,9 +1,9 @@
 // Policy snapshots (common/include/l2f/policy.hpp): CRC-32 against the standard check value,
 // the canonical bytes, build / verify / save / load round trip, the inference helper, and
 // rejection of corrupt and truncated snapshots with a clear error.
-#include "../support/scratch_directory.hpp"
 #include "../support/error_of.hpp"
 #include "../support/file_bytes.hpp"
+#include "../support/scratch_directory.hpp"
 #include "l2f/policy.hpp"
 
 #include <gtest/gtest.h>

@@ -10,8 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../support/scratch_directory.hpp"
 #include "xml_check.hpp"
+#include "../support/scratch_directory.hpp"
 
 namespace {
 

@@ -1,10 +1,10 @@
 // Checkpoints (learner/include/l2f/learner/checkpoint.hpp): TD3 state round trip, file round
 // trip with the replay buffer streamed, periodic checkpoints keeping the newest few, atomic
 // replacement, and rejection of corrupt and truncated files with a clear error.
-#include "../support/scratch_directory.hpp"
 #include "l2f/learner/checkpoint.hpp"
 
 #include "../support/error_of.hpp"
+#include "../support/scratch_directory.hpp"
 #include "../support/synthetic_replay.hpp"
 
 #include <gtest/gtest.h>

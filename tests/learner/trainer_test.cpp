@@ -1,7 +1,6 @@
 // The single-process trainer (learner/include/l2f/learner/trainer.hpp): N steps, checkpoint,
 // resume for M equals N + M straight, bit for bit (networks, optimizers, RNGs, episode, replay);
 // the outputs of train(). (The learning test on a small task of its own is in td3_test.cpp.)
-#include "../support/scratch_directory.hpp"
 #include "l2f/learner/trainer.hpp"
 
 #include <gtest/gtest.h>
@@ -16,6 +15,7 @@
 #include "l2f/config.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
+#include "../support/scratch_directory.hpp"
 
 namespace l2f::learner {
 namespace {

@@ -1,8 +1,8 @@
 // l2f-monitor's loop against an in-process feed: what arrives reaches the table, the --json
 // stream, the progress line, the table file and the run directory's records; silent processes
 // are reported lost once; --once prints one snapshot after its wait.
-#include "../support/scratch_directory.hpp"
 #include "l2f/monitor/run.hpp"
+#include "../support/scratch_directory.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

@@ -27,7 +27,6 @@ namespace l2f::test {
 // A program of this build (build/bin).
 inline std::string binary(const std::string& name) { return std::string(L2F_BIN_DIR) + "/" + name; }
 
-
 class ChildProcess {
  public:
   // `environment`: changes to this process's environment for the child, "NAME=value" to set

@@ -38,5 +38,4 @@ inline std::string quoted(const std::string& text) {
   return out + "'";
 }
 
-
 }  // namespace l2f::test
