@@ -26,7 +26,6 @@ TEST(AtomicFile, WritesReplacesAndLeavesNoTemporary) {
   write_file_atomically(path, "");
   EXPECT_EQ(test::read_bytes(path), "");
   EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
-  std::filesystem::remove_all(dir);
 }
 
 TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndNamesThePath) {
@@ -43,7 +42,6 @@ TEST(AtomicFile, AFailedWriteKeepsTheOldFileAndNamesThePath) {
   const std::string missing = dir + "/no/such/folder/file";
   EXPECT_NE(test::error_of<AtomicWriteError>([&] { write_file_atomically(missing, "x"); }).find(missing),
             std::string::npos);
-  std::filesystem::remove_all(dir);
 }
 
 TEST(FileIo, ReadFileReturnsEveryByteOrNulloptWithErrno) {
@@ -60,7 +58,6 @@ TEST(FileIo, ReadFileReturnsEveryByteOrNulloptWithErrno) {
   EXPECT_FALSE(read_file(dir + "/missing").has_value());
   EXPECT_EQ(errno, ENOENT) << "errno after reading a missing file";
   EXPECT_FALSE(read_file(dir).has_value()) << "a directory read as a file";
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -318,7 +318,6 @@ TEST(MultihostPartition, CutLinkLosesNothingSilentlyAndALateEvaluatorGetsThePoli
   EXPECT_EQ(learner.running(), true) << "the learner ended" << logs();
   for (auto* child : {&evaluator, &monitor, &learner}) child->signal(SIGTERM);
   EXPECT_TRUE(learner.wait(60s).has_value()) << "the learner did not stop" << logs();
-  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -94,7 +94,6 @@ class SetupScript : public ::testing::Test {
     write_executable(bin / "sudo", "#!/bin/bash\nexec \"$@\"\n");
     std::ofstream(dir_ / "installed");
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   void set_installed(const std::vector<std::string>& names) {
     std::ofstream out(dir_ / "installed");

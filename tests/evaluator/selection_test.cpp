@@ -46,7 +46,6 @@ nlohmann::json read_json(const std::filesystem::path& path) {
 class SelectionTest : public ::testing::Test {
  protected:
   void SetUp() override { dir_ = test::scratch_directory("l2f-selection-test"); }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
   std::filesystem::path dir_;
 };
 

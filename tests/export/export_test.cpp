@@ -250,7 +250,6 @@ TEST(Cli, BadInputIsStatusOneAndUsageErrorsTwo) {
                                 quoted(dir + "/p.json"));
   EXPECT_EQ(good.status, 0) << good.output;
   EXPECT_EQ(test::read_bytes(dir + "/p.json"), json(paper_snapshot())) << "l2f-export --format json";
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -58,7 +58,6 @@ TEST(Install, AConsumerProjectFindsL2fAndBuildsAnExportedHeader) {
                                     quoted(dir + "/policy.pb"));
     EXPECT_EQ(python.status, 0) << "the installed Python reader:\n" << python.output;
   }
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -69,7 +69,6 @@ void expect_reproduces_test_action(const PolicySnapshot& s, const std::string& n
   for (int i = 0; i < 4; ++i)
     EXPECT_NEAR(computed[static_cast<std::size_t>(i)], s.test_action(i), 1e-5)
         << name << ": Python test action " << i << " vs the snapshot's";
-  std::filesystem::remove_all(dir);
 }
 
 TEST(PythonReader, ReproducesThePaperActorsTestAction) {
@@ -96,7 +95,6 @@ TEST(PythonReader, RefusesABadChecksumAndAMissingFile) {
   EXPECT_NE(missing.output.find("none.pb"), std::string::npos) << missing.output;
   const auto usage = run_command(kPython + " " + quoted(kReader) + " --no-such-flag");
   EXPECT_EQ(usage.status, 2) << usage.output;
-  std::filesystem::remove_all(dir);
 }
 
 TEST(PythonReader, NamesTheDebianPackageWhenNumpyIsMissing) {
@@ -107,7 +105,6 @@ TEST(PythonReader, NamesTheDebianPackageWhenNumpyIsMissing) {
   const auto r = run_command("PYTHONPATH=" + quoted(dir) + " " + kPython + " " + quoted(kReader) + " x.pb");
   EXPECT_NE(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("python3-numpy"), std::string::npos) << "the message names the package:\n" << r.output;
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

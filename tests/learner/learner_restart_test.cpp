@@ -85,7 +85,6 @@ TEST(LearnerRestart, VersionsContinueAboveWhatTheKilledLearnerPublished) {
   const auto learner_code = learner->wait(60s);
   ASSERT_TRUE(learner_code.has_value()) << learner->log();
   EXPECT_EQ(*learner_code, 0) << learner->log();
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -157,7 +157,6 @@ TEST(ServiceMultiProcess, LearnerActorsAndEvaluatorOverLoopback) {
   }
   EXPECT_GT(lines_by_evaluator["0:hover"], 0) << ::testing::PrintToString(lines_by_evaluator);
   EXPECT_GT(lines_by_evaluator["1:tracking"], 0) << ::testing::PrintToString(lines_by_evaluator);
-  if (!::testing::Test::HasFailure()) std::filesystem::remove_all(dir);  // a failed run keeps its logs
 }
 
 }  // namespace
