@@ -68,7 +68,6 @@ class Security : public ::testing::Test {
     ASSERT_EQ(run({"/bin/bash", script, "--out", root_ + "/foreign", "--roles", "learner"}, root_ + "/foreign.log"), 0)
         << text_of(root_ + "/foreign.log");
   }
-  static void TearDownTestSuite() { fs::remove_all(root_); }
 
   // CYCLONEDDS_URI of a role: the loopback configuration plus the role's <Security> fragment.
   static std::string uri(const std::string& role, const std::string& deployment = "creds") {
@@ -116,7 +115,7 @@ TEST_F(Security, PolicyWritersWithoutValidCredentialsReachNoSubscriber) {
   // This process listens as the deployment's monitor (it may read the policy topic).
   ::setenv("CYCLONEDDS_URI", uri("monitor").c_str(), 1);
   test::DdsListener listener(kRogueDomain);
-  test::ChildProcess learner({test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "1000000",
+  test::ChildProcess learner({test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "100000000",
                               "--domain-id", domain, "--workers", "1"},
                              dir + "/learner.log", as("learner"));
   test::ChildProcess actor({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
@@ -176,7 +175,6 @@ TEST_F(Security, PolicyWritersWithoutValidCredentialsReachNoSubscriber) {
     ASSERT_TRUE(code.has_value()) << "process " << child->pid() << " did not stop:\n" << child->log();
     EXPECT_EQ(*code, 0) << child->log();
   }
-  fs::remove_all(dir);
 }
 
 TEST_F(Security, ActorCredentialsCannotPublishAPolicy) {
@@ -279,7 +277,6 @@ TEST_F(Security, AuthorizedRunStartedWithSecureTrains) {
   // The run's results are the learner's: a policy that verifies, and the checkpoint.
   EXPECT_NO_THROW(policy::load_snapshot(run_dir + "/policy.pb"));
   EXPECT_TRUE(fs::exists(run_dir + "/checkpoint.pb"));
-  fs::remove_all(dir);
 }
 
 // The flight stack's identity (deploy/security/README.md: the follower reads the policy topic and
@@ -371,7 +368,6 @@ TEST_F(Security, FollowerCredentialsFlyThePolicyAndGrantNothingElse) {
   EXPECT_EQ(outsider.find("flying policy version"), std::string::npos) << "the outsider flew a policy:\n" << outsider;
   EXPECT_NE(outsider.find("flew 0 ticks with a policy"), std::string::npos) << outsider;
   EXPECT_EQ(outsider_heard, "") << "the monitor's credentials heard the outsider's heartbeat";
-  fs::remove_all(dir);
 }
 
 TEST_F(Security, StartScriptsRefuseAFolderWithoutTheRolesCredentials) {
