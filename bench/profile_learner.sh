@@ -60,7 +60,7 @@ categories = [
     ("gemm_packing", r"gemm_pack_"),
     ("layer_elementwise_forward", r"l2f::nn::Mlp<float>::forward"),
     ("layer_elementwise_backward", r"l2f::nn::Mlp<float>::backward"),
-    ("adam_polyak", r"Adam<float>::step|polyak_update"),
+    ("adam_polyak", r"Adam<float>::(step|update)|polyak_update"),
     ("replay_sample_gather", r"ReplayBuffer::(write_columns|sample|gather|previous_slot)"),
     ("replay_insert", r"ReplayBuffer::(add|history_complete|insert_sampleable|ReplayBuffer)|ReplayAdder"),
     ("worker_handoff", r"WorkerTeam|sched_yield|finish_task_switch|__schedule|futex|syscall"),
@@ -78,14 +78,17 @@ for percent, _, symbol in read(f"{out}/self.txt"):
     else:
         shares["other"] += percent
         top_other.append((percent, symbol[:90]))
-phases = {"compute_targets": r"Td3::compute_targets$", "critic_update": r"Td3::update_critic\(.*\)::\{lambda\(int\)#1\}::operator\(\)",
+# Each phase sums the inclusive shares of the symbols it matches (the worker team's tasks: the
+# critic update's are its shares' targets and its critics' passes, which do not nest).
+phases = {"compute_targets": r"Td3::compute_targets$",
+          "critic_update": r"Td3::critic_step_(by_critic|data_parallel)\(.*\)::\{lambda\(int\)#[12]\}::operator\(\)",
           "actor_update": r"Td3::actor_step\(.*\)::\{lambda\(int\)#1\}::operator\(\)", "minibatch_sampling": r"ReplayBuffer::sample$",
-          "optimizer_steps": r"Adam<float>::step"}
+          "optimizer_steps": r"Adam<float>::update"}
 inclusive = {}
 for percent, _, symbol in read(f"{out}/children.txt"):
     for name, pattern in phases.items():
-        if name not in inclusive and re.search(pattern, symbol):
-            inclusive[name] = percent
+        if re.search(pattern, symbol):
+            inclusive[name] = inclusive.get(name, 0.0) + percent
 result = {"config": config, "steps": steps, "workers": workers, "wall_s": round(end - start, 1),
           "self_share_percent": {k: round(v, 2) for k, v in shares.items()},
           "inclusive_share_percent": {k: round(inclusive.get(k, 0.0), 2) for k in phases},

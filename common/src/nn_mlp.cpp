@@ -117,7 +117,8 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
 template <typename T>
 void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws,
                       const Eigen::Ref<const Matrix>& output_gradient, Vector* parameter_gradient, bool accumulate,
-                      Matrix* input_gradient, int input_gradient_first_row) const {
+                      Matrix* input_gradient, int input_gradient_first_row,
+                      std::span<const Eigen::Index> parameter_gradient_blocks) const {
   const Eigen::Index batch = input.cols();
   if (ws.batch != batch || ws.output.size() != layers_.size())
     throw std::logic_error("Mlp::backward: workspace does not hold a forward pass of this batch");
@@ -127,6 +128,16 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
                                 std::to_string(output_size()) + " x " + std::to_string(batch));
   if (input_gradient_first_row < 0 || input_gradient_first_row >= input_size_)
     throw std::invalid_argument("Mlp::backward: input gradient first row out of range");
+  const Eigen::Index whole[] = {batch};
+  const std::span<const Eigen::Index> blocks = parameter_gradient_blocks.empty() ? whole : parameter_gradient_blocks;
+  Eigen::Index block_columns = 0;
+  for (const Eigen::Index columns : blocks) {
+    if (columns < 1) throw std::invalid_argument("Mlp::backward: a gradient block of " + std::to_string(columns) + " columns");
+    block_columns += columns;
+  }
+  if (block_columns != batch)
+    throw std::invalid_argument("Mlp::backward: gradient blocks of " + std::to_string(block_columns) +
+                                " columns for a batch of " + std::to_string(batch));
   if (parameter_gradient != nullptr) {
     if (!accumulate)
       parameter_gradient->resize(parameters_.size());
@@ -153,21 +164,32 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
       MatrixMap dW(parameter_gradient->data() + L.offset, L.output_size, L.input_size);
       VectorMap db(parameter_gradient->data() + L.offset + Eigen::Index(L.input_size) * L.output_size,
                    L.output_size);
-      if (l == 0) {
-        if (accumulate)
-          dW.noalias() += delta * input.transpose();
+      const Eigen::Ref<const Matrix> layer_in = l == 0 ? input : Eigen::Ref<const Matrix>(ws.output[li - 1]);
+      const auto layer_input = [&](Eigen::Index first, Eigen::Index columns) {
+        return layer_in.middleCols(first, columns);
+      };
+      Eigen::Index first = 0;
+      for (const Eigen::Index columns : blocks) {
+        const auto d = delta.middleCols(first, columns);
+        if (first == 0) {
+          if (accumulate)
+            dW.noalias() += d * layer_input(first, columns).transpose();
+          else
+            dW.noalias() = d * layer_input(first, columns).transpose();
+        } else {
+          // The block's own product, then one addition: "+=" straight into dW would let Eigen's
+          // matrix-vector path (a one-row layer) add partial sums, other bits than a share's.
+          if (ws.gradient_block.size() < dW.size()) ws.gradient_block.resize(dW.size(), 1);
+          MatrixMap block(ws.gradient_block.data(), L.output_size, L.input_size);
+          block.noalias() = d * layer_input(first, columns).transpose();
+          dW += block;
+        }
+        if (accumulate || first > 0)
+          db.noalias() += d.rowwise().sum();
         else
-          dW.noalias() = delta * input.transpose();
-      } else {
-        if (accumulate)
-          dW.noalias() += delta * ws.output[li - 1].transpose();
-        else
-          dW.noalias() = delta * ws.output[li - 1].transpose();
+          db.noalias() = d.rowwise().sum();
+        first += columns;
       }
-      if (accumulate)
-        db.noalias() += delta.rowwise().sum();
-      else
-        db.noalias() = delta.rowwise().sum();
     }
     if (l > 0) {
       Eigen::Map<Matrix> dy_below(ws.propagated.data(), L.input_size, batch);

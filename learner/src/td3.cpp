@@ -109,6 +109,7 @@ Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_ob
   for (int w = 0; w < workers; ++w) {
     workers_.push_back(std::make_unique<Worker>());
     workers_.back()->rng = Rng::derived(seed, 1 + static_cast<std::uint64_t>(w));
+    share_columns_.push_back(share(w));
   }
 }
 
@@ -125,6 +126,12 @@ void Td3::set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_up
 Eigen::Index Td3::share(int w) const {
   const Eigen::Index batch = config_.batch_size(), n = team_.size();
   return batch / n + (w < batch % n ? 1 : 0);
+}
+
+Eigen::Index Td3::share_offset(int w) const {
+  Eigen::Index offset = 0;
+  for (int v = 0; v < w; ++v) offset += share(v);
+  return offset;
 }
 
 std::pair<Eigen::Index, Eigen::Index> Td3::parameter_range(Eigen::Index parameters, int w) const {
@@ -161,6 +168,81 @@ void Td3::critic_targets(const Batch& batch, const Matrix& noise, RowVector& tar
 }
 
 CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
+  const double learning_rate = scheduled_learning_rate(config_, schedule_.critic_update_step(critic_updates_));
+  for (auto& optimizer : critic_optimizers_) optimizer.set_learning_rate(learning_rate);
+  if (team_.size() <= 2 && !data_parallel_critic_update_)
+    critic_step_by_critic(replay);
+  else
+    critic_step_data_parallel(replay);
+  ++critic_updates_;
+  const float total = static_cast<float>(config_.batch_size());
+  CriticUpdateStats stats;
+  for (const auto& k : workers_) {
+    stats.loss[0] += k->critic_loss_sum[0] / total;
+    stats.loss[1] += k->critic_loss_sum[1] / total;
+    stats.mean_target += k->target_sum / total;
+  }
+  last_critic_stats_ = stats;
+  return stats;
+}
+
+void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
+  const float total = static_cast<float>(config_.batch_size());
+  const float noise_std = static_cast<float>(config_.target_policy_noise_std());
+  const int obs = critic_observation_size_;
+  const Eigen::Index batch = config_.batch_size();
+  const bool minibatch_per_critic = config_.independent_minibatches();
+  const std::size_t minibatches = minibatch_per_critic ? 2 : 1;
+  for (std::size_t m = 0; m < minibatches; ++m) {
+    whole_critic_input_[m].resize(obs + layout::kActionSize, batch);
+    whole_targets_[m].resize(batch);
+  }
+  // The shares: minibatch, target-policy noise and targets y, into their columns of the whole.
+  team_.run([&](int w) {
+    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    const Eigen::Index b = share(w), first = share_offset(w);
+    k.target_sum = 0;
+    for (std::size_t m = 0; m < minibatches; ++m) {
+      replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
+      k.noise.resize(layout::kActionSize, b);
+      k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
+      k.noise *= noise_std;
+      compute_targets(k, k.batch);
+      k.target_sum += k.targets.sum();
+      auto columns = whole_critic_input_[m].middleCols(first, b);
+      columns.topRows(obs) = k.batch.critic_observation;
+      columns.bottomRows(layout::kActionSize) = k.batch.action;
+      whole_targets_[m].segment(first, b) = k.targets;
+    }
+    if (minibatch_per_critic) k.target_sum /= 2;
+  });
+  // The critics: critic i on worker i % workers, over the whole minibatch; its gradient summed
+  // share by share, then its Adam and Polyak steps.
+  const float polyak = static_cast<float>(config_.polyak());
+  team_.run([&](int w) {
+    for (std::size_t i = 0; i < 2; ++i) {
+      if (static_cast<int>(i) % team_.size() != w) continue;
+      const std::size_t m = minibatch_per_critic ? i : 0;
+      const Matrix& q = critics_[i].forward(whole_critic_input_[m], whole_critic_workspace_[i]);
+      RowVector& value_gradient = whole_value_gradient_[i];
+      value_gradient = q.row(0) - whole_targets_[m];
+      for (std::size_t v = 0; v < workers_.size(); ++v) {
+        const int share_index = static_cast<int>(v);
+        // Each share's squared TD error as the data-parallel update sums it (a vector of its own).
+        const RowVector part = value_gradient.segment(share_offset(share_index), share(share_index));
+        workers_[v]->critic_loss_sum[i] = part.squaredNorm();
+      }
+      // d/dQ of the mean over the whole minibatch of (Q - y)^2.
+      value_gradient *= 2.0f / total;
+      critics_[i].backward(whole_critic_input_[m], whole_critic_workspace_[i], value_gradient,
+                           &whole_critic_gradient_[i], false, nullptr, 0, share_columns_);
+      critic_optimizers_[i].step(critics_[i].parameters(), whole_critic_gradient_[i]);
+      nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
+    }
+  });
+}
+
+void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
   const float total = static_cast<float>(config_.batch_size());
   const float noise_std = static_cast<float>(config_.target_policy_noise_std());
   const int obs = critic_observation_size_;
@@ -197,9 +279,6 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   });
   // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
   const float polyak = static_cast<float>(config_.polyak());
-  const double learning_rate = scheduled_learning_rate(
-      config_, schedule_.critic_update_step(critic_updates_));
-  for (auto& optimizer : critic_optimizers_) optimizer.set_learning_rate(learning_rate);
   team_.run([&](int w) {
     for (std::size_t i = 0; i < 2; ++i) {
       if (static_cast<int>(i) % team_.size() != w) continue;
@@ -209,15 +288,6 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
       nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
     }
   });
-  ++critic_updates_;
-  CriticUpdateStats stats;
-  for (const auto& k : workers_) {
-    stats.loss[0] += k->critic_loss_sum[0] / total;
-    stats.loss[1] += k->critic_loss_sum[1] / total;
-    stats.mean_target += k->target_sum / total;
-  }
-  last_critic_stats_ = stats;
-  return stats;
 }
 
 ActorUpdateStats Td3::update_actor(const ReplayBuffer& replay) { return actor_step(&replay); }

@@ -117,6 +117,47 @@ TEST(MlpGradient, AccumulateAddsAndInputRowsSelectTheTail) {
   EXPECT_LT((tail - full.bottomRows(2)).cwiseAbs().maxCoeff(), 1e-12) << "rows 4..5 of dL/dinput";
 }
 
+// A whole minibatch's gradient summed block by block has the bits of the blocks' gradients,
+// each computed on its own columns, added in order (what a data-parallel update does): in float,
+// at the paper critic's shape, whose one-row output layer Eigen multiplies as a matrix-vector
+// product.
+TEST(MlpGradient, ColumnBlocksGiveTheBitsOfSeparateSharesAddedInOrder) {
+  Rng rng(15);
+  Mlp<float> net(34, {{64, Activation::kTanh}, {64, Activation::kTanh}, {1, Activation::kIdentity}});
+  net.initialize(rng);
+  const Eigen::MatrixXf x = random_matrix(34, 256, rng, 1.0).cast<float>();
+  const Eigen::MatrixXf g = random_matrix(1, 256, rng, 1.0).cast<float>();
+  for (const std::vector<Eigen::Index>& blocks : {std::vector<Eigen::Index>{128, 128}, {100, 56, 100}}) {
+    MlpWorkspace<float> whole;
+    net.forward(x, whole);
+    Eigen::VectorXf blocked;
+    net.backward(x, whole, g, &blocked, false, nullptr, 0, blocks);
+    Eigen::VectorXf summed;
+    Eigen::Index first = 0;
+    for (const Eigen::Index columns : blocks) {
+      const Eigen::MatrixXf xs = x.middleCols(first, columns), gs = g.middleCols(first, columns);
+      MlpWorkspace<float> share;
+      net.forward(xs, share);
+      Eigen::VectorXf part;
+      net.backward(xs, share, gs, &part, false, nullptr);
+      if (first == 0)
+        summed = part;
+      else
+        summed += part;
+      first += columns;
+    }
+    const auto differing = (blocked.array() != summed.array()).count();
+    EXPECT_EQ(differing, 0) << "parameter gradient entries that differ from the shares' sum, blocks of "
+                            << blocks.size() << ": " << differing << " of " << summed.size();
+  }
+  MlpWorkspace<float> ws;
+  net.forward(x, ws);
+  Eigen::VectorXf gradient;
+  const std::vector<Eigen::Index> short_blocks{128, 100}, empty_block{256, 0};
+  EXPECT_THROW(net.backward(x, ws, g, &gradient, false, nullptr, 0, short_blocks), std::invalid_argument);
+  EXPECT_THROW(net.backward(x, ws, g, &gradient, false, nullptr, 0, empty_block), std::invalid_argument);
+}
+
 TEST(FastTanh, MatchesTheRationalFormAndSaturatesAtThree) {
   Eigen::ArrayXd z(7), y(7);
   z << -10, -3, -1, 0, 0.5, 3, 10;

@@ -262,6 +262,44 @@ TEST(Td3Update, SameSeedAndWorkersGiveTheSameNetworksBitForBit) {
   EXPECT_NE(other_seed.actor().parameters(), a.actor().parameters());
 }
 
+// One or two workers split the critic update by critic (each trains one critic on the whole
+// minibatch); the data-parallel update is the reference it must match bit for bit, statistics
+// included, with one minibatch for both critics and with one each.
+TEST(Td3Update, CriticUpdateSplitByCriticMatchesTheDataParallelOneBitForBit) {
+  Rng rng(21);
+  const ReplayBuffer replay = synthetic_replay(2000, rng);
+  for (const int workers : {1, 2}) {
+    for (const bool independent : {false, true}) {
+      // The paper's network widths and minibatch: the shapes at which Eigen's products take the
+      // paths whose sums the split must reproduce.
+      config::Td3Config td3;
+      td3.set_independent_minibatches(independent);
+      Td3 split(td3, kActorObs, kCriticObs, 5, workers), parallel(td3, kActorObs, kCriticObs, 5, workers);
+      parallel.set_data_parallel_critic_update(true);
+      const std::string run = std::to_string(workers) + " worker(s), independent minibatches " +
+                              (independent ? "on" : "off");
+      for (int i = 0; i < 12; ++i) {
+        const CriticUpdateStats a = split.update_critic(replay), b = parallel.update_critic(replay);
+        EXPECT_EQ(a.loss[0], b.loss[0]) << run << ", update " << i << ": critic 0 loss";
+        EXPECT_EQ(a.loss[1], b.loss[1]) << run << ", update " << i << ": critic 1 loss";
+        EXPECT_EQ(a.mean_target, b.mean_target) << run << ", update " << i << ": mean target";
+        if (i % 2) {
+          EXPECT_EQ(split.update_actor_on_critic_batch().loss, parallel.update_actor_on_critic_batch().loss)
+              << run << ", update " << i << ": actor loss";
+        }
+      }
+      for (int c = 0; c < 2; ++c) {
+        EXPECT_EQ(split.critic(c).parameters(), parallel.critic(c).parameters()) << run << ": critic " << c;
+        EXPECT_EQ(split.critic_target(c).parameters(), parallel.critic_target(c).parameters())
+            << run << ": critic target " << c;
+      }
+      EXPECT_EQ(split.actor().parameters(), parallel.actor().parameters()) << run << ": actor";
+      EXPECT_NE(split.critic(0).parameters(), Td3(td3, kActorObs, kCriticObs, 5, workers).critic(0).parameters())
+          << run << ": the critics did not train";
+    }
+  }
+}
+
 TEST(Td3, ActMatchesTheActorForwardAndStaysInRange) {
   Td3 agent(config::Td3Config{}, kActorObs, kCriticObs, 14, 1);
   EXPECT_EQ(agent.actor().layer_count(), 3);

@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "l2f/nn/activation.hpp"
@@ -37,6 +38,9 @@ struct MlpWorkspace {
   std::vector<Matrix> delta;
   // dL/dy_{l-1} while propagating backwards ((input_size_l x batch), reused across layers).
   Matrix propagated;
+  // One layer's weight gradient of one column block after the first (backward()'s
+  // parameter_gradient_blocks), sized for the largest layer on first use.
+  Matrix gradient_block;
   Eigen::Index batch = 0;
 
   // Sizes every buffer for `network` at `batch` columns (no-op when already so sized).
@@ -96,9 +100,15 @@ class Mlp {
   //    or added to when `accumulate`.
   //  - input_gradient (nullable): dL/d(input) rows [input_gradient_first_row, input_size),
   //    resized to (input_size - first_row) x batch (the critic's action rows for dQ/da).
+  //  - parameter_gradient_blocks: column counts summing to the batch; the parameter gradient is
+  //    summed one block of columns after the other, each block's sum added to the sum of those
+  //    before it. The same bits as data-parallel shares of these sizes, each computed on its
+  //    own and then added in order, so one thread can run a whole minibatch (wider, faster
+  //    products) and still match a split update. Empty: one block.
   void backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& workspace,
                 const Eigen::Ref<const Matrix>& output_gradient, Vector* parameter_gradient, bool accumulate,
-                Matrix* input_gradient, int input_gradient_first_row = 0) const;
+                Matrix* input_gradient, int input_gradient_first_row = 0,
+                std::span<const Eigen::Index> parameter_gradient_blocks = {}) const;
 
  private:
   int input_size_ = 0;

@@ -6,7 +6,11 @@
 // Updates are data parallel over a WorkerTeam of `workers` shares: share w samples its part of
 // the minibatch from the replay buffer with its own RNG and computes that part's gradients; the
 // parts are summed in share order, so the result depends on the share count but never on which
-// thread ran a share or when (a resumed run continues bit for bit with the same count).
+// thread ran a share or when (a resumed run continues bit for bit with the same count). With one
+// or two workers the critic update splits its work by critic instead: the shares sample and
+// compute the targets, then each worker trains one critic on the whole minibatch (products twice
+// as wide, no gradients handed between cores), summing its gradient share by share, so the bits
+// are those of the data-parallel update with the same count.
 #pragma once
 
 #include <Eigen/Core>
@@ -99,6 +103,10 @@ class Td3 {
   Rng& worker_rng(int w);
   const Rng& worker_rng(int w) const;
 
+  // Runs the critic update data parallel whatever the worker count (tests compare it with the
+  // split by critic, which one or two workers use by default; the bits are the same).
+  void set_data_parallel_critic_update(bool data_parallel) { data_parallel_critic_update_ = data_parallel; }
+
   // Statistics of the most recent updates (zero before the first).
   const CriticUpdateStats& last_critic_stats() const { return last_critic_stats_; }
   const ActorUpdateStats& last_actor_stats() const { return last_actor_stats_; }
@@ -117,6 +125,12 @@ class Td3 {
   void compute_targets(Worker& worker, const Batch& batch);
   // Actor gradient of worker w's share on its current batch, then the Adam and Polyak steps.
   ActorUpdateStats actor_step(const ReplayBuffer* replay);
+  // The critic update for one or two workers (one critic per worker) and for more (data
+  // parallel), the same arithmetic; update_critic() picks one and keeps the statistics.
+  void critic_step_by_critic(const ReplayBuffer& replay);
+  void critic_step_data_parallel(const ReplayBuffer& replay);
+  // First minibatch column of worker w's share.
+  Eigen::Index share_offset(int w) const;
 
   config::Td3Config config_;
   // The environment step each update falls due at, for the learning-rate schedule.
@@ -129,6 +143,14 @@ class Td3 {
   std::vector<std::unique_ptr<Worker>> workers_;
   nn::WorkerTeam team_;
   nn::MlpWorkspace<float> act_workspace_;
+  // critic_step_by_critic's whole minibatch per critic: [critic observation; action] and targets
+  // (critic 1 reads critic 0's unless td3.independent_minibatches), its passes and gradient.
+  std::array<Matrix, 2> whole_critic_input_;
+  std::array<RowVector, 2> whole_targets_, whole_value_gradient_;
+  std::array<nn::MlpWorkspace<float>, 2> whole_critic_workspace_;
+  std::array<Eigen::VectorXf, 2> whole_critic_gradient_;
+  std::vector<Eigen::Index> share_columns_;
+  bool data_parallel_critic_update_ = false;
   std::uint64_t critic_updates_ = 0, actor_updates_ = 0;
   CriticUpdateStats last_critic_stats_;
   ActorUpdateStats last_actor_stats_;
