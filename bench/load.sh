@@ -80,14 +80,16 @@ for line in open(samples_path):
     samples.setdefault(role, []).append((float(t), int(kb) / 1024))
 last = {}
 backlog_max = None
-actor_blocked = {}  # actor id -> cumulative seconds its adder waited for the learner (back-pressure)
+actor_blocked = {}  # actor id -> (cumulative seconds its adder waited for the learner, its running time)
 for line in open(metrics_path):
     try:
         j = json.loads(line)
     except ValueError:
         continue
     if j.get("role") == "actor" and isinstance(j.get("values", {}).get("blocked_s"), (int, float)):
-        actor_blocked[j.get("id")] = j["values"]["blocked_s"]
+        # Against the actor's own running time when it reports one (it starts before the learner).
+        running = j["values"].get("running_s")
+        actor_blocked[j.get("id")] = (j["values"]["blocked_s"], running if isinstance(running, (int, float)) and running > 0 else None)
     if j.get("role") == "learner" and "values" in j:
         last = j["values"]
         if full_at is None and (last.get("steps_ingested") or 0) >= capacity:
@@ -118,7 +120,7 @@ print(json.dumps({
     "learner_critic_updates_per_s": round(last["critic_updates"] / learner_wall, 1) if learner_wall and last.get("critic_updates") else None,
     "learner_updating_share": share(last.get("time_updates_s")), "learner_waiting_for_data_share": share(last.get("time_waiting_s")),
     "learner_ingest_share": share(last.get("time_ingest_s")),
-    "actor_blocked_share_mean": round(sum(share(b) or 0 for b in actor_blocked.values()) / len(actor_blocked), 3) if actor_blocked and learner_wall else None,
+    "actor_blocked_share_mean": round(sum((b / running if running else share(b) or 0) for b, running in actor_blocked.values()) / len(actor_blocked), 3) if actor_blocked and learner_wall else None,
     "learner_resident_mb": fractions,
     "learner_resident_max_mb": round(max(mb for _, mb in learner), 1) if learner else None,
     "replay_capacity": capacity, "learner_after_buffer_full": after_fill,

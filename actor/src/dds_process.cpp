@@ -62,6 +62,8 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
   using Clock = std::chrono::steady_clock;
   const auto metrics_period = std::chrono::duration<double>(config.service().metrics_interval_s());
   auto last_metrics = Clock::now();
+  // blocked_s is a share of this (the actor's own clock: it may start before the learner's).
+  const auto loop_start = last_metrics;
   std::uint64_t steps_at_last_metrics = 0, step = 0;
   const auto envs = static_cast<std::uint64_t>(o.environments);
   // One metrics sample: what the actor did since the last one.
@@ -76,7 +78,8 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
         {"truncated", static_cast<double>(stats.truncated)},
         {"policy_version", static_cast<double>(actor.policy_version())},
         {"batches_sent", static_cast<double>(adder.batches_sent())},
-        {"blocked_s", adder.blocked_s()}};
+        {"blocked_s", adder.blocked_s()},
+        {"running_s", std::chrono::duration<double>(now - loop_start).count()}};
     for (const auto& [reason, count] : policies.rejections())
       values.emplace_back("policy_rejected_" + reason, static_cast<double>(count));
     reporter.publish_metrics(total_steps, values);
