@@ -132,7 +132,8 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
   const std::span<const Eigen::Index> blocks = parameter_gradient_blocks.empty() ? whole : parameter_gradient_blocks;
   Eigen::Index block_columns = 0;
   for (const Eigen::Index columns : blocks) {
-    if (columns < 1) throw std::invalid_argument("Mlp::backward: a gradient block of " + std::to_string(columns) + " columns");
+    if (columns < 1)
+      throw std::invalid_argument("Mlp::backward: a gradient block of " + std::to_string(columns) + " columns");
     block_columns += columns;
   }
   if (block_columns != batch)

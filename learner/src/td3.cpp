@@ -186,9 +186,17 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   return stats;
 }
 
+void Td3::sample_with_targets(Worker& k, const ReplayBuffer& replay, Eigen::Index share_columns) {
+  replay.sample(static_cast<std::size_t>(share_columns), k.rng, k.batch);
+  k.noise.resize(layout::kActionSize, share_columns);
+  k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
+  k.noise *= static_cast<float>(config_.target_policy_noise_std());
+  compute_targets(k, k.batch);
+  k.target_sum += k.targets.sum();
+}
+
 void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
   const float total = static_cast<float>(config_.batch_size());
-  const float noise_std = static_cast<float>(config_.target_policy_noise_std());
   const int obs = critic_observation_size_;
   const Eigen::Index batch = config_.batch_size();
   const bool minibatch_per_critic = config_.independent_minibatches();
@@ -203,12 +211,7 @@ void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
     const Eigen::Index b = share(w), first = share_offset(w);
     k.target_sum = 0;
     for (std::size_t m = 0; m < minibatches; ++m) {
-      replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
-      k.noise.resize(layout::kActionSize, b);
-      k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
-      k.noise *= noise_std;
-      compute_targets(k, k.batch);
-      k.target_sum += k.targets.sum();
+      sample_with_targets(k, replay, b);
       auto columns = whole_critic_input_[m].middleCols(first, b);
       columns.topRows(obs) = k.batch.critic_observation;
       columns.bottomRows(layout::kActionSize) = k.batch.action;
@@ -244,7 +247,6 @@ void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
 
 void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
   const float total = static_cast<float>(config_.batch_size());
-  const float noise_std = static_cast<float>(config_.target_policy_noise_std());
   const int obs = critic_observation_size_;
   const bool minibatch_per_critic = config_.independent_minibatches();
   team_.run([&](int w) {
@@ -256,12 +258,7 @@ void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
       // the same unless td3.independent_minibatches gives it its own (the reference's TD3 loop;
       // both use the critic targets as they were before this update).
       if (i == 0 || minibatch_per_critic) {
-        replay.sample(static_cast<std::size_t>(b), k.rng, k.batch);
-        k.noise.resize(layout::kActionSize, b);
-        k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
-        k.noise *= noise_std;
-        compute_targets(k, k.batch);
-        k.target_sum += k.targets.sum();
+        sample_with_targets(k, replay, b);
         k.critic_input.resize(obs + layout::kActionSize, b);
         k.critic_input.topRows(obs) = k.batch.critic_observation;
         k.critic_input.bottomRows(layout::kActionSize) = k.batch.action;

@@ -115,8 +115,10 @@ TEST_F(Security, PolicyWritersWithoutValidCredentialsReachNoSubscriber) {
   // This process listens as the deployment's monitor (it may read the policy topic).
   ::setenv("CYCLONEDDS_URI", uri("monitor").c_str(), 1);
   test::DdsListener listener(kRogueDomain);
-  test::ChildProcess learner({test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps", "100000000",
-                              "--domain-id", domain, "--workers", "1"},
+  // Far more steps than the test lasts: a fast machine trains the small config's 1M in seconds,
+  // and an actor whose learner finished matches no probe.
+  test::ChildProcess learner({test::binary("l2f-learner"), "--config", config, "--run-dir", run_dir, "--steps",
+                              "100000000", "--domain-id", domain, "--workers", "1"},
                              dir + "/learner.log", as("learner"));
   test::ChildProcess actor({test::binary("l2f-actor"), "--actor-id", "0", "--envs", "2", "--seed", "1", "--domain-id", domain},
                            dir + "/actor.log", as("actor"));

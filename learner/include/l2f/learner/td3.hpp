@@ -123,6 +123,9 @@ class Td3 {
   std::pair<Eigen::Index, Eigen::Index> parameter_range(Eigen::Index parameters, int w) const;
   // Worker w: targets of its batch into worker.targets (noise already in worker.noise).
   void compute_targets(Worker& worker, const Batch& batch);
+  // Worker's share of a critic minibatch: sample, target-policy noise, targets y; adds their
+  // sum to worker.target_sum.
+  void sample_with_targets(Worker& worker, const ReplayBuffer& replay, Eigen::Index share_columns);
   // Actor gradient of worker w's share on its current batch, then the Adam and Polyak steps.
   ActorUpdateStats actor_step(const ReplayBuffer* replay);
   // The critic update for one or two workers (one critic per worker) and for more (data
