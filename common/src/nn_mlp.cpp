@@ -165,24 +165,21 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
       MatrixMap dW(parameter_gradient->data() + L.offset, L.output_size, L.input_size);
       VectorMap db(parameter_gradient->data() + L.offset + Eigen::Index(L.input_size) * L.output_size,
                    L.output_size);
-      const Eigen::Ref<const Matrix> layer_in = l == 0 ? input : Eigen::Ref<const Matrix>(ws.output[li - 1]);
-      const auto layer_input = [&](Eigen::Index first, Eigen::Index columns) {
-        return layer_in.middleCols(first, columns);
-      };
+      const Eigen::Ref<const Matrix> layer_input = l == 0 ? input : Eigen::Ref<const Matrix>(ws.output[li - 1]);
       Eigen::Index first = 0;
       for (const Eigen::Index columns : blocks) {
         const auto d = delta.middleCols(first, columns);
         if (first == 0) {
           if (accumulate)
-            dW.noalias() += d * layer_input(first, columns).transpose();
+            dW.noalias() += d * layer_input.middleCols(first, columns).transpose();
           else
-            dW.noalias() = d * layer_input(first, columns).transpose();
+            dW.noalias() = d * layer_input.middleCols(first, columns).transpose();
         } else {
           // The block's own product, then one addition: "+=" straight into dW would let Eigen's
           // matrix-vector path (a one-row layer) add partial sums, other bits than a share's.
           if (ws.gradient_block.size() < dW.size()) ws.gradient_block.resize(dW.size(), 1);
           MatrixMap block(ws.gradient_block.data(), L.output_size, L.input_size);
-          block.noalias() = d * layer_input(first, columns).transpose();
+          block.noalias() = d * layer_input.middleCols(first, columns).transpose();
           dW += block;
         }
         if (accumulate || first > 0)

@@ -229,11 +229,12 @@ void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
       const Matrix& q = critics_[i].forward(whole_critic_input_[m], whole_critic_workspace_[i]);
       RowVector& value_gradient = whole_value_gradient_[i];
       value_gradient = q.row(0) - whole_targets_[m];
-      for (std::size_t v = 0; v < workers_.size(); ++v) {
-        const int share_index = static_cast<int>(v);
-        // Each share's squared TD error as the data-parallel update sums it (a vector of its own).
-        const RowVector part = value_gradient.segment(share_offset(share_index), share(share_index));
-        workers_[v]->critic_loss_sum[i] = part.squaredNorm();
+      // Each share's squared TD error as the data-parallel update sums it: over a vector of its
+      // own (a reused buffer, so the hot path does not allocate).
+      RowVector& share_error = whole_share_error_[i];
+      for (std::size_t v = 0, first = 0; v < workers_.size(); first += share_columns_[v], ++v) {
+        share_error = value_gradient.segment(static_cast<Eigen::Index>(first), share_columns_[v]);
+        workers_[v]->critic_loss_sum[i] = share_error.squaredNorm();
       }
       // d/dQ of the mean over the whole minibatch of (Q - y)^2.
       value_gradient *= 2.0f / total;

@@ -149,7 +149,7 @@ class Td3 {
   // critic_step_by_critic's whole minibatch per critic: [critic observation; action] and targets
   // (critic 1 reads critic 0's unless td3.independent_minibatches), its passes and gradient.
   std::array<Matrix, 2> whole_critic_input_;
-  std::array<RowVector, 2> whole_targets_, whole_value_gradient_;
+  std::array<RowVector, 2> whole_targets_, whole_value_gradient_, whole_share_error_;
   std::array<nn::MlpWorkspace<float>, 2> whole_critic_workspace_;
   std::array<Eigen::VectorXf, 2> whole_critic_gradient_;
   std::vector<Eigen::Index> share_columns_;
