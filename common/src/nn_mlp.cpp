@@ -19,7 +19,10 @@ void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
   int widest_input = 0;
   for (std::size_t l = 0; l < layers; ++l) {
     const auto& layer = network.layer(static_cast<int>(l));
-    pre_activation[l].resize(layer.output_size, batch_size);
+    if (needs_pre_activation(layer.activation))
+      pre_activation[l].resize(layer.output_size, batch_size);
+    else
+      pre_activation[l].resize(0, 0);
     output[l].resize(layer.output_size, batch_size);
     delta[l].resize(layer.output_size, batch_size);
     widest_input = std::max(widest_input, layer.input_size);
@@ -99,7 +102,8 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
   ws.prepare(*this, batch);
   for (int l = 0; l < layer_count(); ++l) {
     const auto li = static_cast<std::size_t>(l);
-    Matrix& z = ws.pre_activation[li];
+    const bool keep_z = needs_pre_activation(layers_[li].activation);
+    Matrix& z = keep_z ? ws.pre_activation[li] : ws.output[li];
     // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z (a
     // column loop: Eigen's replicate() evaluates an integer division per coefficient).
     const auto b = biases(l);
@@ -108,8 +112,10 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
       z.noalias() += weights(l) * input;
     else
       z.noalias() += weights(l) * ws.output[li - 1];
+    // Without a kept z, y = f(z) overwrites z in output (identity: z is y already).
     auto y = ws.output[li].array();
-    apply_activation<T>(layers_[li].activation, z.array(), y);
+    if (keep_z || layers_[li].activation != Activation::kIdentity)
+      apply_activation<T>(layers_[li].activation, z.array(), y);
   }
   return ws.output.back();
 }
@@ -154,12 +160,13 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
     // delta_l = dL/dy_l * f'(z_l); dL/dy_l is the output gradient for the last layer, else what
     // the layer above propagated.
     auto d = delta.array();
+    // Where z is not kept the derivative reads y alone, and y stands in for z.
+    const Matrix& z = needs_pre_activation(L.activation) ? ws.pre_activation[li] : ws.output[li];
     if (l == layer_count() - 1) {
-      activation_backward<T>(L.activation, ws.pre_activation[li].array(), ws.output[li].array(),
-                             output_gradient.array(), d);
+      activation_backward<T>(L.activation, z.array(), ws.output[li].array(), output_gradient.array(), d);
     } else {
       Eigen::Map<const Matrix> dy(ws.propagated.data(), L.output_size, batch);
-      activation_backward<T>(L.activation, ws.pre_activation[li].array(), ws.output[li].array(), dy.array(), d);
+      activation_backward<T>(L.activation, z.array(), ws.output[li].array(), dy.array(), d);
     }
     if (parameter_gradient != nullptr) {
       MatrixMap dW(parameter_gradient->data() + L.offset, L.output_size, L.input_size);

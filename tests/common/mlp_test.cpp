@@ -218,6 +218,32 @@ TEST(MlpForward, FloatMatchesDoubleAndFunctionWrapsIt) {
   EXPECT_LT((one - yf.col(2)).cwiseAbs().maxCoeff(), 1e-6f) << "column 2 alone vs in the batch";
 }
 
+// tanh and identity layers compute y in place of z (their derivatives read y alone); fast tanh
+// and ReLU keep z. Every layer's output must still be f(W x + b) of the layer below.
+TEST(MlpForward, KeepsThePreActivationOnlyWhereTheDerivativeReadsIt) {
+  Rng rng(21);
+  Mlp<double> net(4, {{6, Activation::kTanh}, {5, Activation::kFastTanh}, {5, Activation::kRelu},
+                      {3, Activation::kIdentity}});
+  net.initialize(rng);
+  const MatrixD x = random_matrix(4, 7, rng, 2.0);
+  MlpWorkspace<double> ws;
+  net.forward(x, ws);
+  const std::vector<bool> kept{false, true, true, false};
+  MatrixD below = x;
+  for (int l = 0; l < net.layer_count(); ++l) {
+    const auto li = static_cast<std::size_t>(l);
+    EXPECT_EQ(ws.pre_activation[li].size() > 0, kept[li]) << "layer " << l << " keeps z";
+    const MatrixD z = (net.weights(l) * below).colwise() + net.biases(l);
+    MatrixD y(z.rows(), z.cols());
+    auto y_array = y.array();
+    apply_activation<double>(net.layer(l).activation, z.array(), y_array);
+    EXPECT_LT((ws.output[li] - y).cwiseAbs().maxCoeff(), 1e-12) << "layer " << l << " output vs f(W x + b)";
+    if (kept[li])
+      EXPECT_LT((ws.pre_activation[li] - z).cwiseAbs().maxCoeff(), 1e-12) << "layer " << l << " z";
+    below = y;
+  }
+}
+
 TEST(MlpForward, RejectsAWrongInputSize) {
   Mlp<float> f(10, {{3, Activation::kTanh}});
   MlpWorkspace<float> ws;

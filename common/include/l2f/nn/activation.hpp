@@ -36,6 +36,9 @@ inline Activation activation_from_index(int index) {
   return static_cast<Activation>(index);
 }
 
+// Whether f'(z) needs z itself: tanh' = 1 - y^2 and identity' = 1 are functions of y = f(z).
+inline bool needs_pre_activation(Activation a) { return a == Activation::kFastTanh || a == Activation::kRelu; }
+
 // y = f(z), coefficient-wise. `y` may be `z` itself.
 template <typename T, typename In, typename Out>
 inline void apply_activation(Activation a, const Eigen::ArrayBase<In>& z, Eigen::ArrayBase<Out>& y) {

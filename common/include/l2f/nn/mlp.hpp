@@ -32,7 +32,9 @@ template <typename T>
 struct MlpWorkspace {
   using Matrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
   // Per layer l: pre-activation z_l = W_l x_{l-1} + b_l and output y_l = f(z_l), both
-  // (output_size_l x batch); delta_l = dL/dz_l (same shape).
+  // (output_size_l x batch); delta_l = dL/dz_l (same shape). z_l is kept only where the
+  // derivative needs it (needs_pre_activation); otherwise y_l is computed in place of z_l in
+  // output and pre_activation[l] stays empty: one buffer fewer per layer in the cache.
   std::vector<Matrix> pre_activation;
   std::vector<Matrix> output;
   std::vector<Matrix> delta;
