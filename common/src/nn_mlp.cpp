@@ -1,6 +1,7 @@
 // Dense-layer forward and backward passes (common/include/l2f/nn/mlp.hpp).
 #include "l2f/nn/mlp.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -14,9 +15,8 @@ void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
   if (pre_activation.size() != layers) {
     pre_activation.resize(layers);
     output.resize(layers);
-    delta.resize(layers);
   }
-  int widest_input = 0;
+  int widest = 0;
   for (std::size_t l = 0; l < layers; ++l) {
     const auto& layer = network.layer(static_cast<int>(l));
     if (needs_pre_activation(layer.activation))
@@ -24,11 +24,9 @@ void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
     else
       pre_activation[l].resize(0, 0);
     output[l].resize(layer.output_size, batch_size);
-    delta[l].resize(layer.output_size, batch_size);
-    widest_input = std::max(widest_input, layer.input_size);
+    widest = std::max({widest, layer.input_size, layer.output_size});
   }
-  // Sized for the widest layer input; backward() views it through Maps of each layer's shape.
-  propagated.resize(widest_input, batch_size);
+  for (auto& buffer : backward_buffer) buffer.resize(widest, batch_size);
   batch = batch_size;
 }
 
@@ -153,21 +151,21 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
     else if (parameter_gradient->size() != parameters_.size())
       throw std::invalid_argument("Mlp::backward: accumulated gradient has the wrong size");
   }
+  // Buffer `current` holds dL/dy of the layer being differentiated (below the last layer).
+  std::size_t current = 0;
   for (int l = layer_count() - 1; l >= 0; --l) {
     const auto li = static_cast<std::size_t>(l);
     const auto& L = layers_[li];
-    Matrix& delta = ws.delta[li];
     // delta_l = dL/dy_l * f'(z_l); dL/dy_l is the output gradient for the last layer, else what
-    // the layer above propagated.
+    // the layer above propagated into the same buffer (overwritten coefficient by coefficient).
+    Eigen::Map<Matrix> delta(ws.backward_buffer[current].data(), L.output_size, batch);
     auto d = delta.array();
     // Where z is not kept the derivative reads y alone, and y stands in for z.
     const Matrix& z = needs_pre_activation(L.activation) ? ws.pre_activation[li] : ws.output[li];
-    if (l == layer_count() - 1) {
+    if (l == layer_count() - 1)
       activation_backward<T>(L.activation, z.array(), ws.output[li].array(), output_gradient.array(), d);
-    } else {
-      Eigen::Map<const Matrix> dy(ws.propagated.data(), L.output_size, batch);
-      activation_backward<T>(L.activation, z.array(), ws.output[li].array(), dy.array(), d);
-    }
+    else
+      activation_backward<T>(L.activation, z.array(), ws.output[li].array(), delta.array(), d);
     if (parameter_gradient != nullptr) {
       MatrixMap dW(parameter_gradient->data() + L.offset, L.output_size, L.input_size);
       VectorMap db(parameter_gradient->data() + L.offset + Eigen::Index(L.input_size) * L.output_size,
@@ -197,8 +195,9 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
       }
     }
     if (l > 0) {
-      Eigen::Map<Matrix> dy_below(ws.propagated.data(), L.input_size, batch);
+      Eigen::Map<Matrix> dy_below(ws.backward_buffer[1 - current].data(), L.input_size, batch);
       dy_below.noalias() = weights(l).transpose() * delta;
+      current = 1 - current;
     } else if (input_gradient != nullptr) {
       const int rows = input_size_ - input_gradient_first_row;
       input_gradient->resize(rows, batch);

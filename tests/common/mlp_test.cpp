@@ -238,8 +238,9 @@ TEST(MlpForward, KeepsThePreActivationOnlyWhereTheDerivativeReadsIt) {
     auto y_array = y.array();
     apply_activation<double>(net.layer(l).activation, z.array(), y_array);
     EXPECT_LT((ws.output[li] - y).cwiseAbs().maxCoeff(), 1e-12) << "layer " << l << " output vs f(W x + b)";
-    if (kept[li])
+    if (kept[li]) {
       EXPECT_LT((ws.pre_activation[li] - z).cwiseAbs().maxCoeff(), 1e-12) << "layer " << l << " z";
+    }
     below = y;
   }
 }

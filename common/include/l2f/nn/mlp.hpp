@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -32,14 +33,15 @@ template <typename T>
 struct MlpWorkspace {
   using Matrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;
   // Per layer l: pre-activation z_l = W_l x_{l-1} + b_l and output y_l = f(z_l), both
-  // (output_size_l x batch); delta_l = dL/dz_l (same shape). z_l is kept only where the
-  // derivative needs it (needs_pre_activation); otherwise y_l is computed in place of z_l in
-  // output and pre_activation[l] stays empty: one buffer fewer per layer in the cache.
+  // (output_size_l x batch). z_l is kept only where the derivative needs it
+  // (needs_pre_activation); otherwise y_l is computed in place of z_l in output and
+  // pre_activation[l] stays empty: one buffer fewer per layer in the cache.
   std::vector<Matrix> pre_activation;
   std::vector<Matrix> output;
-  std::vector<Matrix> delta;
-  // dL/dy_{l-1} while propagating backwards ((input_size_l x batch), reused across layers).
-  Matrix propagated;
+  // backward()'s two alternating buffers, each (widest layer x batch) and viewed through Maps of
+  // a layer's shape: one holds dL/dy_l from the layer above and becomes delta_l = dL/dz_l in
+  // place, the other receives dL/dy_{l-1} = W_l^T delta_l; then they swap.
+  std::array<Matrix, 2> backward_buffer;
   // One layer's weight gradient of one column block after the first (backward()'s
   // parameter_gradient_blocks), sized for the largest layer on first use.
   Matrix gradient_block;
