@@ -524,7 +524,11 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
       charge(time_.waiting_s);
     }
     report(false);
-    if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && !run_directory_.empty()) {
+    // Not at the run's last step: the final checkpoint.pb holds that step once its updates are
+    // done, and a periodic one there would be the same 235 MB serialized twice, beside the last
+    // updates and then waited for (about 1 s of a 25 s run on 2 cores).
+    if (next_checkpoint_step_ && inserted_ >= next_checkpoint_step_ && inserted_ < total_steps_ &&
+        !run_directory_.empty()) {
       if (!networks_finite()) roll_back("non-finite network parameters before a checkpoint");
       finish_periodic_checkpoint();
       CheckpointState state;
