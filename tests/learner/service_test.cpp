@@ -612,8 +612,15 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   set_up_periodic_checkpoints(t, dir, 0.001);
   ASSERT_TRUE(t.run());
   t.service->write_final_files();
-  EXPECT_GE(t.reporter.states["checkpointing"], 5) << "checkpointing heartbeats (4 periodic checkpoints and the final one)";
-  EXPECT_GE(t.reporter.from_other_threads["checkpointing"], 5)
+  // The periodic checkpoints come before the run's last step: the final checkpoint.pb is that one.
+  const auto periodic = list_periodic_checkpoints(dir + "/checkpoints");
+  ASSERT_FALSE(periodic.empty());
+  for (const auto& path : periodic)
+    EXPECT_EQ(path.find("checkpoint-000000002000.pb"), std::string::npos) << path << " is at the run's last step";
+  const int writes = static_cast<int>(periodic.size()) + 1;
+  EXPECT_GE(t.reporter.states["checkpointing"], writes)
+      << "checkpointing heartbeats (" << periodic.size() << " periodic checkpoints and the final one)";
+  EXPECT_GE(t.reporter.from_other_threads["checkpointing"], writes)
       << "checkpointing heartbeats sent while the service thread wrote the checkpoint";
   EXPECT_EQ(t.reporter.from_other_threads["training"] + t.reporter.from_other_threads["warmup"], 0)
       << "other heartbeats come from the service thread";
