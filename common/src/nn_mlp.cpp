@@ -16,6 +16,7 @@ void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
     pre_activation.resize(layers);
     output.resize(layers);
   }
+  // dL/dy of every layer but the input: each layer's input above the first is the output below.
   int widest = 0;
   for (std::size_t l = 0; l < layers; ++l) {
     const auto& layer = network.layer(static_cast<int>(l));
@@ -24,7 +25,7 @@ void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
     else
       pre_activation[l].resize(0, 0);
     output[l].resize(layer.output_size, batch_size);
-    widest = std::max({widest, layer.input_size, layer.output_size});
+    widest = std::max(widest, layer.output_size);
   }
   for (auto& buffer : backward_buffer) buffer.resize(widest, batch_size);
   batch = batch_size;

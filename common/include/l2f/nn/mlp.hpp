@@ -38,9 +38,9 @@ struct MlpWorkspace {
   // pre_activation[l] stays empty: one buffer fewer per layer in the cache.
   std::vector<Matrix> pre_activation;
   std::vector<Matrix> output;
-  // backward()'s two alternating buffers, each (widest layer x batch) and viewed through Maps of
-  // a layer's shape: one holds dL/dy_l from the layer above and becomes delta_l = dL/dz_l in
-  // place, the other receives dL/dy_{l-1} = W_l^T delta_l; then they swap.
+  // backward()'s two alternating buffers, each (widest layer output x batch) and viewed through
+  // Maps of a layer's shape: one holds dL/dy_l from the layer above and becomes delta_l = dL/dz_l
+  // in place, the other receives dL/dy_{l-1} = W_l^T delta_l; then they swap.
   std::array<Matrix, 2> backward_buffer;
   // One layer's weight gradient of one column block after the first (backward()'s
   // parameter_gradient_blocks), sized for the largest layer on first use.
