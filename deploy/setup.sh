@@ -46,9 +46,14 @@ mkdir -p "$build"
 say "checking ${#packages[@]} Debian packages"
 command -v dpkg-query >/dev/null || l2f_die "dpkg-query not found: not a Debian system? Install by hand: ${packages[*]}"
 installed="$(dpkg-query -W -f='${Package} ${Status}\n' "${packages[@]}" 2>/dev/null || true)"
+# Matched in the shell (no process per package: this runs before every deploy/train.sh).
+declare -A installed_ok=()
+while read -r name status; do
+  if [[ "$status" == *"install ok installed"* ]]; then installed_ok["$name"]=1; fi
+done <<<"$installed"
 missing=()
 for p in "${packages[@]}"; do
-  awk -v p="$p" '$1 == p && /install ok installed/ {found = 1} END {exit !found}' <<<"$installed" || missing+=("$p")
+  if [[ -z "${installed_ok[$p]:-}" ]]; then missing+=("$p"); fi
 done
 if (( ${#missing[@]} > 0 )); then
   apt_log="$build/setup-apt.log"

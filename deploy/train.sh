@@ -5,8 +5,9 @@
 # curve.jsonl and curve.csv (the learning curve, the schema of l2f-train's), metrics.jsonl and
 # status.jsonl (what the metrics and status topics carried), policy.pb (the last policy),
 # best_policy.pb (the best on the evaluator's validation starts), checkpoint.pb, eval.json (the
-# delivered policy on the FACTS section 9 test starts) and eval-final-policy.json (the last
-# policy on them); see evaluator/include/l2f/evaluator/selection.hpp. Ctrl-C stops every
+# delivered policy on the FACTS section 9 test starts), eval-final-policy.json (the last
+# policy on them; see evaluator/include/l2f/evaluator/selection.hpp) and final-policy.ready (the
+# learner's word that policy.pb is final: the final evaluation starts on it). Ctrl-C stops every
 # process cleanly and leaves a resumable checkpoint. It shows one line per phase from the first
 # second, then a progress line (steps, steps/s, elapsed, ETA, policy version, last validation
 # survival; rewritten in place on a terminal); the monitor's table is in runs/<run-id>/monitor.txt.
@@ -80,8 +81,10 @@ domain="${L2F_DOMAIN_ID:-$(( ($$ % 99) + 1 ))}"
 echo "train: run directory $run_dir (DDS domain $domain, $CYCLONEDDS_URI)"
 
 stopping=0
+watcher=""
 stop_all() {
   stopping=1
+  [[ -n "$watcher" ]] && kill "$watcher" 2>/dev/null
   echo
   echo "train: stopping (the learner writes a checkpoint) ..."
   "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null || true
@@ -91,6 +94,10 @@ stop_all() {
 trap stop_all INT TERM
 
 echo "train: starting the learner, $actors actor(s) x $envs env(s)$( (( evaluator )) && echo ", the live evaluator") and the monitor"
+# The learner writes this once policy.pb is final, before its checkpoint.pb (learner/include/l2f/
+# learner/service.hpp, kFinalPolicyMarker); one left by an earlier segment of the run must not count.
+marker="$run_dir/final-policy.ready"
+rm -f "$marker"
 # Started here (not through start-learner.sh) so that this shell can wait for its exit status.
 l2f_start learner "$run_dir" l2f_as_role learner "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
   --domain-id "$domain" "${learner_args[@]}"
@@ -112,8 +119,36 @@ l2f_as_role monitor "$L2F_BIN/l2f-monitor" --domain-id "$domain" --record-dir "$
 echo $! >"$run_dir/pids/monitor.pid"
 
 learner_pid="$(cat "$run_dir/pids/learner.pid")"
-status=0
-wait "$learner_pid" || status=$?
+# The final evaluation needs only the run directory (no DDS). The live evaluator stops first (it
+# finishes an evaluation in flight, ~0.1 s), so that the kept best policy cannot change after the
+# final step has chosen and tested it; finish-run then validates policy.pb, picks the delivered
+# policy and tests it, its summary on its standard output.
+evaluated=0 eval_status=0 summary=""
+final_evaluation() {
+  evaluated=1
+  l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
+  summary="$("$L2F_BIN/l2f-evaluator" finish-run "$run_dir" "${finish_args[@]}" 2>>"$run_dir/logs/final-evaluation.log")" ||
+    eval_status=$?
+}
+# Whichever comes first: the learner's exit, or its final policy on disk (the marker). The second
+# lets the final evaluation run while the learner writes its 235 MB checkpoint.pb (about 0.5 s of a
+# 25 s paper run on two cores). The watcher sleeps through the shell's own read timeout on a pipe
+# that never has data: no process per poll.
+( exec 9<> <(:); until [[ -e "$marker" ]]; do read -r -t 0.05 -u 9 || true; done ) &
+watcher=$!
+status=0 first=""
+wait -n -p first "$learner_pid" "$watcher" || status=$?
+(( stopping )) && exit 130
+if [[ "$first" == "$watcher" ]]; then
+  watcher=""
+  status=0
+  final_evaluation
+  wait "$learner_pid" || status=$?
+else
+  kill "$watcher" 2>/dev/null || true
+  wait "$watcher" 2>/dev/null || true
+  watcher=""
+fi
 rm -f "$run_dir/pids/learner.pid"
 (( stopping )) && exit 130
 # The monitor ends its progress line before anything else is printed.
@@ -125,27 +160,13 @@ if (( status != 0 )); then
   exit "$status"
 fi
 
-# The final evaluation needs only the run directory (no DDS), so it runs while the other
-# processes stop: it validates policy.pb, picks the delivered policy and tests it.
 echo "train: final evaluation (FACTS section 9, 100 test episodes), log $run_dir/logs/final-evaluation.log"
-# The live evaluator stops first (it finishes an evaluation in flight, ~0.1 s), so that the kept
-# best policy cannot change after the final step has chosen and tested it.
-l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
+# The live evaluator is stopped before stop.sh stops the rest (actors, followers).
+(( evaluated )) || l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
 "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null &
 stop_pid=$!
-eval_status=0
-"$L2F_BIN/l2f-evaluator" finish-run "$run_dir" "${finish_args[@]}" \
-  >>"$run_dir/logs/final-evaluation.log" 2>&1 || eval_status=$?
+(( evaluated )) || final_evaluation
 wait "$stop_pid" || true
 (( eval_status == 0 )) || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }
-python3 - "$run_dir/eval.json" <<'PY' 2>/dev/null || cat "$run_dir/eval.json"
-import json, sys
-r = json.load(open(sys.argv[1]))
-keys = ["survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"]
-s = r["selection"]
-print("last policy (version %s):" % s["final_policy"]["policy_version"],
-      json.dumps({k: s["final_policy"].get(k) for k in keys}))
-print("delivered %s (version %s at step %s):" % (s["policy_file"], r["policy"]["policy_version"],
-      r["policy"]["training_step"]), json.dumps({k: r.get(k) for k in keys}))
-PY
+[[ -n "$summary" ]] && printf '%s\n' "$summary"
 echo "train: done, $run_dir"

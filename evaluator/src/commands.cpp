@@ -121,6 +121,18 @@ int run_finish_run(const FinishRunCommand& command) {
                  selection["policy_file"].get<std::string>(), result["policy"]["policy_version"].dump(),
                  selection["rule"].get<std::string>(), result["survival_rate"].dump(),
                  result["final_position_error_m"].dump());
+    // The summary on standard output (the log is on standard error): deploy/train.sh shows it.
+    const auto figures = [](const nlohmann::json& from) {
+      nlohmann::ordered_json out = nlohmann::ordered_json::object();
+      for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"})
+        out[key] = from.contains(key) ? from[key] : nlohmann::json();
+      return out.dump();
+    };
+    std::cout << "last policy (version " << selection["final_policy"]["policy_version"].dump()
+              << "): " << figures(selection["final_policy"]) << "\n"
+              << "delivered " << selection["policy_file"].get<std::string>() << " (version "
+              << result["policy"]["policy_version"].dump() << " at step " << result["policy"]["training_step"].dump()
+              << "): " << figures(result) << std::endl;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return cli::kRuntimeFailure;

@@ -36,6 +36,7 @@ int run_learner_process(const LearnerProcessOptions& options) {
   try {
     setup_logging("learner", "0", options.log_level);
     std::filesystem::create_directories(options.run_directory);
+    LearnerService::remove_final_policy_marker(options.run_directory);
     config::RunConfig config;
     std::string checkpoint;
     if (options.resume) {

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "l2f/config.hpp"
+#include "l2f/file_io.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
 
@@ -590,6 +591,11 @@ void LearnerService::finish_periodic_checkpoint() {
   }
 }
 
+void LearnerService::remove_final_policy_marker(const std::string& run_directory) {
+  std::error_code ignored;
+  std::filesystem::remove(std::filesystem::path(run_directory) / kFinalPolicyMarker, ignored);
+}
+
 void LearnerService::write_final_files() {
   if (run_directory_.empty()) return;
   // The periodic checkpoint in flight lands first: the final one is the newest file.
@@ -598,6 +604,11 @@ void LearnerService::write_final_files() {
   if (!networks_finite()) roll_back("non-finite network parameters at the end of the run");
   const auto snapshot = publish_policy();
   policy::save_snapshot(snapshot, run_directory_ + "/policy.pb");
+  // Not fsynced: it only says that the durable policy.pb above is final.
+  write_file_atomically(run_directory_ + "/" + kFinalPolicyMarker,
+                        "policy_version " + std::to_string(snapshot.policy_version()) + " training_step " +
+                            std::to_string(snapshot.training_step()) + "\n",
+                        false);
   {
     const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(), policy_version_,
                                                  inserted_);

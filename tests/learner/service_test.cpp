@@ -628,6 +628,31 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   std::filesystem::remove_all(dir);
 }
 
+// The final-policy marker lands after policy.pb and before checkpoint.pb (deploy/train.sh runs
+// the final evaluation beside the checkpoint's write): with checkpoint.pb unwritable (a non-empty
+// directory stands there) the write fails, and policy.pb and the marker naming its version and
+// step are there already. A learner starting in the run directory removes the marker.
+TEST(LearnerService, MarksTheFinalPolicyBeforeWritingItsCheckpoint) {
+  ServiceUnderTest t("checkpoint-run", 2000);
+  const std::string dir = "/tmp/l2f-service-final-marker-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  set_up_periodic_checkpoints(t, dir);
+  ASSERT_TRUE(t.run());
+  std::filesystem::create_directories(dir + "/checkpoint.pb/occupied");
+  EXPECT_ANY_THROW(t.service->write_final_files()) << "checkpoint.pb is a directory";
+  const std::string marker = dir + "/" + LearnerService::kFinalPolicyMarker;
+  ASSERT_TRUE(std::filesystem::exists(marker)) << "no marker although policy.pb was written";
+  const auto snapshot = policy::load_snapshot(dir + "/policy.pb");
+  EXPECT_EQ(snapshot.training_step(), 2000u);
+  EXPECT_EQ(test::read_bytes(marker), "policy_version " + std::to_string(snapshot.policy_version()) +
+                                          " training_step " + std::to_string(snapshot.training_step()) + "\n")
+      << "the marker's text";
+  LearnerService::remove_final_policy_marker(dir);
+  EXPECT_FALSE(std::filesystem::exists(marker)) << "the marker after remove_final_policy_marker";
+  EXPECT_NO_THROW(LearnerService::remove_final_policy_marker(dir)) << "removing an absent marker";
+  std::filesystem::remove_all(dir);
+}
+
 // Periodic checkpoints are written by a thread of their own; one that fails (here: a file
 // stands where their directory goes) is counted and logged, and training and the final files
 // go on.

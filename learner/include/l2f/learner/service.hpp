@@ -204,8 +204,16 @@ class LearnerService {
 
   checkpoint::CheckpointHeader checkpoint_header() const;
   void write_checkpoint(const std::string& path) const;
-  // run_directory/policy.pb and run_directory/checkpoint.pb.
+  // run_directory/policy.pb, then the final-policy marker (kFinalPolicyMarker), then
+  // run_directory/checkpoint.pb.
   void write_final_files();
+  // Written into the run directory once policy.pb holds the last policy of this learner (the
+  // run's final one when the run finished), before the
+  // 235 MB checkpoint.pb: deploy/train.sh runs the final evaluation beside that write instead of
+  // after the learner's exit. Its text: "policy_version V training_step S". A learner removes a
+  // marker left by an earlier segment of its run when it starts (remove_final_policy_marker).
+  static constexpr const char* kFinalPolicyMarker = "final-policy.ready";
+  static void remove_final_policy_marker(const std::string& run_directory);
 
   // Where periodic checkpoints, the final files and the policy-version reservation go (a
   // resumed learner keeps its run directory, and continues above the versions reserved there).
