@@ -149,7 +149,8 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   // What the user saw: a line per phase and the progress line (plain lines: not a terminal).
   const std::string output = read_text(run_dir_.string() + ".log");
   for (const char* part : {"train: run directory", "train: starting the learner", "/20000 (", "steps/s", "ETA",
-                           "validation survival", "train: final evaluation", "train: done"})
+                           "validation survival", "train: final evaluation", "last policy (version ",
+                           "delivered best_policy.pb (version ", "train: done"})
     EXPECT_NE(output.find(part), std::string::npos) << "'" << part << "' missing in the output:\n" << output;
 
   const auto snapshot = l2f::policy::load_snapshot((run_dir_ / "policy.pb").string());

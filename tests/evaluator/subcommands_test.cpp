@@ -223,6 +223,14 @@ TEST_F(Subcommands, FinishRunDeliversInBothForms) {
   EXPECT_TRUE(fs::exists(fresh / "eval-final-policy.json"));
   EXPECT_TRUE(fs::exists(fresh / "best_policy.pb"));
   EXPECT_EQ(lines_with(o.err, "delivered best_policy.pb (version 3").size(), 1u) << o.err;
+  // The summary on standard output: both policies with the four figures of eval.json.
+  const auto last_line = lines_with(o.out, "last policy (version ");
+  const auto delivered_line = lines_with(o.out, "delivered best_policy.pb (version 3 at step ");
+  ASSERT_EQ(last_line.size(), 1u) << o.out;
+  ASSERT_EQ(delivered_line.size(), 1u) << o.out;
+  const auto delivered = nlohmann::json::parse(delivered_line[0].substr(delivered_line[0].find("): ") + 3));
+  for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"})
+    EXPECT_EQ(delivered[key], eval[key]) << key << " of the summary line against eval.json";
 
   const Outcome old_outcome = run("--finish-run " + old.string() + " --episodes 3");
   ASSERT_EQ(old_outcome.status, 0) << old_outcome.err;
