@@ -124,9 +124,9 @@ learner_pid="$(cat "$run_dir/pids/learner.pid")"
 # final step has chosen and tested it; finish-run then validates policy.pb, picks the delivered
 # policy and tests it, its summary on its standard output.
 evaluated=0 eval_status=0 summary=""
-final_evaluation() {
+stop_live_evaluator() { l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid; }
+finish_run() {
   evaluated=1
-  l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
   summary="$("$L2F_BIN/l2f-evaluator" finish-run "$run_dir" "${finish_args[@]}" 2>>"$run_dir/logs/final-evaluation.log")" ||
     eval_status=$?
 }
@@ -142,7 +142,8 @@ wait -n -p first "$learner_pid" "$watcher" || status=$?
 if [[ "$first" == "$watcher" ]]; then
   watcher=""
   status=0
-  final_evaluation
+  stop_live_evaluator
+  finish_run
   wait "$learner_pid" || status=$?
 else
   kill "$watcher" 2>/dev/null || true
@@ -161,11 +162,12 @@ if (( status != 0 )); then
 fi
 
 echo "train: final evaluation (FACTS section 9, 100 test episodes), log $run_dir/logs/final-evaluation.log"
-# The live evaluator is stopped before stop.sh stops the rest (actors, followers).
-(( evaluated )) || l2f_stop_pid_files 10 "$run_dir"/pids/evaluator*.pid
+# Unless it ran already: the live evaluator stops, then the final evaluation runs while stop.sh
+# stops the rest (actors, followers).
+(( evaluated )) || stop_live_evaluator
 "$L2F_ROOT/deploy/stop.sh" --run-dir "$run_dir" >/dev/null &
 stop_pid=$!
-(( evaluated )) || final_evaluation
+(( evaluated )) || finish_run
 wait "$stop_pid" || true
 (( eval_status == 0 )) || { tail -n 20 "$run_dir/logs/final-evaluation.log" >&2; exit 1; }
 [[ -n "$summary" ]] && printf '%s\n' "$summary"
