@@ -243,4 +243,38 @@ TEST_F(TrainScript, InterruptLeavesAResumableCheckpoint) {
   EXPECT_TRUE(processes_of(run_dir_).empty()) << ::testing::PrintToString(processes_of(run_dir_));
 }
 
+// The final evaluation runs while the learner writes its checkpoint.pb: once the learner's
+// final-policy marker is there, train.sh evaluates without waiting for its exit. The learner here
+// is a stand-in that writes a trained policy.pb and the marker, then "writes its checkpoint" until
+// eval.json exists, and fails (exit 7) when it has not appeared within 10 s.
+TEST_F(TrainScript, FinalEvaluationRunsWhileTheLearnerWritesItsCheckpoint) {
+  const fs::path bin = fs::path(l2f::test::scratch_directory("l2f-train-script-bin"));
+  for (const auto& entry : fs::directory_iterator(L2F_BIN_DIR))
+    if (entry.path().filename() != "l2f-learner") fs::create_symlink(entry.path(), bin / entry.path().filename());
+  {
+    std::ofstream learner(bin / "l2f-learner");
+    learner << "#!/bin/bash\n"
+            << "while [[ $# -gt 0 ]]; do [[ $1 == --run-dir ]] && d=$2; shift; done\n"
+            << "cp '" << L2F_TEST_DATA_DIR << "/follower/precise-seed0.pb' \"$d/policy.pb\"\n"
+            << "echo 'policy_version 1 training_step 1000' > \"$d/final-policy.ready\"\n"
+            << "for i in $(seq 200); do\n"
+            << "  [[ -f \"$d/eval.json\" ]] && { echo 'eval.json before the learner exited'; exit 0; }\n"
+            << "  sleep 0.05\n"
+            << "done\n"
+            << "echo 'no eval.json within 10 s' >&2; exit 7\n";
+  }
+  fs::permissions(bin / "l2f-learner", fs::perms::owner_all);
+  ::setenv("L2F_BIN", bin.c_str(), 1);
+  const std::string config = std::string(L2F_SOURCE_DIR) + "/deploy/configs/precise.textproto";
+  const std::string log = run_dir_.string() + ".log";
+  const int code = run_train_script({"--config", config, "--steps", "1000", "--run-dir", run_dir_.string()}, log);
+  ::setenv("L2F_BIN", L2F_BIN_DIR, 1);
+  ASSERT_EQ(code, 0) << read_text(log) << read_text(run_dir_ / "logs/learner.log");
+  EXPECT_NE(read_text(run_dir_ / "logs/learner.log").find("eval.json before the learner exited"), std::string::npos)
+      << read_text(run_dir_ / "logs/learner.log");
+  EXPECT_NE(read_text(log).find("delivered "), std::string::npos) << read_text(log);
+  EXPECT_TRUE(processes_of(run_dir_).empty()) << ::testing::PrintToString(processes_of(run_dir_));
+  EXPECT_TRUE(leftover_pid_files(run_dir_).empty()) << ::testing::PrintToString(leftover_pid_files(run_dir_));
+}
+
 }  // namespace
