@@ -137,6 +137,19 @@ void free_large(void* p) { std::free(p); }
 
 }  // namespace detail
 
+bool ReplayBuffer::populate_pages() {
+#ifndef MADV_POPULATE_WRITE
+#define MADV_POPULATE_WRITE 23  // Linux 5.14 (include/uapi/asm-generic/mman-common.h)
+#endif
+  // madvise wants page-aligned ranges; allocate_large aligns the array to 2 MB.
+  const std::size_t page = 4096;
+  auto begin = reinterpret_cast<std::uintptr_t>(states_.data());
+  const std::uintptr_t end = begin + states_.size() * sizeof(float);
+  begin = (begin + page - 1) / page * page;
+  if (end <= begin + page) return true;
+  return madvise(reinterpret_cast<void*>(begin), (end - begin) / page * page, MADV_POPULATE_WRITE) == 0;
+}
+
 bool ReplayBuffer::reject(std::uint64_t& counter) {
   ++counter;
   return false;

@@ -4,11 +4,13 @@
 #include "l2f/learner/replay_buffer.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -695,6 +697,39 @@ TEST(ReplayBuffer, MalformedRecordsAreRejectedAndCountedByReason) {
 
   EXPECT_THROW(ReplayBuffer(0, 32), std::invalid_argument);
   EXPECT_THROW(ReplayBuffer(10, -1), std::invalid_argument);
+}
+
+// Resident memory of this process [MB] (/proc/self/statm: pages).
+double resident_mb() {
+  std::ifstream statm("/proc/self/statm");
+  std::size_t total = 0, resident = 0;
+  statm >> total >> resident;
+  return static_cast<double>(resident) * static_cast<double>(::sysconf(_SC_PAGESIZE)) / 1e6;
+}
+
+// A new buffer leaves its state array (48 floats a step) unwritten, so construction is cheap;
+// populate_pages maps it without changing what is stored: the same steps come back, and adding
+// goes on.
+TEST(ReplayBuffer, StatePagesAreMappedOnlyWhenPopulatedOrWritten) {
+  const std::size_t capacity = 400000;
+  const double state_mb = static_cast<double>(capacity) * 48 * sizeof(float) / 1e6;  // 76.8 MB
+  const double before = resident_mb();
+  ReplayBuffer buffer(capacity, 32);
+  const double constructed = resident_mb();
+  EXPECT_LT(constructed - before, 0.5 * state_mb) << "resident MB added by the constructor";
+  StepSource steps(StepSource::Options{}, 7);
+  for (int i = 0; i < 2000; ++i) ASSERT_TRUE(buffer.add(steps.next()));
+  std::vector<std::size_t> positions(buffer.sampleable());
+  for (std::size_t i = 0; i < positions.size(); ++i) positions[i] = i;
+  Batch stored, again;
+  buffer.gather(positions, stored);
+  if (!buffer.populate_pages()) GTEST_SKIP() << "this kernel has no MADV_POPULATE_WRITE";
+  EXPECT_GT(resident_mb() - constructed, 0.9 * state_mb) << "resident MB added by populate_pages";
+  buffer.gather(positions, again);
+  EXPECT_EQ(stored.critic_observation, again.critic_observation) << "critic observations after populate_pages";
+  EXPECT_EQ(stored.actor_observation, again.actor_observation) << "actor observations after populate_pages";
+  EXPECT_EQ(stored.next_actor_observation, again.next_actor_observation);
+  for (int i = 0; i < 2000; ++i) ASSERT_TRUE(buffer.add(steps.next())) << "adding after populate_pages";
 }
 
 TEST(ReplayBuffer, FullMillionStepBufferFitsTheMemoryBudget) {

@@ -35,6 +35,8 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "l2f/environment.hpp"
@@ -91,8 +93,17 @@ class ReplaySnapshot;
 class ReplayBuffer {
  public:
   // capacity: stored steps (transitions), in [1, 2^32 - 2]; action_history_length H in [0, 65535].
-  // Throws std::invalid_argument otherwise. Allocates every per-step array up front.
+  // Throws std::invalid_argument otherwise. Allocates every per-step array up front; the states'
+  // pages (192 MB at 1M steps) are left unwritten, so the kernel clears each one when it is
+  // first written, by add() or by populate_pages().
   ReplayBuffer(std::size_t capacity, int action_history_length = layout::kDefaultHistoryLength);
+  // Has the kernel map and clear every page of the state array now, without writing it (Linux
+  // MADV_POPULATE_WRITE; a no-op where that is missing). Safe beside add() and sample() on
+  // other threads: the contents do not change. Clearing 192 MB takes about 0.3 s of one core on
+  // the test machines (clear_page in perf), which the learner service spends while its actors
+  // start instead of before it can publish the run configuration. Returns false where the
+  // kernel does not offer it (the pages are then cleared as they are first written).
+  bool populate_pages();
   // td3.replay_capacity and environment.action_history_length of a run configuration.
   static ReplayBuffer from_config(const config::RunConfig& config);
   // Hundreds of megabytes: moved, never copied by accident.
@@ -215,6 +226,16 @@ class ReplayBuffer {
     template <typename U>
     LargePageAllocator(const LargePageAllocator<U>&) {}
     T* allocate(std::size_t n) { return static_cast<T*>(detail::allocate_large(n * sizeof(T))); }
+    // Default-initialization: resize() leaves plain values unwritten (types with default member
+    // initializers still get them), so untouched pages stay unmapped.
+    template <typename U>
+    void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+      ::new (static_cast<void*>(p)) U;
+    }
+    template <typename U, typename... Args>
+    void construct(U* p, Args&&... args) {
+      ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
     void deallocate(T* p, std::size_t) { detail::free_large(p); }
     friend bool operator==(const LargePageAllocator&, const LargePageAllocator&) { return true; }
   };
