@@ -43,6 +43,12 @@
       <Watermarks>
         <WhcHigh>4MB</WhcHigh>
       </Watermarks>
+      <!-- A reader that joins late (an actor, the evaluator) gets a writer's data once the
+           writer's next heartbeat arrives: at the default base interval of 100 ms the actor
+           of deploy/train.sh had the learner's run configuration 0.04-0.29 s after it started
+           waiting, at 20 ms 8 ms after (paper config, two runs each); a 1M-step run's CPU time
+           and the learner's update time did not change (two runs each). -->
+      <HeartbeatInterval>20ms</HeartbeatInterval>
     </Internal>
   </Domain>
 </CycloneDDS>

@@ -137,7 +137,7 @@ void free_large(void* p) { std::free(p); }
 
 }  // namespace detail
 
-bool ReplayBuffer::populate_pages() {
+bool ReplayBuffer::populate_pages() const {
 #ifndef MADV_POPULATE_WRITE
 #define MADV_POPULATE_WRITE 23  // Linux 5.14 (include/uapi/asm-generic/mman-common.h)
 #endif

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <thread>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
@@ -327,6 +328,10 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
   };
   spdlog::info("training to step {} from step {} ({} update workers), output in {}", out.total_steps, start_step,
                trainer.td3().workers(), out.directory);
+  // A fresh buffer's pages are cleared on another thread during the warm-up, whose simulation
+  // leaves the second core idle (ReplayBuffer::populate_pages; about 0.3 s for 1M steps).
+  std::jthread populate;
+  if (trainer.replay().size() == 0) populate = std::jthread([&replay = trainer.replay()] { replay.populate_pages(); });
   while (trainer.steps() < out.total_steps) {
     // Advance to the next point where something is written or logged; on a terminal the
     // progress line is also rewritten about twice a second in between.
