@@ -610,10 +610,14 @@ void LearnerService::write_final_files() {
   const auto snapshot = publish_policy();
   policy::save_snapshot(snapshot, run_directory_ + "/policy.pb");
   // Not fsynced: it only says that the durable policy.pb above is final.
-  write_file_atomically(run_directory_ + "/" + kFinalPolicyMarker,
-                        "policy_version " + std::to_string(snapshot.policy_version()) + " training_step " +
-                            std::to_string(snapshot.training_step()) + "\n",
-                        false);
+  try {
+    write_file_atomically(run_directory_ + "/" + kFinalPolicyMarker,
+                          "policy_version " + std::to_string(snapshot.policy_version()) + " training_step " +
+                              std::to_string(snapshot.training_step()) + "\n",
+                          false);
+  } catch (const std::exception& e) {
+    spdlog::warn("no final-policy marker ({}): the final evaluation waits for the checkpoint", e.what());
+  }
   {
     const HeartbeatWhileCheckpointing heartbeats(reporter_, config_.service().heartbeat_interval_s(), policy_version_,
                                                  inserted_);

@@ -653,6 +653,21 @@ TEST(LearnerService, MarksTheFinalPolicyBeforeWritingItsCheckpoint) {
   std::filesystem::remove_all(dir);
 }
 
+// The marker is only a head start for the final evaluation: when it cannot be written (a
+// non-empty directory stands there), checkpoint.pb is written all the same.
+TEST(LearnerService, AnUnwritableFinalPolicyMarkerDoesNotStopTheCheckpoint) {
+  ServiceUnderTest t("checkpoint-run", 2000);
+  const std::string dir = "/tmp/l2f-service-marker-blocked-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  set_up_periodic_checkpoints(t, dir);
+  ASSERT_TRUE(t.run());
+  std::filesystem::create_directories(dir + "/" + LearnerService::kFinalPolicyMarker + "/occupied");
+  EXPECT_NO_THROW(t.service->write_final_files());
+  EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).service().inserted_steps(), 2000u)
+      << "the final checkpoint";
+  std::filesystem::remove_all(dir);
+}
+
 // Periodic checkpoints are written by a thread of their own; one that fails (here: a file
 // stands where their directory goes) is counted and logged, and training and the final files
 // go on.

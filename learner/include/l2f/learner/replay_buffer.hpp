@@ -102,8 +102,8 @@ class ReplayBuffer {
   // other threads: the contents do not change. Clearing 192 MB takes about 0.3 s of one core on
   // the test machines (clear_page in perf), which the learner service spends while its actors
   // start (instead of before it can publish the run configuration) and l2f-train beside its
-  // warm-up's simulation. Returns false where the
-  // kernel does not offer it (the pages are then cleared as they are first written).
+  // warm-up's simulation. Returns false where the kernel does not offer it (the pages are then
+  // cleared as they are first written).
   bool populate_pages() const;
   // td3.replay_capacity and environment.action_history_length of a run configuration.
   static ReplayBuffer from_config(const config::RunConfig& config);

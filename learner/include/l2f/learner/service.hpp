@@ -208,10 +208,11 @@ class LearnerService {
   // run_directory/checkpoint.pb.
   void write_final_files();
   // Written into the run directory once policy.pb holds the last policy of this learner (the
-  // run's final one when the run finished), before the
-  // 235 MB checkpoint.pb: deploy/train.sh runs the final evaluation beside that write instead of
-  // after the learner's exit. Its text: "policy_version V training_step S". A learner removes a
-  // marker left by an earlier segment of its run when it starts (remove_final_policy_marker).
+  // run's final one when the run finished), before the 235 MB checkpoint.pb: deploy/train.sh
+  // runs the final evaluation beside that write instead of after the learner's exit. Its text:
+  // "policy_version V training_step S". A learner removes a marker left by an earlier segment of
+  // its run when it starts (remove_final_policy_marker). Failing to write it only costs that
+  // overlap: it is logged, and the checkpoint is written all the same.
   static constexpr const char* kFinalPolicyMarker = "final-policy.ready";
   static void remove_final_policy_marker(const std::string& run_directory);
 
