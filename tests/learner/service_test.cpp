@@ -602,15 +602,24 @@ void set_up_periodic_checkpoints(ServiceUnderTest& t, const std::string& dir, do
   t.queue("checkpoint-run", t.hash, 0, 2000, 50);
 }
 
+// Runs t (set up as above, in /tmp/l2f-service-<name>-<pid>, emptied first) to its step target
+// and returns that directory; the run's result is in `finished`.
+std::string run_with_checkpoints(ServiceUnderTest& t, const std::string& name, bool& finished, double heartbeat_s = 0) {
+  const std::string dir = "/tmp/l2f-service-" + name + "-" + std::to_string(::getpid());
+  std::filesystem::remove_all(dir);
+  set_up_periodic_checkpoints(t, dir, heartbeat_s);
+  finished = t.run();
+  return dir;
+}
+
 // Writing a checkpoint of a full replay buffer takes seconds, longer than the monitor waits
 // before calling the learner lost: the service keeps heartbeating from another thread meanwhile.
 TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   ServiceUnderTest t("checkpoint-run", 2000);
-  const std::string dir = "/tmp/l2f-service-heartbeat-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
   // The same service with periodic checkpoints and a heartbeat period far below a write's time.
-  set_up_periodic_checkpoints(t, dir, 0.001);
-  ASSERT_TRUE(t.run());
+  bool finished = false;
+  const std::string dir = run_with_checkpoints(t, "heartbeat", finished, 0.001);
+  ASSERT_TRUE(finished);
   t.service->write_final_files();
   // The periodic checkpoints come before the run's last step: the final checkpoint.pb is that one.
   const auto periodic = list_periodic_checkpoints(dir + "/checkpoints");
@@ -634,10 +643,9 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
 // step are there already. A learner starting in the run directory removes the marker.
 TEST(LearnerService, MarksTheFinalPolicyBeforeWritingItsCheckpoint) {
   ServiceUnderTest t("checkpoint-run", 2000);
-  const std::string dir = "/tmp/l2f-service-final-marker-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  set_up_periodic_checkpoints(t, dir);
-  ASSERT_TRUE(t.run());
+  bool finished = false;
+  const std::string dir = run_with_checkpoints(t, "final-marker", finished);
+  ASSERT_TRUE(finished);
   std::filesystem::create_directories(dir + "/checkpoint.pb/occupied");
   EXPECT_ANY_THROW(t.service->write_final_files()) << "checkpoint.pb is a directory";
   const std::string marker = dir + "/" + LearnerService::kFinalPolicyMarker;
@@ -657,10 +665,9 @@ TEST(LearnerService, MarksTheFinalPolicyBeforeWritingItsCheckpoint) {
 // non-empty directory stands there), checkpoint.pb is written all the same.
 TEST(LearnerService, AnUnwritableFinalPolicyMarkerDoesNotStopTheCheckpoint) {
   ServiceUnderTest t("checkpoint-run", 2000);
-  const std::string dir = "/tmp/l2f-service-marker-blocked-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  set_up_periodic_checkpoints(t, dir);
-  ASSERT_TRUE(t.run());
+  bool finished = false;
+  const std::string dir = run_with_checkpoints(t, "marker-blocked", finished);
+  ASSERT_TRUE(finished);
   std::filesystem::create_directories(dir + "/" + LearnerService::kFinalPolicyMarker + "/occupied");
   EXPECT_NO_THROW(t.service->write_final_files());
   EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).service().inserted_steps(), 2000u)
