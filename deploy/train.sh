@@ -138,7 +138,6 @@ finish_run() {
 watcher=$!
 status=0 first=""
 wait -n -p first "$learner_pid" "$watcher" || status=$?
-(( stopping )) && exit 130
 if [[ "$first" == "$watcher" ]]; then
   watcher=""
   status=0

@@ -124,8 +124,7 @@ int run_finish_run(const FinishRunCommand& command) {
     // The summary on standard output (the log is on standard error): deploy/train.sh shows it.
     const auto figures = [](const nlohmann::json& from) {
       nlohmann::ordered_json out = nlohmann::ordered_json::object();
-      for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"})
-        out[key] = from.contains(key) ? from[key] : nlohmann::json();
+      for (const char* key : kHoverFigures) out[key] = from.contains(key) ? from[key] : nlohmann::json();
       return out.dump();
     };
     std::cout << "last policy (version " << selection["final_policy"]["policy_version"].dump()

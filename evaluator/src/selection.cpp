@@ -185,7 +185,7 @@ nlohmann::json run_validation(const policy::PolicySnapshot& snapshot, const Benc
   const double worst = -std::numeric_limits<double>::infinity();
   const auto figures = [](const std::string& name, const nlohmann::json& r) {
     nlohmann::json f = {{"airframe", name}};
-    for (const char* key : {"survival_rate", "mean_episode_steps", "position_rmse_m", "final_position_error_m"})
+    for (const char* key : kHoverFigures)
       if (r.contains(key)) f[key] = r[key];
     return f;
   };

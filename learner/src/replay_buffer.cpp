@@ -150,6 +150,11 @@ bool ReplayBuffer::populate_pages() const {
   return madvise(reinterpret_cast<void*>(begin), (end - begin) / page * page, MADV_POPULATE_WRITE) == 0;
 }
 
+std::jthread populate_pages_in_background(const ReplayBuffer& replay) {
+  if (replay.size() != 0) return {};
+  return std::jthread([&replay] { replay.populate_pages(); });
+}
+
 bool ReplayBuffer::reject(std::uint64_t& counter) {
   ++counter;
   return false;

@@ -466,8 +466,7 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
   // A fresh buffer's pages are cleared on another thread while the actors start and fill the
   // warm-up (about 0.3 s of a core for 1M steps), not on this one before the first policy goes
   // out or, page by page, during ingest. Joined when run() returns.
-  std::jthread populate;
-  if (replay_->size() == 0) populate = std::jthread([replay = replay_.get()] { replay->populate_pages(); });
+  const std::jthread populate = populate_pages_in_background(*replay_);
   // Actors act from the first moment: version 1 is the randomly initialized actor (FACTS
   // section 4: warm-up data comes from it), a resumed learner republishes its current one.
   publish_policy();

@@ -330,8 +330,7 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
                trainer.td3().workers(), out.directory);
   // A fresh buffer's pages are cleared on another thread during the warm-up, whose simulation
   // leaves the second core idle (ReplayBuffer::populate_pages; about 0.3 s for 1M steps).
-  std::jthread populate;
-  if (trainer.replay().size() == 0) populate = std::jthread([&replay = trainer.replay()] { replay.populate_pages(); });
+  const std::jthread populate = populate_pages_in_background(trainer.replay());
   while (trainer.steps() < out.total_steps) {
     // Advance to the next point where something is written or logged; on a terminal the
     // progress line is also rewritten about twice a second in between.

@@ -15,6 +15,7 @@
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
 #include "../support/file_bytes.hpp"
+#include "../support/scratch_directory.hpp"
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/policy.hpp"
 
@@ -602,24 +603,14 @@ void set_up_periodic_checkpoints(ServiceUnderTest& t, const std::string& dir, do
   t.queue("checkpoint-run", t.hash, 0, 2000, 50);
 }
 
-// Runs t (set up as above, in /tmp/l2f-service-<name>-<pid>, emptied first) to its step target
-// and returns that directory; the run's result is in `finished`.
-std::string run_with_checkpoints(ServiceUnderTest& t, const std::string& name, bool& finished, double heartbeat_s = 0) {
-  const std::string dir = "/tmp/l2f-service-" + name + "-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  set_up_periodic_checkpoints(t, dir, heartbeat_s);
-  finished = t.run();
-  return dir;
-}
-
 // Writing a checkpoint of a full replay buffer takes seconds, longer than the monitor waits
 // before calling the learner lost: the service keeps heartbeating from another thread meanwhile.
 TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   ServiceUnderTest t("checkpoint-run", 2000);
+  const std::string dir = test::scratch_directory("l2f-service-heartbeat");
   // The same service with periodic checkpoints and a heartbeat period far below a write's time.
-  bool finished = false;
-  const std::string dir = run_with_checkpoints(t, "heartbeat", finished, 0.001);
-  ASSERT_TRUE(finished);
+  set_up_periodic_checkpoints(t, dir, 0.001);
+  ASSERT_TRUE(t.run());
   t.service->write_final_files();
   // The periodic checkpoints come before the run's last step: the final checkpoint.pb is that one.
   const auto periodic = list_periodic_checkpoints(dir + "/checkpoints");
@@ -634,7 +625,6 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
   EXPECT_EQ(t.reporter.from_other_threads["training"] + t.reporter.from_other_threads["warmup"], 0)
       << "other heartbeats come from the service thread";
   EXPECT_TRUE(std::filesystem::exists(dir + "/checkpoint.pb"));
-  std::filesystem::remove_all(dir);
 }
 
 // The final-policy marker lands after policy.pb and before checkpoint.pb (deploy/train.sh runs
@@ -643,9 +633,9 @@ TEST(LearnerService, HeartbeatsWhileWritingCheckpoints) {
 // step are there already. A learner starting in the run directory removes the marker.
 TEST(LearnerService, MarksTheFinalPolicyBeforeWritingItsCheckpoint) {
   ServiceUnderTest t("checkpoint-run", 2000);
-  bool finished = false;
-  const std::string dir = run_with_checkpoints(t, "final-marker", finished);
-  ASSERT_TRUE(finished);
+  const std::string dir = test::scratch_directory("l2f-service-final-marker");
+  set_up_periodic_checkpoints(t, dir);
+  ASSERT_TRUE(t.run());
   std::filesystem::create_directories(dir + "/checkpoint.pb/occupied");
   EXPECT_ANY_THROW(t.service->write_final_files()) << "checkpoint.pb is a directory";
   const std::string marker = dir + "/" + LearnerService::kFinalPolicyMarker;
@@ -658,21 +648,19 @@ TEST(LearnerService, MarksTheFinalPolicyBeforeWritingItsCheckpoint) {
   LearnerService::remove_final_policy_marker(dir);
   EXPECT_FALSE(std::filesystem::exists(marker)) << "the marker after remove_final_policy_marker";
   EXPECT_NO_THROW(LearnerService::remove_final_policy_marker(dir)) << "removing an absent marker";
-  std::filesystem::remove_all(dir);
 }
 
 // The marker is only a head start for the final evaluation: when it cannot be written (a
 // non-empty directory stands there), checkpoint.pb is written all the same.
 TEST(LearnerService, AnUnwritableFinalPolicyMarkerDoesNotStopTheCheckpoint) {
   ServiceUnderTest t("checkpoint-run", 2000);
-  bool finished = false;
-  const std::string dir = run_with_checkpoints(t, "marker-blocked", finished);
-  ASSERT_TRUE(finished);
+  const std::string dir = test::scratch_directory("l2f-service-marker-blocked");
+  set_up_periodic_checkpoints(t, dir);
+  ASSERT_TRUE(t.run());
   std::filesystem::create_directories(dir + "/" + LearnerService::kFinalPolicyMarker + "/occupied");
   EXPECT_NO_THROW(t.service->write_final_files());
   EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).service().inserted_steps(), 2000u)
       << "the final checkpoint";
-  std::filesystem::remove_all(dir);
 }
 
 // Periodic checkpoints are written by a thread of their own; one that fails (here: a file
@@ -680,9 +668,7 @@ TEST(LearnerService, AnUnwritableFinalPolicyMarkerDoesNotStopTheCheckpoint) {
 // go on.
 TEST(LearnerService, AFailedPeriodicCheckpointIsCountedAndTrainingGoesOn) {
   ServiceUnderTest t("checkpoint-run", 2000);
-  const std::string dir = "/tmp/l2f-service-failed-checkpoint-" + std::to_string(::getpid());
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::string dir = test::scratch_directory("l2f-service-failed-checkpoint");
   test::write_bytes(dir + "/checkpoints", "not a directory");
   set_up_periodic_checkpoints(t, dir);
   ASSERT_TRUE(t.run()) << "a failed periodic checkpoint stopped training";
@@ -693,7 +679,6 @@ TEST(LearnerService, AFailedPeriodicCheckpointIsCountedAndTrainingGoesOn) {
   t.service->write_final_files();
   EXPECT_EQ(read_checkpoint(dir + "/checkpoint.pb", nullptr).service().inserted_steps(), 2000u)
       << "the final checkpoint";
-  std::filesystem::remove_all(dir);
 }
 
 // Policy-version reservations, each test in a run directory of its own.

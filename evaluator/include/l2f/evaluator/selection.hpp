@@ -17,6 +17,7 @@
 //   best_policy.lock  the lock file of the keepers (see BestPolicyKeeper).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -32,6 +33,10 @@ namespace l2f::evaluator {
 // Seed of the validation starts; Rng::derived(1, i) never meets Rng::derived(0, j) (the test
 // starts), so the chosen policy's test evaluation is on starts it was not chosen on.
 inline constexpr std::uint64_t kValidationSeed = 1;
+
+// The four figures of a hover result that summaries carry (FACTS.md section 9's evaluation).
+inline constexpr std::array<const char*, 4> kHoverFigures = {"survival_rate", "mean_episode_steps", "position_rmse_m",
+                                                              "final_position_error_m"};
 
 // True when hover result `candidate` is strictly better than `incumbent`:
 //   - a survival_rate more than one episode (1 / the incumbent's "episodes") higher wins, more

@@ -35,6 +35,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <thread>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -271,5 +272,10 @@ class ReplaySnapshot {
   explicit ReplaySnapshot(std::unique_ptr<const ReplayBuffer> copy) : copy_(std::move(copy)) {}
   std::unique_ptr<const ReplayBuffer> copy_;
 };
+
+// ReplayBuffer::populate_pages on a thread of its own, for a buffer that holds no steps yet (a
+// resumed one's pages are written already: nothing is started). The thread joins when the
+// returned object goes.
+std::jthread populate_pages_in_background(const ReplayBuffer& replay);
 
 }  // namespace l2f::learner
