@@ -101,14 +101,17 @@ rm -f "$marker"
 # Started here (not through start-learner.sh) so that this shell can wait for its exit status.
 l2f_start learner "$run_dir" l2f_as_role learner "$L2F_BIN/l2f-learner" --config "$config" --run-dir "$run_dir" --seed "$seed" \
   --domain-id "$domain" "${learner_args[@]}"
+# The live evaluator before the actors: it joins DDS and takes the run configuration while the
+# learner still waits for actors, so it follows the run from the first policy on (started after
+# them, at nice 10, a loaded machine could keep it from joining a short run at all).
+if (( evaluator )); then
+  "$L2F_ROOT/deploy/start-evaluator.sh" --run-dir "$run_dir" --every-steps "$every" --domain-id "$domain"
+fi
 # Actors at nice 10: on one machine the learner is the bottleneck (bench/scaling.sh: actors are
 # blocked at its ratio limiter nearly all the time), so their spare CPU goes to its update threads
 # (bench/service_bar.sh, back to back: 1.14x l2f-train's wall time with the actor at nice 0, 1.04x niced).
 "$L2F_ROOT/deploy/start-actors.sh" --run-dir "$run_dir" --count "$actors" --envs "$envs" --seed "$seed" --domain-id "$domain" \
   --nice 10
-if (( evaluator )); then
-  "$L2F_ROOT/deploy/start-evaluator.sh" --run-dir "$run_dir" --every-steps "$every" --domain-id "$domain"
-fi
 # The monitor records both topics into the run directory and shows the progress line (or the
 # table) on this script's output; its own log lines go to logs/monitor.log.
 monitor_view=(--progress)

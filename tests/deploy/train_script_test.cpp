@@ -85,7 +85,7 @@ class TrainScript : public ::testing::Test {
 TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   const std::string config = std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto";
   const int code = run_train_script({"--config", config, "--steps", "20000", "--actors", "2", "--envs", "2",
-                                     "--every-steps", "10000", "--run-dir", run_dir_.string()},
+                                     "--every-steps", "5000", "--run-dir", run_dir_.string()},
                                     run_dir_.string() + ".log");
   ASSERT_EQ(code, 0) << "train.sh exit code; its output:\n" << read_text(run_dir_.string() + ".log");
 
