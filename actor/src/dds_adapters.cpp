@@ -101,7 +101,9 @@ DdsPolicySource::DdsPolicySource(const dds::Participant& participant, int observ
       run_config_topic_(idl::run_config_topic(participant)),
       run_config_reader_(participant, run_config_topic_, idl::run_config_qos()),
       ready_(reader_),
-      waitset_(participant) {
+      waitset_(participant),
+      policy_arrivals_(reader_),
+      run_config_arrivals_(run_config_reader_) {
   waitset_.attach(ready_, 1);
 }
 
@@ -138,8 +140,11 @@ void DdsPolicySource::install(const policy::PolicySnapshot& snapshot) {
 }
 
 void DdsPolicySource::poll() {
+  // Both flags are lowered before their takes (a sample arriving meanwhile raises its flag again).
+  const bool run_config_arrived = run_config_arrivals_.lower();
+  const bool policy_arrived = policy_arrivals_.lower();
   // A learner of the pinned run that was restarted announces itself with a new configuration.
-  if (!run_id_.empty()) {
+  if (!run_id_.empty() && run_config_arrived) {
     run_config_reader_.take_each<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
                                                                const dds_sample_info_t& info) {
       idl::RunConfiguration configuration;
@@ -153,8 +158,10 @@ void DdsPolicySource::poll() {
       }
     });
   }
-  reader_.take_each<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire,
-                                                     const dds_sample_info_t& info) {
+  if (!policy_arrived) return;
+  // Until the reader is empty: nothing is left behind a lowered flag (a take hands out at most
+  // kMaxBatch samples).
+  const auto on_policy = [&](const l2f_msg_dds__PolicySnapshot_& wire, const dds_sample_info_t& info) {
     policy::PolicySnapshot snapshot;
     if (const auto rejection = idl::from_wire(wire, snapshot)) return reject(rejection->reason, rejection->detail);
     if (static_cast<int>(snapshot.observation_size()) != observation_size_)
@@ -168,7 +175,9 @@ void DdsPolicySource::poll() {
     if (const auto rejection = filter_.admit(snapshot, participant_of(info.publication_handle)))
       return reject(rejection->reason, rejection->detail);
     install(snapshot);
-  });
+  };
+  while (reader_.take_each<l2f_msg_dds__PolicySnapshot_>(on_policy) == dds::Reader::kMaxBatch) {
+  }
 }
 
 std::uint64_t DdsPolicySource::rejected() const {

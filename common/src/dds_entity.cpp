@@ -145,6 +145,21 @@ void Reader::return_loan(void** samples, std::int32_t count) const noexcept {
 ReadCondition::ReadCondition(const Reader& reader, std::uint32_t mask)
     : Entity(check(dds_create_readcondition(reader.get(), mask), "dds_create_readcondition")) {}
 
+ArrivalFlag::ArrivalFlag(const Reader& reader) : reader_(reader.get()) {
+  dds_listener_t* listener = dds_create_listener(this);
+  if (listener == nullptr) throw DdsError("dds_create_listener", DDS_RETCODE_OUT_OF_RESOURCES);
+  dds_lset_data_available(listener, &ArrivalFlag::on_data_available);
+  const dds_return_t set = dds_set_listener(reader_, listener);
+  dds_delete_listener(listener);
+  check(set, "dds_set_listener");
+}
+
+ArrivalFlag::~ArrivalFlag() { dds_set_listener(reader_, nullptr); }
+
+void ArrivalFlag::on_data_available(dds_entity_t, void* self) {
+  static_cast<ArrivalFlag*>(self)->raised_.store(true, std::memory_order_release);
+}
+
 GuardCondition::GuardCondition(const Participant& participant)
     : Entity(check(dds_create_guardcondition(participant.get()), "dds_create_guardcondition")) {}
 

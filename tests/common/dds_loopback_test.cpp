@@ -255,5 +255,40 @@ TEST(DdsEntities, ErrorsNameTheCallAndGuardConditionsWakeWaitsets) {
   EXPECT_TRUE(moved);
 }
 
+// The flag an actor checks every step instead of taking from an empty reader: raised when it is
+// made (samples may predate the listener), raised again by each arriving sample, lowered once
+// per raise; and a sample arriving after lower() is not missed.
+TEST(DdsEntities, ArrivalFlagRisesWithEachArrivingSample) {
+  constexpr dds_domainid_t kDomain = 104;
+  Participant participant(kDomain);
+  const Topic topic = idl::policy_topic(participant);
+  const Writer writer(participant, topic, idl::policy_qos());
+  const Reader reader(participant, topic, idl::policy_qos());
+  const ReadCondition data(reader);
+  WaitSet waitset(participant);
+  waitset.attach(data, 1);
+  ArrivalFlag arrivals(reader);
+  EXPECT_TRUE(arrivals.lower()) << "a new flag is raised";
+  EXPECT_FALSE(arrivals.lower()) << "lowered, with nothing arrived";
+  ASSERT_TRUE(writer.wait_for_readers(1, 10s)) << "the reader did not match";
+  OwnedSample<l2f_msg_dds__PolicySnapshot_> sample(l2f_msg_dds__PolicySnapshot__desc);
+  std::uint64_t taken_version = 0;
+  for (std::uint64_t version = 1; version <= 3; ++version) {
+    idl::to_wire(actor_snapshot(version), *sample);
+    writer.write(sample.get());
+    ASSERT_EQ(waitset.wait(10s), 1u) << "version " << version << " never arrived";
+    // The listener runs on Cyclone's delivery thread, before or after the read condition wakes us.
+    const auto deadline = std::chrono::steady_clock::now() + 10s;
+    bool raised = false;
+    while (!(raised = arrivals.lower()) && std::chrono::steady_clock::now() < deadline) std::this_thread::yield();
+    EXPECT_TRUE(raised) << "version " << version << " arrived without raising the flag";
+    EXPECT_FALSE(arrivals.lower()) << "one arrival raised the flag twice (version " << version << ")";
+    reader.take_each<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire, const dds_sample_info_t&) {
+      taken_version = wire.policy_version;
+    });
+    EXPECT_EQ(taken_version, version) << "taken after the flag";
+  }
+}
+
 }  // namespace
 }  // namespace l2f::dds

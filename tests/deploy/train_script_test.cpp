@@ -246,7 +246,8 @@ TEST_F(TrainScript, InterruptLeavesAResumableCheckpoint) {
 // The final evaluation runs while the learner writes its checkpoint.pb: once the learner's
 // final-policy marker is there, train.sh evaluates without waiting for its exit. The learner here
 // is a stand-in that writes a trained policy.pb and the marker, then "writes its checkpoint" until
-// eval.json exists, and fails (exit 7) when it has not appeared within 10 s.
+// eval.json exists, and fails (exit 7) when it has not appeared within 60 s: a loaded CI machine
+// runs the scripts slowly, and a train.sh that waits for the learner's exit fails after the minute.
 TEST_F(TrainScript, FinalEvaluationRunsWhileTheLearnerWritesItsCheckpoint) {
   const fs::path bin = fs::path(l2f::test::scratch_directory("l2f-train-script-bin"));
   for (const auto& entry : fs::directory_iterator(L2F_BIN_DIR))
@@ -257,11 +258,11 @@ TEST_F(TrainScript, FinalEvaluationRunsWhileTheLearnerWritesItsCheckpoint) {
             << "while [[ $# -gt 0 ]]; do [[ $1 == --run-dir ]] && d=$2; shift; done\n"
             << "cp '" << L2F_TEST_DATA_DIR << "/follower/precise-seed0.pb' \"$d/policy.pb\"\n"
             << "echo 'policy_version 1 training_step 1000' > \"$d/final-policy.ready\"\n"
-            << "for i in $(seq 200); do\n"
+            << "for i in $(seq 1200); do\n"
             << "  [[ -f \"$d/eval.json\" ]] && { echo 'eval.json before the learner exited'; exit 0; }\n"
             << "  sleep 0.05\n"
             << "done\n"
-            << "echo 'no eval.json within 10 s' >&2; exit 7\n";
+            << "echo 'no eval.json within 60 s' >&2; exit 7\n";
   }
   fs::permissions(bin / "l2f-learner", fs::perms::owner_all);
   ::setenv("L2F_BIN", bin.c_str(), 1);

@@ -121,6 +121,9 @@ class DdsPolicySource final : public VariableSource {
   dds::Reader run_config_reader_;
   dds::ReadCondition ready_;
   dds::WaitSet waitset_;
+  // poll() runs every actor step; it takes only what may have arrived.
+  dds::ArrivalFlag policy_arrivals_;
+  dds::ArrivalFlag run_config_arrivals_;
   std::map<dds_instance_handle_t, std::string> participants_;
   std::shared_ptr<const VersionedPolicy> current_;
   std::shared_ptr<const policy::PolicySnapshot> current_snapshot_;

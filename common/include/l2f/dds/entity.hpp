@@ -6,6 +6,7 @@
 #include <dds/dds.h>
 
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
@@ -107,6 +108,30 @@ class Reader : public Entity {
  private:
   // Returns a loan taken by dds_take (used by take_each's guard).
   void return_loan(void** samples, std::int32_t count) const noexcept;
+};
+
+// Raised by Cyclone's delivery thread whenever a sample reaches `reader` (a DATA_AVAILABLE
+// listener), so that a loop polling the reader can skip dds_take while nothing came: a take of
+// an empty reader costs several locks (about a fifth of an actor's CPU time when it polled its
+// policy and run-configuration readers every step, bench/service_bar.sh). Raised at first:
+// samples may have arrived before the listener was installed. Read conditions and waitsets on
+// the reader work as before (they follow sample states, not the status the listener consumes).
+// Destroy it before its reader (declare it after): removing the listener waits for a call in
+// progress.
+class ArrivalFlag {
+ public:
+  explicit ArrivalFlag(const Reader& reader);
+  ~ArrivalFlag();
+  ArrivalFlag(const ArrivalFlag&) = delete;
+  ArrivalFlag& operator=(const ArrivalFlag&) = delete;
+  // Whether a sample may have arrived since the last call; lowers the flag. Lower it before
+  // taking, so that a sample arriving during the take raises it again.
+  bool lower() noexcept { return raised_.exchange(false, std::memory_order_acq_rel); }
+
+ private:
+  static void on_data_available(dds_entity_t reader, void* self);
+  dds_entity_t reader_;
+  std::atomic<bool> raised_{true};
 };
 
 // Triggers while the reader holds samples in the given states (default: any unread data).
