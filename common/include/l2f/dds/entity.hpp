@@ -113,9 +113,10 @@ class Reader : public Entity {
 // Raised by Cyclone's delivery thread whenever a sample reaches `reader` (a DATA_AVAILABLE
 // listener), so that a loop polling the reader can skip dds_take while nothing came: a take of
 // an empty reader costs several locks (about a fifth of an actor's CPU time when it polled its
-// policy and run-configuration readers every step, bench/service_bar.sh). Raised at first:
-// samples may have arrived before the listener was installed. Read conditions and waitsets on
-// the reader work as before (they follow sample states, not the status the listener consumes).
+// policy and run-configuration readers every step: perf of a paper run, README's performance
+// section). Raised at first: samples may have arrived before the listener was installed. It
+// replaces the reader's listener (l2f's readers have none). Read conditions and waitsets on the
+// reader work as before (they follow sample states, not the status the listener consumes).
 // Destroy it before its reader (declare it after): removing the listener waits for a call in
 // progress.
 class ArrivalFlag {
