@@ -140,12 +140,13 @@ void DdsPolicySource::install(const policy::PolicySnapshot& snapshot) {
 }
 
 void DdsPolicySource::poll() {
-  // Both flags are lowered before their takes (a sample arriving meanwhile raises its flag again).
+  // Both flags are lowered before their takes, which empty the readers (a sample arriving
+  // meanwhile raises its flag again).
   const bool run_config_arrived = run_config_arrivals_.lower();
   const bool policy_arrived = policy_arrivals_.lower();
   // A learner of the pinned run that was restarted announces itself with a new configuration.
   if (!run_id_.empty() && run_config_arrived) {
-    run_config_reader_.take_each<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
+    run_config_reader_.take_all<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
                                                                const dds_sample_info_t& info) {
       idl::RunConfiguration configuration;
       if (idl::from_wire(wire, configuration) || configuration.run_id != run_id_ ||
@@ -159,9 +160,8 @@ void DdsPolicySource::poll() {
     });
   }
   if (!policy_arrived) return;
-  // Until the reader is empty: nothing is left behind a lowered flag (a take hands out at most
-  // kMaxBatch samples).
-  const auto on_policy = [&](const l2f_msg_dds__PolicySnapshot_& wire, const dds_sample_info_t& info) {
+  reader_.take_all<l2f_msg_dds__PolicySnapshot_>([&](const l2f_msg_dds__PolicySnapshot_& wire,
+                                                    const dds_sample_info_t& info) {
     policy::PolicySnapshot snapshot;
     if (const auto rejection = idl::from_wire(wire, snapshot)) return reject(rejection->reason, rejection->detail);
     if (static_cast<int>(snapshot.observation_size()) != observation_size_)
@@ -175,9 +175,7 @@ void DdsPolicySource::poll() {
     if (const auto rejection = filter_.admit(snapshot, participant_of(info.publication_handle)))
       return reject(rejection->reason, rejection->detail);
     install(snapshot);
-  };
-  while (reader_.take_each<l2f_msg_dds__PolicySnapshot_>(on_policy) == dds::Reader::kMaxBatch) {
-  }
+  });
 }
 
 std::uint64_t DdsPolicySource::rejected() const {

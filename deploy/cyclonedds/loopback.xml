@@ -47,7 +47,8 @@
            writer's next heartbeat arrives: at the default base interval of 100 ms the actor
            of deploy/train.sh had the learner's run configuration 0.04-0.29 s after it started
            waiting, at 20 ms 8 ms after (paper config, two runs each); a 1M-step run's CPU time
-           and the learner's update time did not change (two runs each). -->
+           and the learner's update time did not change (two runs each). Discovery needs CPU
+           too: 0.29 s in a later paper run, beside the learner clearing its replay pages. -->
       <HeartbeatInterval>20ms</HeartbeatInterval>
     </Internal>
   </Domain>

@@ -13,6 +13,7 @@
 #include <span>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "l2f/dds/error.hpp"
 #include "l2f/dds/qos.hpp"
@@ -87,6 +88,10 @@ class Reader : public Entity {
   static constexpr std::size_t kMaxBatch = 64;
   template <typename T, typename OnSample>
   std::size_t take_each(OnSample&& on_sample) const;
+  // As take_each, repeated until a take finds fewer than kMaxBatch samples: the reader is then
+  // empty (what an ArrivalFlag's lowering must be followed by). Returns the valid samples passed on.
+  template <typename T, typename OnSample>
+  std::size_t take_all(OnSample&& on_sample) const;
 
   // Writers currently matched.
   std::uint32_t matched_writers() const;
@@ -106,7 +111,11 @@ class Reader : public Entity {
   std::string writer_participant(dds_instance_handle_t publication) const;
 
  private:
-  // Returns a loan taken by dds_take (used by take_each's guard).
+  // One dds_take of up to kMaxBatch samples on loan, on_sample called for each valid one:
+  // {valid samples passed on, samples taken}.
+  template <typename T, typename OnSample>
+  std::pair<std::size_t, std::size_t> take_batch(OnSample& on_sample) const;
+  // Returns a loan taken by dds_take (used by take_batch's guard).
   void return_loan(void** samples, std::int32_t count) const noexcept;
 };
 
@@ -169,6 +178,21 @@ dds_duration_t to_dds_duration(std::chrono::nanoseconds duration) noexcept;
 
 template <typename T, typename OnSample>
 std::size_t Reader::take_each(OnSample&& on_sample) const {
+  return take_batch<T>(on_sample).first;
+}
+
+template <typename T, typename OnSample>
+std::size_t Reader::take_all(OnSample&& on_sample) const {
+  std::size_t valid = 0;
+  for (;;) {
+    const auto [passed, taken] = take_batch<T>(on_sample);
+    valid += passed;
+    if (taken < kMaxBatch) return valid;
+  }
+}
+
+template <typename T, typename OnSample>
+std::pair<std::size_t, std::size_t> Reader::take_batch(OnSample& on_sample) const {
   std::array<void*, kMaxBatch> samples{};
   std::array<dds_sample_info_t, kMaxBatch> infos;
   const auto taken = check(dds_take(get(), samples.data(), infos.data(), kMaxBatch, kMaxBatch), "dds_take");
@@ -184,7 +208,7 @@ std::size_t Reader::take_each(OnSample&& on_sample) const {
     on_sample(*static_cast<const T*>(samples[static_cast<std::size_t>(i)]), infos[static_cast<std::size_t>(i)]);
     ++valid;
   }
-  return valid;
+  return {valid, static_cast<std::size_t>(taken)};
 }
 
 }  // namespace l2f::dds
