@@ -481,12 +481,15 @@ void ReplayBuffer::clear() {
 // Records (checkpoint.proto, ReplayRecord): the header, the per-slot arrays of slots 0 .. size - 1,
 // the sampleable set in its order, the final states, the streams, the end.
 void ReplayBuffer::save(const std::function<void(std::string& record)>& write_record) const {
+  // One message per kind of record, cleared between records: a cleared repeated field keeps its
+  // storage, so a 235 MB buffer is serialized through a few MB allocated once. Clearing the whole
+  // record (its oneof) freed that storage each time, and a 1M-step save faulted in about 55,000
+  // fresh pages (perf record -e page-faults on the learner; README, performance section).
   checkpoint::ReplayRecord record;
   std::string bytes;
   const auto emit = [&] {
     if (!record.SerializeToString(&bytes)) throw std::runtime_error("cannot serialize a replay record");
     write_record(bytes);
-    record.Clear();
   };
   auto* h = record.mutable_header();
   h->set_format_version(kFormatVersion);
@@ -505,9 +508,20 @@ void ReplayBuffer::save(const std::function<void(std::string& record)>& write_re
     entry->set_count(count);
   }
   emit();
+  if (size_ > 0) {
+    auto* c = record.mutable_slots();
+    const int most = static_cast<int>(std::min(kSlotsPerRecord, size_));
+    c->mutable_states()->Reserve(most * static_cast<int>(kStateSize));
+    c->mutable_actions()->Reserve(most * kAction);
+    for (auto* field : {c->mutable_rewards(), c->mutable_initial_history_actions()}) field->Reserve(most);
+    for (auto* field : {c->mutable_flags(), c->mutable_back(), c->mutable_run(), c->mutable_history_steps(),
+                        c->mutable_next(), c->mutable_sampleable_positions()})
+      field->Reserve(most);
+  }
   for (std::size_t first = 0; first < size_; first += kSlotsPerRecord) {
     const std::size_t n = std::min(kSlotsPerRecord, size_ - first);
     auto* c = record.mutable_slots();
+    c->Clear();
     c->set_first_slot(first);
     c->mutable_states()->Add(states_.begin() + static_cast<std::ptrdiff_t>(first * kStateSize),
                              states_.begin() + static_cast<std::ptrdiff_t>((first + n) * kStateSize));
@@ -528,6 +542,7 @@ void ReplayBuffer::save(const std::function<void(std::string& record)>& write_re
   for (std::size_t first = 0; first < sampleable_.size(); first += kIndicesPerRecord) {
     const std::size_t n = std::min(kIndicesPerRecord, sampleable_.size() - first);
     auto* c = record.mutable_sampleable();
+    c->Clear();
     c->set_first_position(first);
     c->mutable_slots()->Add(sampleable_.begin() + static_cast<std::ptrdiff_t>(first),
                             sampleable_.begin() + static_cast<std::ptrdiff_t>(first + n));
@@ -536,6 +551,7 @@ void ReplayBuffer::save(const std::function<void(std::string& record)>& write_re
   for (std::size_t first = 0; first < final_states_.size(); first += kFinalStatesPerRecord) {
     const std::size_t n = std::min(kFinalStatesPerRecord, final_states_.size() - first);
     auto* c = record.mutable_final_states();
+    c->Clear();
     for (std::size_t k = first; k < first + n; ++k)
       c->mutable_values()->Add(final_states_[k].begin(), final_states_[k].end());
     emit();
@@ -543,6 +559,7 @@ void ReplayBuffer::save(const std::function<void(std::string& record)>& write_re
   auto stream = streams_.begin();
   for (std::size_t first = 0; first < streams_.size(); first += kStreamsPerRecord) {
     auto* c = record.mutable_streams();
+    c->Clear();
     for (std::size_t k = 0; k < kStreamsPerRecord && stream != streams_.end(); ++k, ++stream) {
       auto* out = c->add_streams();
       out->set_key(stream->first);
