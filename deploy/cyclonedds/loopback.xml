@@ -18,6 +18,11 @@
       <!-- Larger datagrams than the 14720 B default: a 55 kB policy snapshot or a batch of
            transitions goes in a few sends instead of dozens (loopback's MTU is 64 KiB). -->
       <MaxMessageSize>65500B</MaxMessageSize>
+      <!-- Fragments as large as a datagram (default 1344 B): a 16 kB batch of 64 transitions is
+           one fragment instead of 13, so fewer submessages to build, acknowledge and reassemble
+           (a paper run of deploy/train.sh: system time 0.45 -> 0.30 s in the actor and
+           2.69 -> 2.46 s in the learner, back to back; docs/reference/DDS-NOTES.md). -->
+      <FragmentSize>62000B</FragmentSize>
     </General>
     <Discovery>
       <!-- With multicast off, processes find each other only through unicast ports derived from

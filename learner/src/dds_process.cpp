@@ -27,9 +27,13 @@ int run_learner_process(const LearnerProcessOptions& options) {
   // (transition samples taken on DDS threads, checkpoint records) stay in per-thread heaps,
   // freed on another thread than the one that allocated them. One heap and a fixed threshold:
   // 65-87 MB, falling back after each checkpoint, over 220 s (figures in the DDS-Security issue
-  // notes).
+  // notes). Up to 8 MB free at the heap's top stays mapped (the default trims above 128 kB):
+  // each 16 kB transition sample Cyclone allocates in dds_take otherwise landed on pages just
+  // given back, about 13,000 page faults in a paper run, and ingest took 0.53 s instead of 0.40
+  // (perf record -e page-faults; README, performance section).
   mallopt(M_ARENA_MAX, 1);
   mallopt(M_MMAP_THRESHOLD, 128 * 1024);
+  mallopt(M_TRIM_THRESHOLD, 8 * 1024 * 1024);
   ShutdownSignal shutdown;
   std::atomic<bool> stop{false};
   shutdown.on_request([&stop] { stop = true; });
