@@ -20,8 +20,8 @@
       <MaxMessageSize>65500B</MaxMessageSize>
       <!-- Fragments as large as a datagram (default 1344 B): a 16 kB batch of 64 transitions is
            one fragment instead of 13, so fewer submessages to build, acknowledge and reassemble
-           (a paper run of deploy/train.sh: system time 0.45 -> 0.30 s in the actor and
-           2.69 -> 2.46 s in the learner, back to back; docs/reference/DDS-NOTES.md). -->
+           (one paper run of deploy/train.sh each, back to back: system time 0.45 -> 0.30 s
+           in the actor and 2.69 -> 2.46 s in the learner; docs/reference/DDS-NOTES.md). -->
       <FragmentSize>62000B</FragmentSize>
     </General>
     <Discovery>
