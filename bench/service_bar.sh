@@ -9,13 +9,15 @@
 # --same-selection: l2f-train also validates a version every 20,000 steps and keeps the best
 # (--keep-best-every 20000, the cadence of train.sh's live evaluator), so that both runs do the
 # same work and deliver the same way; without it l2f-train validates nothing.
+# Each run's checkpoints (about 1 GB per pair of 1M-step runs) are deleted once the pair's line
+# is printed; --keep-checkpoints keeps them. Logs, policies and evaluations stay in DIR.
 #   bench/service_bar.sh [--pairs P] [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
-#                        [--same-selection] [--out DIR]
+#                        [--same-selection] [--keep-checkpoints] [--out DIR]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../deploy/common.sh"
 root="$L2F_ROOT"
 pairs=1 actors=1 envs=1 steps=1000000 seed=0 config="$root/deploy/configs/paper.textproto"
-keep_best=()
+keep_best=() keep_checkpoints=0
 out="${TMPDIR:-/tmp}/l2f-service-bar-$$"
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -27,6 +29,7 @@ while [[ $# -gt 0 ]]; do
     --seed) seed="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --same-selection) keep_best=(--keep-best-every 20000); shift ;;
+    --keep-checkpoints) keep_checkpoints=1; shift ;;
     -h|--help) l2f_help; exit 0 ;;
     --version) l2f_version; exit 0 ;;
     *) l2f_usage_error "unknown argument '$1'" ;;
@@ -65,4 +68,8 @@ print(json.dumps({
     "train_sh_delivered_policy_version": service["policy"]["policy_version"],
 }))
 PY
+  if (( ! keep_checkpoints )); then
+    rm -rf "$out/train-$i/checkpoint.pb" "$out/train-$i/checkpoints" \
+      "$out/service-$i/checkpoint.pb" "$out/service-$i/checkpoints"
+  fi
 done
