@@ -140,12 +140,12 @@ void DdsPolicySource::install(const policy::PolicySnapshot& snapshot) {
 }
 
 void DdsPolicySource::poll() {
-  // Both flags are lowered before their takes, which empty the readers (a sample arriving
-  // meanwhile raises its flag again).
-  const bool run_config_arrived = run_config_arrivals_.lower();
+  // Each flag is lowered right before its take, which empties the reader (a sample arriving
+  // meanwhile raises it again). The run-configuration flag stays raised until a run is pinned:
+  // lowered without a take, it would leave a configuration that came first unread.
   const bool policy_arrived = policy_arrivals_.lower();
   // A learner of the pinned run that was restarted announces itself with a new configuration.
-  if (!run_id_.empty() && run_config_arrived) {
+  if (!run_id_.empty() && run_config_arrivals_.lower()) {
     run_config_reader_.take_all<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
                                                                const dds_sample_info_t& info) {
       idl::RunConfiguration configuration;
