@@ -85,9 +85,12 @@ bool DdsTransitionAdder::finish(std::chrono::milliseconds timeout) {
 }
 
 std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::PolicySnapshot& snapshot) {
-  auto runner = std::make_shared<policy::PolicyRunner>(snapshot);
+  return make_versioned_policy(std::make_shared<policy::PolicyRunner>(snapshot));
+}
+
+std::shared_ptr<const VersionedPolicy> make_versioned_policy(std::shared_ptr<policy::PolicyRunner> runner) {
   auto versioned = std::make_shared<VersionedPolicy>();
-  versioned->version = snapshot.policy_version();
+  versioned->version = runner->policy_version();
   versioned->act = [runner](const Eigen::MatrixXf& observations, Eigen::MatrixXf& actions) {
     (*runner)(observations, actions);
   };
@@ -128,10 +131,10 @@ std::string DdsPolicySource::participant_of(dds_instance_handle_t publication) {
   return participant;
 }
 
-void DdsPolicySource::install(const policy::PolicySnapshot& snapshot) {
+void DdsPolicySource::install(policy::PolicySnapshot snapshot, std::shared_ptr<policy::PolicyRunner> runner) {
   try {
-    current_ = make_versioned_policy(snapshot);
-    current_snapshot_ = std::make_shared<const policy::PolicySnapshot>(snapshot);
+    current_ = runner ? make_versioned_policy(std::move(runner)) : make_versioned_policy(snapshot);
+    current_snapshot_ = std::make_shared<const policy::PolicySnapshot>(std::move(snapshot));
     ++accepted_;
     accepted_at_ = std::chrono::steady_clock::now();
   } catch (const policy::SnapshotError& e) {
@@ -167,14 +170,16 @@ void DdsPolicySource::poll() {
     if (static_cast<int>(snapshot.observation_size()) != observation_size_)
       return reject("observation_size", std::to_string(snapshot.observation_size()) + " values, expected " +
                                             std::to_string(observation_size_));
+    // Verified once: the runner that checked the snapshot is the one that flies it.
+    std::shared_ptr<policy::PolicyRunner> runner;
     try {
-      policy::verify_snapshot(snapshot);
+      runner = std::make_shared<policy::PolicyRunner>(snapshot);
     } catch (const policy::SnapshotError& e) {
       return reject("verification", e.what());
     }
     if (const auto rejection = filter_.admit(snapshot, participant_of(info.publication_handle)))
       return reject(rejection->reason, rejection->detail);
-    install(snapshot);
+    install(std::move(snapshot), std::move(runner));
   });
 }
 

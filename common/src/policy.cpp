@@ -74,9 +74,30 @@ std::string canonical_bytes(const PolicySnapshot& s) {
   return out;
 }
 
-std::uint32_t compute_checksum(const PolicySnapshot& snapshot) {
-  const std::string bytes = canonical_bytes(snapshot);
-  return crc32(bytes.data(), bytes.size());
+std::uint32_t compute_checksum(const PolicySnapshot& s) {
+  if constexpr (std::endian::native != std::endian::little) {
+    const std::string bytes = canonical_bytes(s);
+    return crc32(bytes.data(), bytes.size());
+  } else {
+    // The CRC of canonical_bytes() without building them: on a little-endian machine a
+    // repeated float field's storage already is float32 LE. Every actor and evaluator checks
+    // each of the ~1,000 snapshots of a paper run, and copying 55 kB byte by byte first was
+    // most of that check's cost.
+    std::string header;
+    header.reserve(4 + 12 * static_cast<std::size_t>(s.layers_size()));
+    put_u32(header, static_cast<std::uint32_t>(s.layers_size()));
+    for (const auto& layer : s.layers()) {
+      put_u32(header, layer.input_size());
+      put_u32(header, layer.output_size());
+      put_u32(header, static_cast<std::uint32_t>(layer.activation()));
+    }
+    std::uint32_t crc = crc32(header.data(), header.size());
+    for (const auto& layer : s.layers()) {
+      crc = crc32(layer.weights().data(), sizeof(float) * static_cast<std::size_t>(layer.weights_size()), crc);
+      crc = crc32(layer.biases().data(), sizeof(float) * static_cast<std::size_t>(layer.biases_size()), crc);
+    }
+    return crc;
+  }
 }
 
 std::vector<float> test_observation(int observation_size) {
@@ -185,7 +206,9 @@ nn::Mlp<float> network_from_snapshot(const PolicySnapshot& s) {
   return net;
 }
 
-void verify_snapshot(const PolicySnapshot& s) {
+void verify_snapshot(const PolicySnapshot& snapshot) { static_cast<void>(verified_network(snapshot)); }
+
+nn::Mlp<float> verified_network(const PolicySnapshot& s) {
   if (!s.has_format_version() || s.format_version() != kFormatVersion)
     throw SnapshotError("policy snapshot format version " +
                         (s.has_format_version() ? std::to_string(s.format_version()) : std::string("missing")) +
@@ -196,7 +219,7 @@ void verify_snapshot(const PolicySnapshot& s) {
         std::pair{s.has_hover_throttle(), "hover_throttle"}, std::pair{s.has_observation_size(), "observation_size"},
         std::pair{s.has_observation_layout(), "observation_layout"}})
     if (!present) throw SnapshotError(std::string("policy snapshot lacks ") + name + " (truncated?)");
-  const nn::Mlp<float> net = network_from_snapshot(s);
+  nn::Mlp<float> net = network_from_snapshot(s);
   const std::uint32_t checksum = compute_checksum(s);
   if (checksum != s.checksum_crc32()) {
     char text[96];
@@ -229,6 +252,7 @@ void verify_snapshot(const PolicySnapshot& s) {
       throw SnapshotError("policy snapshot test action " + std::to_string(i) + ": network gives " +
                           std::to_string(action(i, 0)) + ", snapshot says " + std::to_string(expected));
   }
+  return net;
 }
 
 void save_snapshot(const PolicySnapshot& snapshot, const std::string& path) {
@@ -257,11 +281,8 @@ PolicySnapshot load_snapshot(const std::string& path) {
   return s;
 }
 
-PolicyRunner::PolicyRunner(const PolicySnapshot& snapshot) {
-  verify_snapshot(snapshot);
-  network_ = network_from_snapshot(snapshot);
-  policy_version_ = snapshot.policy_version();
-}
+PolicyRunner::PolicyRunner(const PolicySnapshot& snapshot)
+    : network_(verified_network(snapshot)), policy_version_(snapshot.policy_version()) {}
 
 void PolicyRunner::act(const float* observation, float* action) {
   const Eigen::Map<const Eigen::MatrixXf> input(observation, network_.input_size(), 1);

@@ -102,6 +102,12 @@ TEST(Snapshot, BuildVerifySaveLoadRoundTripAndInference) {
   const nn::Mlp<float> actor = paper_actor(1);
   const PolicySnapshot s = build_snapshot(actor, info());
   EXPECT_NO_THROW(verify_snapshot(s));
+  const std::string bytes = canonical_bytes(s);
+  EXPECT_EQ(compute_checksum(s), crc32(bytes.data(), bytes.size())) << "checksum without the canonical bytes";
+  const nn::Mlp<float> verified = verified_network(s);
+  ASSERT_EQ(verified.parameter_count(), actor.parameter_count());
+  EXPECT_EQ((verified.parameters() - actor.parameters()).cwiseAbs().maxCoeff(), 0.0f)
+      << "the network verified_network() checked is the snapshot's actor";
   EXPECT_EQ(s.format_version(), kFormatVersion);
   EXPECT_EQ(s.layers_size(), 3);
   EXPECT_EQ(s.observation_size(), 146u);

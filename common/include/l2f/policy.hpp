@@ -60,6 +60,8 @@ PolicySnapshot build_snapshot(const nn::Mlp<float>& actor, const SnapshotInfo& i
 // truncated message), inconsistent sizes, non-finite weights, checksum mismatch, or a test
 // action the network does not reproduce.
 void verify_snapshot(const PolicySnapshot& snapshot);
+// verify_snapshot(), returning the network it checked (built once for both).
+nn::Mlp<float> verified_network(const PolicySnapshot& snapshot);
 
 // The actor network of a snapshot (structure checked, not the checksum: call verify first).
 nn::Mlp<float> network_from_snapshot(const PolicySnapshot& snapshot);

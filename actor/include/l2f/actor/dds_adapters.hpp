@@ -108,7 +108,8 @@ class DdsPolicySource final : public VariableSource {
 
  private:
   void poll();
-  void install(const policy::PolicySnapshot& snapshot);
+  // `runner` is the snapshot's, verified; null: verified here.
+  void install(policy::PolicySnapshot snapshot, std::shared_ptr<policy::PolicyRunner> runner = nullptr);
   void reject(const std::string& reason, const std::string& detail);
   std::string participant_of(dds_instance_handle_t publication);
   int observation_size_;
@@ -152,6 +153,8 @@ class LearnerWatch {
 
 // A VersionedPolicy that runs a verified snapshot (throws policy::SnapshotError otherwise).
 std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::PolicySnapshot& snapshot);
+// The same around a runner already built (and so verified) from its snapshot.
+std::shared_ptr<const VersionedPolicy> make_versioned_policy(std::shared_ptr<policy::PolicyRunner> runner);
 
 // Waits for the learner's run configuration (latest-value topic); nullopt when `stop` turned
 // true first. Rejected samples are logged and skipped.
