@@ -19,7 +19,8 @@
            transitions goes in a few sends instead of dozens (loopback's MTU is 64 KiB). -->
       <MaxMessageSize>65500B</MaxMessageSize>
       <!-- Fragments as large as a datagram (default 1344 B): a 16 kB batch of 64 transitions is
-           one fragment instead of 13, so fewer submessages to build, acknowledge and reassemble
+           one fragment instead of 13 (the default 256-step batch of about 64 kB two instead of
+           48), so fewer submessages to build, acknowledge and reassemble
            (one paper run of deploy/train.sh each, back to back: system time 0.45 -> 0.30 s
            in the actor and 2.69 -> 2.46 s in the learner; docs/reference/DDS-NOTES.md). -->
       <FragmentSize>62000B</FragmentSize>

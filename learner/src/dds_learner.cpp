@@ -7,9 +7,9 @@
 
 namespace l2f::learner {
 
-DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant)
+DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant, std::uint32_t steps_per_batch)
     : topic_(idl::transitions_topic(participant)),
-      reader_(participant, topic_, idl::transitions_qos()),
+      reader_(participant, topic_, idl::transitions_qos(steps_per_batch)),
       ready_(reader_),
       waitset_(participant) {
   waitset_.attach(ready_, 1);

@@ -52,7 +52,7 @@ int run_learner_process(const LearnerProcessOptions& options) {
     }
     const auto domain = static_cast<dds_domainid_t>(options.domain_id.value_or(config.service().domain_id()));
     dds::Participant participant(domain);
-    DdsTransitionSource source(participant);
+    DdsTransitionSource source(participant, config.service().transitions_per_batch());
     DdsPolicyPublisher publisher(participant);
     DdsLearnerReporter reporter(participant, config.service().heartbeat_interval_s());
     reporter.process().heartbeat("starting", 0, 0, true);

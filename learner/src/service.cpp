@@ -350,6 +350,7 @@ void LearnerService::ingest(std::vector<IncomingBatch>& batches) {
   if (!held_.empty()) {
     std::deque<IncomingBatch> waiting;
     waiting.swap(held_);
+    held_steps_ = 0;
     for (auto& batch : waiting) ingest(batch);
   }
   for (auto& batch : batches) ingest(batch);
@@ -367,7 +368,8 @@ void LearnerService::ingest(IncomingBatch& batch) {
   if (auto reason = validator_.check(batch.header, batch.writer, BatchValidator::Clock::now(), wall_clock_ns(),
                                      batch.written_ns)) {
     if (*reason == BatchValidator::kHeld) {
-      if (held_.size() < kMaxHeldBatches) {
+      if (held_steps_ + batch.steps.size() <= kMaxHeldSteps) {
+        held_steps_ += batch.steps.size();
         held_.push_back(std::move(batch));
         return;
       }

@@ -9,6 +9,7 @@
 
 #include "l2f/actor/actor.hpp"
 #include "l2f/config.hpp"
+#include "l2f/idl/topics.hpp"
 #include "l2f/idl/transitions.hpp"
 #include "l2f/rng.hpp"
 
@@ -205,6 +206,17 @@ TEST(TransitionBounds, FollowTheConfiguration) {
   EXPECT_EQ(r->reason, "reward_not_constant");
   s.reward = 0;
   EXPECT_FALSE(check_steps(wider, header_of(0), std::span(&s, 1)));
+}
+
+// The back-pressure bound is a number of steps (how far an actor's data may run ahead of the
+// learner), counted in batches of the run's size, within [16, 256] batches.
+TEST(TransitionsQos, BatchesInFlightHoldTheSameStepsWhateverTheBatchSize) {
+  EXPECT_EQ(transition_batches_in_flight(64), 256) << "64-step batches";
+  EXPECT_EQ(transition_batches_in_flight(256), 64) << "256-step batches (the default)";
+  EXPECT_EQ(transition_batches_in_flight(128) * 128, kTransitionStepsInFlight);
+  EXPECT_EQ(transition_batches_in_flight(1), kTransitionBatchesInFlight) << "at most";
+  EXPECT_EQ(transition_batches_in_flight(0), kTransitionBatchesInFlight) << "0 counts as 1";
+  EXPECT_EQ(transition_batches_in_flight(4096), kMinTransitionBatchesInFlight) << "at least";
 }
 
 }  // namespace

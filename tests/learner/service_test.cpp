@@ -447,6 +447,38 @@ TEST(LearnerService, AbsurdStepsAreRefusedByReasonAndTrainingGoesOn) {
   EXPECT_LT(critic_loss, 1000) << "critic loss of a constant reward of 1 (values below 1 / (1 - gamma) = 100)";
 }
 
+// A second writer of a live actor's stream is held until the first has been silent long
+// enough; what is held is bounded in steps (LearnerService::kMaxHeldSteps), whatever the batch
+// size: of 520 batches of 256 steps, 512 (131,072 steps) wait, the 8 behind them are refused,
+// and the held ones take the stream over once the first writer has been silent.
+TEST(LearnerService, HeldBatchesOfASecondWriterAreBoundedInSteps) {
+  ServiceUnderTest t("held-run");
+  auto first = actor_batches("held-run", t.hash, 0, 100, 50);
+  for (auto& b : first) {
+    b.writer = 11;
+    t.source.queue.push_back(std::move(b));
+  }
+  constexpr std::size_t kBatches = 520, kStepsPerBatch = 256;
+  auto second = actor_batches("held-run", t.hash, 0, static_cast<int>(kBatches * kStepsPerBatch), kStepsPerBatch);
+  ASSERT_EQ(second.size(), kBatches);
+  for (auto& b : second) {
+    b.writer = 99;
+    b.header.actor_incarnation = 78;
+    t.source.queue.push_back(std::move(b));
+  }
+  ASSERT_TRUE(t.run());
+  const auto& service = *t.service;
+  const auto& rejections = service.validator().rejections();
+  ASSERT_EQ(rejections.count("stream_conflict"), 1u) << "no batch was refused";
+  EXPECT_EQ(rejections.at("stream_conflict"), kBatches - 512) << "refused batches of the second writer";
+  // And the replay refuses a few of the new writer's steps besides (its episode ids start again
+  // where the first writer's were).
+  EXPECT_GE(service.rejected_steps(), (kBatches - 512) * kStepsPerBatch);
+  EXPECT_EQ(service.validator().streams().at(0).writer, 99u) << "the held batches took the stream over";
+  EXPECT_EQ(service.validator().actor_restarts(), 1u);
+  EXPECT_EQ(service.inserted_steps(), 4000u);
+}
+
 // A learner driven to non-finite losses (a learning rate of 1e30) publishes and checkpoints
 // only finite networks, reports "diverged", rolls back and finally stops updating.
 TEST(LearnerService, DivergenceIsNeverPublishedRollsBackAndHalts) {

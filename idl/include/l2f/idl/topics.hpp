@@ -27,13 +27,22 @@ inline constexpr const char* kRunConfigTopic = "l2f/run_config";
 // every process -> monitors, heartbeats (idl/status.idl).
 inline constexpr const char* kStatusTopic = "l2f/status";
 
-// Batches the transitions reader may hold before the writer blocks (back-pressure); with 64-step
-// batches that is 16384 steps in flight.
+// Steps the transitions stream holds in flight before a writer blocks (back-pressure): the
+// reader's and each writer's resource limit, counted in batches of service.transitions_per_batch
+// steps. It bounds how far an actor's data runs ahead of the learner's ingest, so how old a policy
+// made the newest data (about 20 versions in a paper run of deploy/train.sh).
+inline constexpr std::int32_t kTransitionStepsInFlight = 16384;
+// The most batches in flight (batches of 64 steps or fewer) and the fewest (large batches).
 inline constexpr std::int32_t kTransitionBatchesInFlight = 256;
+inline constexpr std::int32_t kMinTransitionBatchesInFlight = 16;
+// kTransitionStepsInFlight / steps_per_batch within those two bounds.
+std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch);
 // Metrics and status samples kept per writer for late acknowledgments.
 inline constexpr std::int32_t kEventsDepth = 32;
 
-dds::Qos transitions_qos();  // back-pressure stream
+// Back-pressure stream for batches of `steps_per_batch` steps; writers and the reader of a run
+// use its service.transitions_per_batch.
+dds::Qos transitions_qos(std::uint32_t steps_per_batch = 64);
 dds::Qos policy_qos();       // latest value, data representation XCDR1 (ROS 2)
 dds::Qos metrics_qos();      // events, reliable
 dds::Qos run_config_qos();   // latest value

@@ -257,11 +257,13 @@ class LearnerService {
   void ingest(IncomingBatch& batch);
   // Batches of a second writer waiting for its claim on a stream to be decided (kHeld). A
   // restarted actor on an idle host writes several hundred batches a second, and the claim
-  // waits for the writer silence (two heartbeat periods): 256 overflowed within it on a quiet
-  // machine and refused the restarted actor's batches as stream_conflict. 2048 batches of at
-  // most service.transitions_per_batch steps hold seconds of it (about 30 MB at 32 steps).
-  static constexpr std::size_t kMaxHeldBatches = 2048;
+  // waits for the writer silence (two heartbeat periods): 256 batches of 32 steps overflowed
+  // within it on a quiet machine and refused the restarted actor's batches as stream_conflict.
+  // Bounded in steps, whatever service.transitions_per_batch is: 131,072 steps (2,048 batches
+  // of 64) hold seconds of it in about 60 MB.
+  static constexpr std::size_t kMaxHeldSteps = 131072;
   std::deque<IncomingBatch> held_;
+  std::size_t held_steps_ = 0;
   void roll_back(const std::string& why);
   void keep_last_good();
   void report(bool force);
