@@ -16,7 +16,7 @@ DdsTransitionAdder::DdsTransitionAdder(const dds::Participant& participant, std:
       steps_per_batch_(std::max<std::uint32_t>(1, steps_per_batch)),
       stop_(stop),
       topic_(idl::transitions_topic(participant)),
-      writer_(participant, topic_, idl::transitions_qos(std::max<std::uint32_t>(1, steps_per_batch))),
+      writer_(participant, topic_, idl::transitions_qos(steps_per_batch)),
       sample_(l2f_wire_TransitionBatch_desc) {
   header_.actor_id = actor_id;
   header_.actor_incarnation = static_cast<std::uint64_t>(

@@ -6,14 +6,15 @@ namespace l2f::idl {
 
 std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch) {
   const std::uint32_t batches = kTransitionStepsInFlight / std::max<std::uint32_t>(steps_per_batch, 1);
-  return std::clamp<std::int32_t>(static_cast<std::int32_t>(std::min<std::uint32_t>(batches, kTransitionBatchesInFlight)),
-                                  kMinTransitionBatchesInFlight, kTransitionBatchesInFlight);
+  return static_cast<std::int32_t>(
+      std::clamp<std::uint32_t>(batches, kMinTransitionBatchesInFlight, kTransitionBatchesInFlight));
 }
 
 // A blocked write returns within 200 ms so a blocked actor keeps heartbeating between retries.
 dds::Qos transitions_qos(std::uint32_t steps_per_batch) {
   return dds::back_pressure_stream_qos(transition_batches_in_flight(steps_per_batch), std::chrono::milliseconds(200));
 }
+// XCDR1 so that ROS 2 subscribers (rmw_cyclonedds_cpp) match the policy topic (idl/WIRE.md).
 dds::Qos policy_qos() { return dds::latest_value_qos().xcdr1_data_representation(); }
 dds::Qos metrics_qos() { return dds::events_qos(kEventsDepth, dds::Delivery::kReliable); }
 dds::Qos run_config_qos() { return dds::latest_value_qos(); }
