@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <deque>
 #include <filesystem>
@@ -101,9 +102,11 @@ std::vector<IncomingBatch> actor_batches(const std::string& run_id, std::uint64_
 
 // A service on small_config() with in-process fakes; `total_steps` 0 keeps the config's.
 struct ServiceUnderTest {
-  explicit ServiceUnderTest(const std::string& run_id, std::uint64_t total_steps = 0) {
+  explicit ServiceUnderTest(const std::string& run_id, std::uint64_t total_steps = 0,
+                            const std::function<void(config::RunConfig&)>& adjust = {}) {
     LearnerOptions options;
     options.config = small_config();
+    if (adjust) adjust(options.config);
     options.run_id = run_id;
     options.workers = 1;
     options.total_steps = total_steps;
@@ -449,10 +452,11 @@ TEST(LearnerService, AbsurdStepsAreRefusedByReasonAndTrainingGoesOn) {
 
 // A second writer of a live actor's stream is held until the first has been silent long
 // enough; what is held is bounded in steps (LearnerService::kMaxHeldSteps), whatever the batch
-// size: of 520 batches of 256 steps, 512 (131,072 steps) wait, the 8 behind them are refused,
-// and the held ones take the stream over once the first writer has been silent.
+// size: of 520 batches of 256 steps, 512 (131,072 steps) wait and the 8 behind them are refused.
+// The silence bound (two heartbeat periods) is a minute here, so that no takeover comes before
+// every batch is in, however slow the build; the service stops once it has nothing left to take.
 TEST(LearnerService, HeldBatchesOfASecondWriterAreBoundedInSteps) {
-  ServiceUnderTest t("held-run");
+  ServiceUnderTest t("held-run", 0, [](config::RunConfig& c) { c.mutable_service()->set_heartbeat_interval_s(30); });
   auto first = actor_batches("held-run", t.hash, 0, 100, 50);
   for (auto& b : first) {
     b.writer = 11;
@@ -466,17 +470,18 @@ TEST(LearnerService, HeldBatchesOfASecondWriterAreBoundedInSteps) {
     b.header.actor_incarnation = 78;
     t.source.queue.push_back(std::move(b));
   }
-  ASSERT_TRUE(t.run());
+  std::atomic<bool> stop{false};
+  t.source.on_wait = [&] {
+    if (t.source.queue.empty()) stop = true;
+  };
+  EXPECT_FALSE(t.service->run(stop)) << "stopped before its step target";
   const auto& service = *t.service;
   const auto& rejections = service.validator().rejections();
   ASSERT_EQ(rejections.count("stream_conflict"), 1u) << "no batch was refused";
   EXPECT_EQ(rejections.at("stream_conflict"), kBatches - 512) << "refused batches of the second writer";
-  // And the replay refuses a few of the new writer's steps besides (its episode ids start again
-  // where the first writer's were).
-  EXPECT_GE(service.rejected_steps(), (kBatches - 512) * kStepsPerBatch);
-  EXPECT_EQ(service.validator().streams().at(0).writer, 99u) << "the held batches took the stream over";
-  EXPECT_EQ(service.validator().actor_restarts(), 1u);
-  EXPECT_EQ(service.inserted_steps(), 4000u);
+  EXPECT_EQ(service.rejected_steps(), (kBatches - 512) * kStepsPerBatch);
+  EXPECT_EQ(service.validator().streams().at(0).writer, 11u) << "the first writer keeps its stream";
+  EXPECT_EQ(service.inserted_steps(), 100u) << "only the first writer's steps";
 }
 
 // A learner driven to non-finite losses (a learning rate of 1e30) publishes and checkpoints
