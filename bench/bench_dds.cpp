@@ -137,7 +137,7 @@ int publish_transitions(const Options& options, const Pipe& done) {
   use_role(options, "actor");
   dds::Participant participant(options.domain_id);
   const dds::Topic topic = idl::transitions_topic(participant);
-  const dds::Writer writer(participant, topic, idl::transitions_qos());
+  const dds::Writer writer(participant, topic, idl::transitions_qos(kStepsPerBatch));
   if (!writer.wait_for_readers(1, 20s)) return 3;
   dds::OwnedSample<l2f_wire_TransitionBatch> sample(l2f_wire_TransitionBatch_desc);
   std::vector<l2f::learner::StepRecord> steps(kStepsPerBatch);
@@ -172,7 +172,7 @@ ThroughputResult ingest_transitions(const Options& options) {
     use_role(options, "learner");
     dds::Participant participant(options.domain_id);
     const dds::Topic topic = idl::transitions_topic(participant);
-    const dds::Reader reader(participant, topic, idl::transitions_qos());
+    const dds::Reader reader(participant, topic, idl::transitions_qos(kStepsPerBatch));
     const dds::ReadCondition data(reader);
     dds::WaitSet waitset(participant);
     waitset.attach(data, 1);

@@ -34,6 +34,20 @@ void put_u32(std::string& out, std::uint32_t v) {
 }
 void put_f32(std::string& out, float f) { put_u32(out, std::bit_cast<std::uint32_t>(f)); }
 
+// The canonical bytes' header (layer count, then per layer its sizes and activation), with room
+// for `float_count` floats after it.
+std::string canonical_header(const PolicySnapshot& s, std::size_t float_count) {
+  std::string out;
+  out.reserve(4 + 12 * static_cast<std::size_t>(s.layers_size()) + 4 * float_count);
+  put_u32(out, static_cast<std::uint32_t>(s.layers_size()));
+  for (const auto& layer : s.layers()) {
+    put_u32(out, layer.input_size());
+    put_u32(out, layer.output_size());
+    put_u32(out, static_cast<std::uint32_t>(layer.activation()));
+  }
+  return out;
+}
+
 std::string layer_name(int l) { return "layer " + std::to_string(l); }
 
 }  // namespace
@@ -57,16 +71,9 @@ std::uint32_t crc32(const void* data, std::size_t bytes, std::uint32_t crc) {
 }
 
 std::string canonical_bytes(const PolicySnapshot& s) {
-  std::string out;
   std::size_t floats = 0;
   for (const auto& layer : s.layers()) floats += static_cast<std::size_t>(layer.weights_size() + layer.biases_size());
-  out.reserve(4 + 12 * static_cast<std::size_t>(s.layers_size()) + 4 * floats);
-  put_u32(out, static_cast<std::uint32_t>(s.layers_size()));
-  for (const auto& layer : s.layers()) {
-    put_u32(out, layer.input_size());
-    put_u32(out, layer.output_size());
-    put_u32(out, static_cast<std::uint32_t>(layer.activation()));
-  }
+  std::string out = canonical_header(s, floats);
   for (const auto& layer : s.layers()) {
     for (float w : layer.weights()) put_f32(out, w);
     for (float b : layer.biases()) put_f32(out, b);
@@ -83,14 +90,7 @@ std::uint32_t compute_checksum(const PolicySnapshot& s) {
     // repeated float field's storage already is float32 LE. Every actor and evaluator checks
     // each of the ~1,000 snapshots of a paper run, and copying 55 kB byte by byte first was
     // most of that check's cost.
-    std::string header;
-    header.reserve(4 + 12 * static_cast<std::size_t>(s.layers_size()));
-    put_u32(header, static_cast<std::uint32_t>(s.layers_size()));
-    for (const auto& layer : s.layers()) {
-      put_u32(header, layer.input_size());
-      put_u32(header, layer.output_size());
-      put_u32(header, static_cast<std::uint32_t>(layer.activation()));
-    }
+    const std::string header = canonical_header(s, 0);
     std::uint32_t crc = crc32(header.data(), header.size());
     for (const auto& layer : s.layers()) {
       crc = crc32(layer.weights().data(), sizeof(float) * static_cast<std::size_t>(layer.weights_size()), crc);

@@ -10,10 +10,17 @@ std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch) {
       std::clamp<std::uint32_t>(batches, kMinTransitionBatchesInFlight, kTransitionBatchesInFlight));
 }
 
+namespace {
 // A blocked write returns within 200 ms so a blocked actor keeps heartbeating between retries.
-dds::Qos transitions_qos(std::uint32_t steps_per_batch) {
-  return dds::back_pressure_stream_qos(transition_batches_in_flight(steps_per_batch), std::chrono::milliseconds(200));
+dds::Qos transitions_back_pressure(std::int32_t batches_in_flight) {
+  return dds::back_pressure_stream_qos(batches_in_flight, std::chrono::milliseconds(200));
 }
+}  // namespace
+
+dds::Qos transitions_qos(std::uint32_t steps_per_batch) {
+  return transitions_back_pressure(transition_batches_in_flight(steps_per_batch));
+}
+dds::Qos transitions_qos() { return transitions_back_pressure(kTransitionBatchesInFlight); }
 // XCDR1 so that ROS 2 subscribers (rmw_cyclonedds_cpp) match the policy topic (idl/WIRE.md).
 dds::Qos policy_qos() { return dds::latest_value_qos().xcdr1_data_representation(); }
 dds::Qos metrics_qos() { return dds::events_qos(kEventsDepth, dds::Delivery::kReliable); }

@@ -42,7 +42,9 @@ inline constexpr std::int32_t kEventsDepth = 32;
 
 // Back-pressure stream for batches of `steps_per_batch` steps; writers and the reader of a run
 // use its service.transitions_per_batch.
-dds::Qos transitions_qos(std::uint32_t steps_per_batch = 64);
+dds::Qos transitions_qos(std::uint32_t steps_per_batch);
+// The same with the most batches in flight, for tools and tests that follow no run's batch size.
+dds::Qos transitions_qos();
 dds::Qos policy_qos();       // latest value, data representation XCDR1 (ROS 2)
 dds::Qos metrics_qos();      // events, reliable
 dds::Qos run_config_qos();   // latest value
