@@ -32,8 +32,8 @@ exp_variant_config() {
 exp_run_dir() { echo "$L2F_RUNS/$1/steps$2/seed$3"; }
 
 # exp_train_variant VARIANT CONFIG STEPS JOBS SEED...: trains every seed whose policy.pb is
-# missing, JOBS at a time (each trainer on EXP_WORKERS update worker threads, default 1), logs in
-# the run folders. The
+# missing, JOBS at a time (each trainer on EXP_WORKERS update worker threads, default 1, with the
+# further l2f-train flags of EXP_TRAIN_ARGS), logs in the run folders. The
 # experiments need only the policies: no periodic checkpoints and no replay buffer in the final
 # one (a full checkpoint is about 240 MB per run).
 exp_train_variant() {
@@ -48,8 +48,11 @@ exp_train_variant() {
     mkdir -p "$dir"
     cp "$config" "$dir/config.textproto"
     echo "  $variant seed $seed: training $steps steps (log $dir/train.log)"
+    # EXP_TRAIN_ARGS is split into its flags.
+    # shellcheck disable=SC2086
     "$L2F_BIN/l2f-train" --config "$dir/config.textproto" --seed "$seed" --steps "$steps" --out "$dir" \
-      --workers "${EXP_WORKERS:-1}" --checkpoint-interval 0 --no-replay-in-checkpoint >"$dir/train.log" 2>&1 &
+      --workers "${EXP_WORKERS:-1}" --checkpoint-interval 0 --no-replay-in-checkpoint ${EXP_TRAIN_ARGS:-} \
+      >"$dir/train.log" 2>&1 &
     running=$((running + 1))
     if (( running >= jobs )); then
       wait -n || failed=$((failed + 1))

@@ -6,18 +6,21 @@
 # per run, the runs at survival >= 0.95 and the median final error per worker count and airframe;
 # "paper-reference-rules" flies the paper airframe without observation noise and disturbances, as
 # the reference's own evaluation did (l2f-evaluator hover --reference-rules), for comparing with it.
+# What training did in each run (deploy/experiments/training_curves.py: episode length, critic
+# loss, start-state Q, actor saturation, validation survival over training, and when a failing
+# run's policy went wrong) goes to OUT/{training.md,training.json,training.svg}.
 # Policies already trained (OUT/runs/w<W>/steps<N>/seed<S>/policy.pb) are reused.
 set -euo pipefail
 # shellcheck source=deploy/experiments/lib.sh
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-config="$L2F_ROOT/deploy/configs/paper.textproto" seeds=10 steps="" workers="1 2" jobs=1 episodes=100
+config="$L2F_ROOT/deploy/configs/paper.textproto" seeds=10 steps="" workers="1 2" jobs=1 episodes=100 validate_every=20000
 airframes="paper=$L2F_ROOT/deploy/airframes/crazyflie-2024.textproto heavy=$L2F_ROOT/deploy/airframes/crazyflie-heavy.textproto"
 out=""
 usage() {
   cat <<USAGE
 usage: deploy/experiments/seed_study.sh [--config FILE] [--seeds N] [--steps N] [--workers "1 2"] [--jobs N]
-                                        [--episodes N] [--out DIR]
+                                        [--episodes N] [--validate-every N] [--out DIR]
   --config FILE    run config to train (default deploy/configs/paper.textproto)
   --seeds N        seeds 0 .. N-1 per worker count (default $seeds)
   --steps N        training steps per run (default: the config's total_steps, 1,000,000 if it has none)
@@ -25,6 +28,10 @@ usage: deploy/experiments/seed_study.sh [--config FILE] [--seeds N] [--steps N] 
   --jobs N         trainings at a time (default $jobs: a run with W workers uses W cores, and timings
                    are only comparable one at a time)
   --episodes N     evaluation episodes per policy and airframe (default $episodes, FACTS section 9)
+  --validate-every N
+                   validate the policy on the validation starts every N steps during training, a
+                   multiple of the 10,000-step curve interval (l2f-train --keep-best-every; the
+                   last policy is still what the study flies; 0: none; default $validate_every)
   --out DIR        study folder (default experiments/seed_study/<config name>)
   Environment: L2F_BIN (binaries, default build/bin).
 USAGE
@@ -37,6 +44,7 @@ while (( $# > 0 )); do
     --workers) workers="$2"; shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
     --episodes) episodes="$2"; shift 2 ;;
+    --validate-every) validate_every="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     --version) l2f_version; exit 0 ;;
@@ -51,6 +59,9 @@ if [[ -z "$steps" ]]; then
 fi
 [[ "$seeds" =~ ^[1-9][0-9]*$ && "$steps" =~ ^[1-9][0-9]*$ && "$jobs" =~ ^[1-9][0-9]*$ && "$episodes" =~ ^[1-9][0-9]*$ ]] ||
   l2f_usage_error "--seeds, --steps, --jobs and --episodes take positive integers"
+if ! [[ "$validate_every" =~ ^[0-9]+$ ]] || (( validate_every % 10000 != 0 )); then
+  l2f_usage_error "--validate-every takes a multiple of 10000 (the curve interval), not '$validate_every'"
+fi
 for w in $workers; do [[ "$w" =~ ^[1-9][0-9]*$ ]] || l2f_usage_error "--workers takes positive integers, not '$w'"; done
 out="${out:-$L2F_ROOT/experiments/seed_study/$(basename "$config" .textproto)}"
 exp_need_bins l2f-train l2f-evaluator
@@ -62,8 +73,10 @@ cp "$config" "$out/config.textproto"
 
 for w in $workers; do
   echo "[$w update worker(s)] training $seeds seeds, $jobs at a time"
+  train_args=""
+  (( validate_every > 0 )) && train_args="--keep-best-every $validate_every"
   # shellcheck disable=SC2046
-  L2F_RUNS="$out/runs" EXP_WORKERS="$w" exp_train_variant "w$w" "$out/config.textproto" "$steps" "$jobs" $(exp_seq "$seeds")
+  L2F_RUNS="$out/runs" EXP_WORKERS="$w" EXP_TRAIN_ARGS="$train_args" exp_train_variant "w$w" "$out/config.textproto" "$steps" "$jobs" $(exp_seq "$seeds")
 done
 
 entries=()
@@ -150,4 +163,8 @@ fig.suptitle(f"{config}, {steps} steps, last policy")
 fig.tight_layout()
 fig.savefig(f"{out}/seed_study.svg")
 PY
+if (( validate_every > 0 )); then
+  # shellcheck disable=SC2086
+  "$python" "$L2F_ROOT/deploy/experiments/training_curves.py" "$out" "$steps" "$validate_every" $workers
+fi
 echo "seed study: $out/table.md, $out/seed_study.svg"

@@ -23,7 +23,11 @@ std::vector<double> values_of(const CurveRecord& r) {
           r.critic_loss,
           r.actor_loss,
           r.policy_version,
-          r.validation_survival_rate};
+          r.validation_survival_rate,
+          r.start_q_mean,
+          r.start_q_min,
+          r.actor_saturation,
+          r.mean_target_q};
 }
 
 std::ofstream open(const std::filesystem::path& path, bool append) {
@@ -38,7 +42,9 @@ const std::vector<std::string>& curve_columns() {
   static const std::vector<std::string> columns{"step",          "wall_s",         "transitions_per_s",
                                                 "episodes",      "mean_episode_steps", "critic_updates",
                                                 "actor_updates", "critic_loss",    "actor_loss",
-                                                "policy_version", "validation_survival_rate"};
+                                                "policy_version", "validation_survival_rate",
+                                                "start_q_mean",  "start_q_min",    "actor_saturation",
+                                                "mean_target_q"};
   return columns;
 }
 

@@ -212,6 +212,7 @@ LearnerService::LearnerService(const LearnerOptions& options, TransitionSource& 
   td3_ = std::make_unique<Td3>(config_.td3(), parameters.actor_observation_size(), layout::kCriticObservationSize,
                                seed_, workers_);
   replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters.action_history_length);
+  probe_ = std::make_unique<TrainingProbe>(config_.environment());
   next_checkpoint_step_ = config_.service().checkpoint_interval_steps();
   keep_last_good();
 }
@@ -440,6 +441,13 @@ void LearnerService::report(bool force) {
       {"time_waiting_s", time_.waiting_s},
       {"time_checkpoints_s", time_.checkpoints_s},
       {"checkpoint_failures", static_cast<double>(checkpoint_failures_)}};
+  if (td3_->critic_updates() > 0) {
+    const TrainingDiagnostics d = probe_->measure(*td3_, *replay_);
+    values.emplace_back("start_q_mean", d.start_q_mean);
+    values.emplace_back("start_q_min", d.start_q_min);
+    values.emplace_back("actor_saturation", d.actor_saturation);
+    values.emplace_back("mean_target_q", td3_->last_critic_stats().mean_target);
+  }
   for (const auto& [reason, count] : validator_.rejections())
     values.emplace_back("rejected_batches_" + reason, static_cast<double>(count));
   for (const auto& [actor, stream] : validator_.streams())

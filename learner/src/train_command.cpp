@@ -74,7 +74,10 @@ nlohmann::json run_train_command(const TrainCommand& c, const std::function<bool
     out.validation_interval_steps = c.keep_best_every_steps;
     out.on_validation_point = [&](Trainer& t) {
       const auto snapshot = t.snapshot();
-      if (keeper->offer(snapshot, evaluator::run_validation(snapshot, validation, config)))
+      const auto validated = evaluator::run_validation(snapshot, validation, config);
+      // The run's own airframe (with validation airframes, survival_rate is the lowest of all).
+      t.note_validation(validated.value("environment_survival_rate", validated.value("survival_rate", std::nan(""))));
+      if (keeper->offer(snapshot, validated))
         spdlog::info("step {}: version {} is the best validated policy so far", t.steps(), snapshot.policy_version());
     };
   }

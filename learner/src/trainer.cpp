@@ -69,6 +69,7 @@ void Trainer::build(int workers) {
   options.exploration_stream = kExplorationStream;
   actor_ = std::make_unique<actor::QuadrotorActor>(parameters_, options, adder_.get(), source_.get());
   actor_->update();
+  probe_ = std::make_unique<TrainingProbe>(config_.environment());
 }
 
 Trainer::Trainer(const TrainerOptions& options)
@@ -223,6 +224,14 @@ CurveRecord Trainer::take_curve_record() {
     r.critic_loss = 0.5 * (c.loss[0] + c.loss[1]);
   }
   if (r.actor_updates > 0) r.actor_loss = td3_->last_actor_stats().loss;
+  if (r.critic_updates > 0) {
+    r.mean_target_q = td3_->last_critic_stats().mean_target;
+    const TrainingDiagnostics d = probe_->measure(*td3_, *replay_);
+    r.start_q_mean = d.start_q_mean;
+    r.start_q_min = d.start_q_min;
+    r.actor_saturation = d.actor_saturation;
+  }
+  r.validation_survival_rate = validation_survival_rate_;
   if (record_wall_s_ >= 0 && r.wall_s > record_wall_s_)
     r.transitions_per_s = static_cast<double>(steps_ - record_step_) / (r.wall_s - record_wall_s_);
   record_step_ = steps_;
@@ -355,12 +364,13 @@ TrainResult train(Trainer& trainer, const TrainOutputs& out) {
       break;
     }
     const std::uint64_t s = trainer.steps();
-    if (out.curve_interval_steps > 0 && s % out.curve_interval_steps == 0) curve.write(trainer.take_curve_record());
-    if (!out.progress_in_place && out.progress_interval_steps > 0 && s % out.progress_interval_steps == 0)
-      progress_printer.update(progress_of(trainer), 0, true);
+    // Validation first, so that the curve record of the same step carries its survival.
     if (out.validation_interval_steps > 0 && s % out.validation_interval_steps == 0 && s < out.total_steps &&
         out.on_validation_point)
       out.on_validation_point(trainer);
+    if (out.curve_interval_steps > 0 && s % out.curve_interval_steps == 0) curve.write(trainer.take_curve_record());
+    if (!out.progress_in_place && out.progress_interval_steps > 0 && s % out.progress_interval_steps == 0)
+      progress_printer.update(progress_of(trainer), 0, true);
     if (out.checkpoint_interval_steps > 0 && s % out.checkpoint_interval_steps == 0 && s < out.total_steps) {
       progress_printer.finish();
       // Streamed from the buffer on this thread, as the learner service's are not: a background

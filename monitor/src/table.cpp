@@ -206,6 +206,10 @@ learner::CurveRecord curve_record(const MetricsSample& m, const ProcessTable& ta
   r.actor_loss = value_or_nan(v, "actor_loss");
   r.policy_version = value_or_nan(v, "policy_version");
   r.validation_survival_rate = value_or_nan(table.last_evaluation(), "survival_rate");
+  r.start_q_mean = value_or_nan(v, "start_q_mean");
+  r.start_q_min = value_or_nan(v, "start_q_min");
+  r.actor_saturation = value_or_nan(v, "actor_saturation");
+  r.mean_target_q = value_or_nan(v, "mean_target_q");
   return r;
 }
 

@@ -443,10 +443,15 @@ TEST(LearnerService, AbsurdStepsAreRefusedByReasonAndTrainingGoesOn) {
   EXPECT_EQ(service.validator().rejections().at("action_range"), 1u);
   EXPECT_EQ(service.validator().streams().count(1), 0u) << "refused batches open no stream";
   EXPECT_EQ(service.inserted_steps(), 4000u);
-  double critic_loss = std::nan("");
-  for (const auto& [key, value] : t.reporter.last)
+  double critic_loss = std::nan(""), start_q = std::nan(""), saturation = std::nan("");
+  for (const auto& [key, value] : t.reporter.last) {
     if (key == "critic_loss") critic_loss = value;
+    if (key == "start_q_mean") start_q = value;
+    if (key == "actor_saturation") saturation = value;
+  }
   EXPECT_TRUE(std::isfinite(critic_loss)) << "critic loss " << critic_loss;
+  EXPECT_TRUE(std::isfinite(start_q)) << "start Q " << start_q << " (l2f/learner/diagnostics.hpp)";
+  EXPECT_TRUE(saturation >= 0 && saturation <= 1) << "actor saturation " << saturation;
   EXPECT_LT(critic_loss, 1000) << "critic loss of a constant reward of 1 (values below 1 / (1 - gamma) = 100)";
 }
 

@@ -171,6 +171,10 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   out.checkpoints_kept = 1;
   out.durable_checkpoints = false;
   out.evaluation.episodes = 4;
+  // A stand-in validation (l2f-train --keep-best-every runs the evaluator's): its survival goes
+  // into the curve record of the same step and those after it.
+  out.validation_interval_steps = 1000;
+  out.on_validation_point = [](Trainer& trainer) { trainer.note_validation(0.25 * double(trainer.steps()) / 1000); };
   const TrainResult result = train(t, out);
   EXPECT_EQ(result.steps, 2500u);
   ASSERT_TRUE(result.evaluation.has_value());
@@ -204,6 +208,27 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
   for (const auto& column : curve_columns())
     EXPECT_TRUE(records[4].contains(column)) << column << " missing in curve.jsonl: " << records[4].dump();
   EXPECT_TRUE(records[4]["critic_loss"].is_number()) << records[4].dump();
+  // The networks' diagnostics once the critics train (warm-up: 300 steps), none before.
+  {
+    Trainer fresh(options(small_config(), 1));
+    for (int k = 0; k < 100; ++k) fresh.step();
+    const CurveRecord before = fresh.take_curve_record();
+    EXPECT_TRUE(std::isnan(before.start_q_mean) && std::isnan(before.actor_saturation)) << "before the warm-up";
+  }
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    const auto& r = records[k];
+    ASSERT_TRUE(r["start_q_mean"].is_number() && r["actor_saturation"].is_number() && r["mean_target_q"].is_number())
+        << r.dump();
+    EXPECT_LE(r["start_q_min"].get<double>(), r["start_q_mean"].get<double>()) << r.dump();
+    EXPECT_GE(r["actor_saturation"].get<double>(), 0.0) << r.dump();
+    EXPECT_LE(r["actor_saturation"].get<double>(), 1.0) << r.dump();
+  }
+  EXPECT_NE(records[0]["start_q_mean"], records[4]["start_q_mean"]) << "the start Q moves as the critics learn";
+  EXPECT_TRUE(records[0]["validation_survival_rate"].is_null()) << records[0].dump();
+  EXPECT_EQ(records[1]["validation_survival_rate"], 0.25) << "validated at step 1000: " << records[1].dump();
+  EXPECT_EQ(records[2]["validation_survival_rate"], 0.25) << records[2].dump();
+  EXPECT_EQ(records[3]["validation_survival_rate"], 0.5) << "validated at step 2000: " << records[3].dump();
+  EXPECT_EQ(records[4]["validation_survival_rate"], 0.5) << "no validation at the last step: " << records[4].dump();
   EXPECT_TRUE(records[1]["transitions_per_s"].is_number()) << records[1].dump();
   std::ifstream csv(dir + "/curve.csv");
   int csv_lines = 0;

@@ -35,6 +35,14 @@ struct CurveRecord {
   double policy_version = std::nan("");
   // Survival rate of the newest validation evaluation (FACTS section 9 rules, validation starts).
   double validation_survival_rate = std::nan("");
+  // What the networks believe (l2f/learner/diagnostics.hpp): min(Q1, Q2) at the probe's start
+  // states, mean and lowest [discounted steps, at most 1 / (1 - gamma)], and the fraction of the
+  // actor's action components saturated on replay states.
+  double start_q_mean = std::nan("");
+  double start_q_min = std::nan("");
+  double actor_saturation = std::nan("");
+  // Mean TD target y of the latest critic update's minibatch [discounted steps].
+  double mean_target_q = std::nan("");
 };
 
 // The column names, in order: the CSV header and the JSON keys.

@@ -20,6 +20,7 @@
 #include "l2f/transition_batch.hpp"
 #include "l2f/learner/rate_limiter.hpp"
 #include "l2f/learner/checkpoint.hpp"
+#include "l2f/learner/diagnostics.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
 #include "l2f/log.hpp"
@@ -281,6 +282,8 @@ class LearnerService {
   LearnerReporter& reporter_;
   std::unique_ptr<Td3> td3_;
   std::unique_ptr<ReplayBuffer> replay_;
+  // The networks' diagnostics in each metrics report (l2f/learner/diagnostics.hpp).
+  std::unique_ptr<TrainingProbe> probe_;
   UpdateSchedule schedule_;
   SampleToInsertLimiter limiter_;
   BatchValidator validator_;

@@ -5,6 +5,7 @@
 // curve, periodic checkpoints, policy snapshot, exact resume. No DDS.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -17,6 +18,7 @@
 #include "l2f/actor/evaluation.hpp"
 #include "l2f/environment.hpp"
 #include "l2f/learner/curve.hpp"
+#include "l2f/learner/diagnostics.hpp"
 #include "l2f/learner/replay_adder.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
@@ -58,9 +60,14 @@ class Trainer {
   void run_until(std::uint64_t total_steps, std::uint64_t curve_interval,
                  const std::function<void(const CurveRecord&)>& on_curve);
 
-  // Closes the current curve interval: the record at this step with the episodes finished and
-  // the step rate since the previous call (l2f/learner/curve.hpp).
+  // Closes the current curve interval: the record at this step with the episodes finished, the
+  // step rate since the previous call, the networks' diagnostics (l2f/learner/diagnostics.hpp,
+  // once the critics train) and the newest validation survival given to note_validation()
+  // (l2f/learner/curve.hpp).
   CurveRecord take_curve_record();
+  // The survival rate of a validation evaluation of the deployed policy at this step (l2f-train
+  // --keep-best-every), for the curve records from here on.
+  void note_validation(double survival_rate) { validation_survival_rate_ = survival_rate; }
 
   std::uint64_t steps() const { return steps_; }
   // The run identity its snapshots carry.
@@ -112,6 +119,8 @@ class Trainer {
   std::unique_ptr<OnlineActorSource> source_;
   std::unique_ptr<actor::QuadrotorActor> actor_;
   UpdateSchedule schedule_;
+  std::unique_ptr<TrainingProbe> probe_;
+  double validation_survival_rate_ = std::nan("");
   bool reuse_critic_batch_ = true;
   bool deploy_actor_target_ = true;
 
