@@ -222,6 +222,10 @@ void validate(const RunConfig& config) {
   if (t.learning_rate_decay_end_steps() <= t.learning_rate_decay_start_steps())
     c.fail("learning_rate_decay_end_steps", static_cast<double>(t.learning_rate_decay_end_steps()),
            "> learning_rate_decay_start_steps");
+  c.in_closed("final_target_policy_noise_fraction", t.final_target_policy_noise_fraction(), 0, 1, "in [0, 1]");
+  if (t.target_policy_noise_decay_end_steps() <= t.target_policy_noise_decay_start_steps())
+    c.fail("target_policy_noise_decay_end_steps", static_cast<double>(t.target_policy_noise_decay_end_steps()),
+           "> target_policy_noise_decay_start_steps");
   if (!(t.adam_beta1() >= 0 && t.adam_beta1() < 1)) c.fail("adam_beta1", t.adam_beta1(), "in [0, 1)");
   if (!(t.adam_beta2() >= 0 && t.adam_beta2() < 1)) c.fail("adam_beta2", t.adam_beta2(), "in [0, 1)");
   c.positive("adam_epsilon", t.adam_epsilon());

@@ -55,6 +55,15 @@ double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step)
   return td3.learning_rate() * (1 - (1 - fraction) * progress);
 }
 
+double scheduled_target_policy_noise_std(const config::Td3Config& td3, std::uint64_t step) {
+  const double fraction = td3.final_target_policy_noise_fraction();
+  if (fraction == 1) return td3.target_policy_noise_std();
+  const double start = static_cast<double>(td3.target_policy_noise_decay_start_steps());
+  const double end = static_cast<double>(td3.target_policy_noise_decay_end_steps());
+  const double progress = std::clamp((static_cast<double>(step) - start) / (end - start), 0.0, 1.0);
+  return td3.target_policy_noise_std() * (1 - (1 - fraction) * progress);
+}
+
 nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size) {
   auto layers = hidden_layers(td3.actor());
   layers.push_back({layout::kActionSize, nn::Activation::kTanh});
@@ -190,7 +199,8 @@ void Td3::sample_with_targets(Worker& k, const ReplayBuffer& replay, Eigen::Inde
   replay.sample(static_cast<std::size_t>(share_columns), k.rng, k.batch);
   k.noise.resize(layout::kActionSize, share_columns);
   k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
-  k.noise *= static_cast<float>(config_.target_policy_noise_std());
+  k.noise *= static_cast<float>(
+      scheduled_target_policy_noise_std(config_, schedule_.critic_update_step(critic_updates_)));
   compute_targets(k, k.batch);
   k.target_sum += k.targets.sum();
 }

@@ -243,6 +243,46 @@ TEST(Td3LearningRate, DecaysLinearlyBetweenItsStepsAndIsConstantByDefault) {
   EXPECT_NEAR(agent.actor_optimizer().parameters().learning_rate, 1e-3 * 0.8, 1e-15);
 }
 
+// td3.final_target_policy_noise_fraction: the target-policy noise std falls linearly between its
+// decay steps (constant by default), and an update past the decay end to a fraction of 0 is the
+// update of a run without target-policy noise, bit for bit.
+TEST(Td3TargetPolicyNoise, DecaysLinearlyBetweenItsStepsAndIsConstantByDefault) {
+  config::Td3Config td3;
+  for (std::uint64_t step : {0ull, 500000ull, 5000000ull})
+    EXPECT_EQ(scheduled_target_policy_noise_std(td3, step), 0.3) << "paper default at step " << step;
+  td3.set_final_target_policy_noise_fraction(0.2);
+  td3.set_target_policy_noise_decay_start_steps(200000);
+  td3.set_target_policy_noise_decay_end_steps(1000000);
+  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(td3, 100000), 0.3);
+  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(td3, 600000), 0.3 * (1 - 0.8 * 0.5));
+  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(td3, 1000000), 0.3 * 0.2);
+  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(td3, 3000000), 0.3 * 0.2);
+
+  auto config_with = [](double noise_std, double fraction) {
+    config::Td3Config c = small_config(64);
+    c.set_target_policy_noise_std(noise_std);
+    c.set_final_target_policy_noise_fraction(fraction);
+    c.set_target_policy_noise_decay_start_steps(0);
+    c.set_target_policy_noise_decay_end_steps(1);
+    c.set_critic_warmup_steps(0);
+    c.set_critic_update_interval_steps(1);
+    return c;
+  };
+  Rng rng(9);
+  const ReplayBuffer replay = synthetic_replay(1000, rng);
+  Td3 decayed(config_with(0.3, 0), kActorObs, kCriticObs, 4, 1), noiseless(config_with(0, 1), kActorObs, kCriticObs, 4, 1),
+      constant(config_with(0.3, 1), kActorObs, kCriticObs, 4, 1);
+  // Critic update k is due at step k + 1: from the first on, past the decay end.
+  for (int k = 0; k < 5; ++k) {
+    decayed.update_critic(replay);
+    noiseless.update_critic(replay);
+    constant.update_critic(replay);
+  }
+  EXPECT_EQ(decayed.critic(0).parameters(), noiseless.critic(0).parameters())
+      << "critic after updates with the std decayed to 0 and with no target-policy noise";
+  EXPECT_NE(constant.critic(0).parameters(), noiseless.critic(0).parameters()) << "the paper's noise changes nothing";
+}
+
 TEST(Td3Update, SameSeedAndWorkersGiveTheSameNetworksBitForBit) {
   Rng rng(11);
   const ReplayBuffer replay = synthetic_replay(1000, rng);

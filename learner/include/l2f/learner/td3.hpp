@@ -185,6 +185,11 @@ int run_all_owed_updates(Td3& td3, const ReplayBuffer& replay, const UpdateSched
 // and the decay steps; td3.learning_rate throughout by default).
 double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step);
 
+// The target-policy noise std of a critic update due at environment step `step`
+// (td3.final_target_policy_noise_fraction and its decay steps; td3.target_policy_noise_std
+// throughout by default).
+double scheduled_target_policy_noise_std(const config::Td3Config& td3, std::uint64_t step);
+
 // The actor architecture of a config: input -> hidden x hidden_layers -> 4, tanh output.
 nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size);
 // The critic architecture: critic observation + 4 -> hidden x hidden_layers -> 1, linear output.
