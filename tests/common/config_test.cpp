@@ -57,6 +57,11 @@ TEST(Config, OutOfRangeValuesNameTheField) {
   EXPECT_NE(limit.find("position_limit_m"), std::string::npos) << limit;
   const std::string discount = error_of("td3 { discount: 1.5 }");
   EXPECT_NE(discount.find("td3.discount"), std::string::npos) << discount;
+  const std::string noise_fraction = error_of("td3 { final_target_policy_noise_fraction: 1.5 }");
+  EXPECT_NE(noise_fraction.find("td3.final_target_policy_noise_fraction"), std::string::npos) << noise_fraction;
+  const std::string noise_decay =
+      error_of("td3 { target_policy_noise_decay_start_steps: 500 target_policy_noise_decay_end_steps: 500 }");
+  EXPECT_NE(noise_decay.find("td3.target_policy_noise_decay_end_steps"), std::string::npos) << noise_decay;
   const std::string probability = error_of("environment { initial_state { hover_start_probability: 2 } }");
   EXPECT_NE(probability.find("hover_start_probability"), std::string::npos) << probability;
   for (const char* grace : {"-0.1", "5", "nan"}) {

@@ -328,5 +328,21 @@ TEST(Configs, ReferenceDiffersFromThePaperOnlyInTheReferenceLoopDetails) {
   EXPECT_EQ(reference.total_steps(), paper.total_steps());
 }
 
+// deploy/configs/paper-target-noise-decay.textproto is the paper's run with the target-policy
+// noise decay of the every-seed study's candidate, and nothing else.
+TEST(Configs, PaperTargetNoiseDecayDiffersFromThePaperOnlyInTheNoiseDecay) {
+  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-target-noise-decay.textproto");
+  EXPECT_EQ(paper.td3().final_target_policy_noise_fraction(), 1.0) << "the paper keeps its std";
+  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(decay.td3(), 300000), 0.3);
+  EXPECT_NEAR(scheduled_target_policy_noise_std(decay.td3(), 900000), 0.03, 1e-12);
+  decay.mutable_td3()->clear_final_target_policy_noise_fraction();
+  decay.mutable_td3()->clear_target_policy_noise_decay_start_steps();
+  decay.mutable_td3()->clear_target_policy_noise_decay_end_steps();
+  EXPECT_EQ(config::environment_hash(decay.environment()), config::environment_hash(paper.environment()));
+  EXPECT_EQ(decay.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ elsewhere";
+  EXPECT_EQ(decay.total_steps(), paper.total_steps());
+}
+
 }  // namespace
 }  // namespace l2f::learner
