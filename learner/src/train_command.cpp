@@ -75,8 +75,8 @@ nlohmann::json run_train_command(const TrainCommand& c, const std::function<bool
     out.on_validation_point = [&](Trainer& t) {
       const auto snapshot = t.snapshot();
       const auto validated = evaluator::run_validation(snapshot, validation, config);
-      // The run's own airframe (with validation airframes, survival_rate is the lowest of all).
-      t.note_validation(validated.value("environment_survival_rate", validated.value("survival_rate", std::nan(""))));
+      // As the service's curve has it (l2f-monitor): with validation airframes, the lowest of all.
+      t.note_validation(validated.value("survival_rate", std::nan("")));
       if (keeper->offer(snapshot, validated))
         spdlog::info("step {}: version {} is the best validated policy so far", t.steps(), snapshot.policy_version());
     };

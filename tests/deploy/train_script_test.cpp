@@ -145,6 +145,11 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
     std::getline(jsonl, first);
     const auto j = nlohmann::json::parse(first);
     for (const auto& c : l2f::learner::curve_columns()) EXPECT_TRUE(j.contains(c)) << c << " missing: " << first;
+    // The learner's own diagnostics, as it published them once its critics trained.
+    std::string last = first;
+    for (std::string line; std::getline(jsonl, line);) last = line;
+    const auto end = nlohmann::json::parse(last);
+    EXPECT_TRUE(end["start_q_mean"].is_number() && end["actor_saturation"].is_number()) << "last curve record: " << last;
   }
   // What the user saw: a line per phase and the progress line (plain lines: not a terminal).
   const std::string output = read_text(run_dir_.string() + ".log");

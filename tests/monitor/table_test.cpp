@@ -124,7 +124,8 @@ TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
   m.values = {{"steps_ingested", 30'000.0}, {"wall_s", 12.5},       {"transitions_per_s", 2400.0},
               {"episodes", 7.0},            {"mean_episode_steps", 88.0}, {"critic_updates", 1500.0},
               {"actor_updates", 1.0},       {"critic_loss", 0.25},  {"actor_loss", std::nan("")},
-              {"policy_version", 3.0}};
+              {"policy_version", 3.0},      {"start_q_mean", 41.5},  {"start_q_min", 12.25},
+              {"actor_saturation", 0.125},  {"mean_target_q", 38.0}};
   table.on_metrics(m, 2);
   const learner::CurveRecord r = curve_record(m, table);
   EXPECT_EQ(r.step, 30'000u);
@@ -138,6 +139,10 @@ TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
   EXPECT_TRUE(std::isnan(r.actor_loss));
   EXPECT_DOUBLE_EQ(r.policy_version, 3.0);
   EXPECT_DOUBLE_EQ(r.validation_survival_rate, 0.5);
+  EXPECT_DOUBLE_EQ(r.start_q_mean, 41.5);
+  EXPECT_DOUBLE_EQ(r.start_q_min, 12.25);
+  EXPECT_DOUBLE_EQ(r.actor_saturation, 0.125);
+  EXPECT_DOUBLE_EQ(r.mean_target_q, 38.0);
 }
 
 }  // namespace
