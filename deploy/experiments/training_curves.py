@@ -49,10 +49,12 @@ def mean_at_end(records, key):
 
 
 def validation_history(records, interval):
-    """(step, survival) of each validation: l2f-train validates at the multiples of its interval,
-    and the records between carry the newest value on."""
+    """(step, survival) of each validation: l2f-train validates at the multiples of its interval
+    but not at its last step, and the records between carry the newest value on (so the last
+    record, at the last step, repeats the validation before it)."""
+    last = records[-1]["step"] if records else None
     return [(r["step"], float(r["validation_survival_rate"])) for r in records
-            if r.get("validation_survival_rate") is not None and r["step"] % interval == 0]
+            if r.get("validation_survival_rate") is not None and r["step"] % interval == 0 and r["step"] != last]
 
 
 def analyse_run(workers, seed, directory, interval):
