@@ -177,7 +177,9 @@ void Td3::critic_targets(const Batch& batch, const Matrix& noise, RowVector& tar
 }
 
 CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
-  const double learning_rate = scheduled_learning_rate(config_, schedule_.critic_update_step(critic_updates_));
+  const double learning_rate = config_.learning_rate_decay_actor_only()
+                                   ? config_.learning_rate()
+                                   : scheduled_learning_rate(config_, schedule_.critic_update_step(critic_updates_));
   for (auto& optimizer : critic_optimizers_) optimizer.set_learning_rate(learning_rate);
   if (team_.size() <= 2 && !data_parallel_critic_update_)
     critic_step_by_critic(replay);

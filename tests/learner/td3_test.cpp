@@ -241,6 +241,14 @@ TEST(Td3LearningRate, DecaysLinearlyBetweenItsStepsAndIsConstantByDefault) {
   EXPECT_DOUBLE_EQ(agent.critic_optimizer(1).parameters().learning_rate, scheduled_learning_rate(td3, 30));
   EXPECT_DOUBLE_EQ(agent.actor_optimizer().parameters().learning_rate, scheduled_learning_rate(td3, 40));
   EXPECT_NEAR(agent.actor_optimizer().parameters().learning_rate, 1e-3 * 0.8, 1e-15);
+  // td3.learning_rate_decay_actor_only: the critics keep the full rate, the actor decays as above.
+  td3.set_learning_rate_decay_actor_only(true);
+  Td3 actor_only(td3, kActorObs, kCriticObs, 6, 1);
+  for (int k = 0; k < 30; ++k) actor_only.update_critic(replay);
+  for (int k = 0; k < 20; ++k) actor_only.update_actor(replay);
+  EXPECT_DOUBLE_EQ(actor_only.critic_optimizer(0).parameters().learning_rate, 1e-3) << "critic rate, actor-only decay";
+  EXPECT_DOUBLE_EQ(actor_only.critic_optimizer(1).parameters().learning_rate, 1e-3);
+  EXPECT_DOUBLE_EQ(actor_only.actor_optimizer().parameters().learning_rate, scheduled_learning_rate(td3, 40));
 }
 
 // td3.final_target_policy_noise_fraction: the target-policy noise std falls linearly between its

@@ -344,5 +344,22 @@ TEST(Configs, PaperTargetNoiseDecayDiffersFromThePaperOnlyInTheNoiseDecay) {
   EXPECT_EQ(decay.total_steps(), paper.total_steps());
 }
 
+// deploy/configs/paper-actor-rate-decay.textproto is the paper's run with the actor-only
+// learning-rate decay of the every-seed study's candidate, and nothing else.
+TEST(Configs, PaperActorRateDecayDiffersFromThePaperOnlyInTheActorsRate) {
+  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-actor-rate-decay.textproto");
+  EXPECT_TRUE(decay.td3().learning_rate_decay_actor_only());
+  EXPECT_DOUBLE_EQ(scheduled_learning_rate(decay.td3(), 300000), 1e-3);
+  EXPECT_NEAR(scheduled_learning_rate(decay.td3(), 900000), 1e-4, 1e-15);
+  for (auto field : {"final_learning_rate_fraction", "learning_rate_decay_start_steps", "learning_rate_decay_end_steps",
+                     "learning_rate_decay_actor_only"})
+    decay.mutable_td3()->GetReflection()->ClearField(
+        decay.mutable_td3(), decay.td3().GetDescriptor()->FindFieldByName(field));
+  EXPECT_EQ(config::environment_hash(decay.environment()), config::environment_hash(paper.environment()));
+  EXPECT_EQ(decay.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ elsewhere";
+  EXPECT_EQ(decay.total_steps(), paper.total_steps());
+}
+
 }  // namespace
 }  // namespace l2f::learner
