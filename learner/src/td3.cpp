@@ -46,22 +46,28 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
 
 }  // namespace
 
+namespace {
+
+// value falling linearly to value * final_fraction between environment steps start and end
+// (end > start, config::validate), constant before and after.
+double linear_decay(double value, double final_fraction, std::uint64_t start, std::uint64_t end, std::uint64_t step) {
+  if (final_fraction == 1) return value;
+  const double progress = std::clamp((static_cast<double>(step) - static_cast<double>(start)) /
+                                         (static_cast<double>(end) - static_cast<double>(start)),
+                                     0.0, 1.0);
+  return value * (1 - (1 - final_fraction) * progress);
+}
+
+}  // namespace
+
 double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step) {
-  const double fraction = td3.final_learning_rate_fraction();
-  if (fraction == 1) return td3.learning_rate();
-  const double start = static_cast<double>(td3.learning_rate_decay_start_steps());
-  const double end = static_cast<double>(td3.learning_rate_decay_end_steps());
-  const double progress = std::clamp((static_cast<double>(step) - start) / (end - start), 0.0, 1.0);
-  return td3.learning_rate() * (1 - (1 - fraction) * progress);
+  return linear_decay(td3.learning_rate(), td3.final_learning_rate_fraction(), td3.learning_rate_decay_start_steps(),
+                      td3.learning_rate_decay_end_steps(), step);
 }
 
 double scheduled_target_policy_noise_std(const config::Td3Config& td3, std::uint64_t step) {
-  const double fraction = td3.final_target_policy_noise_fraction();
-  if (fraction == 1) return td3.target_policy_noise_std();
-  const double start = static_cast<double>(td3.target_policy_noise_decay_start_steps());
-  const double end = static_cast<double>(td3.target_policy_noise_decay_end_steps());
-  const double progress = std::clamp((static_cast<double>(step) - start) / (end - start), 0.0, 1.0);
-  return td3.target_policy_noise_std() * (1 - (1 - fraction) * progress);
+  return linear_decay(td3.target_policy_noise_std(), td3.final_target_policy_noise_fraction(),
+                      td3.target_policy_noise_decay_start_steps(), td3.target_policy_noise_decay_end_steps(), step);
 }
 
 nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size) {
