@@ -11,6 +11,8 @@
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "l2f/config.hpp"
 #include "l2f/learner/checkpoint.hpp"
@@ -328,37 +330,40 @@ TEST(Configs, ReferenceDiffersFromThePaperOnlyInTheReferenceLoopDetails) {
   EXPECT_EQ(reference.total_steps(), paper.total_steps());
 }
 
-// deploy/configs/paper-target-noise-decay.textproto is the paper's run with the target-policy
-// noise decay of the every-seed study's candidate, and nothing else.
-TEST(Configs, PaperTargetNoiseDecayDiffersFromThePaperOnlyInTheNoiseDecay) {
-  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
-  auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-target-noise-decay.textproto");
-  EXPECT_EQ(paper.td3().final_target_policy_noise_fraction(), 1.0) << "the paper keeps its std";
-  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(decay.td3(), 300000), 0.3);
-  EXPECT_NEAR(scheduled_target_policy_noise_std(decay.td3(), 900000), 0.03, 1e-12);
-  decay.mutable_td3()->clear_final_target_policy_noise_fraction();
-  decay.mutable_td3()->clear_target_policy_noise_decay_start_steps();
-  decay.mutable_td3()->clear_target_policy_noise_decay_end_steps();
-  EXPECT_EQ(config::environment_hash(decay.environment()), config::environment_hash(paper.environment()));
-  EXPECT_EQ(decay.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ elsewhere";
-  EXPECT_EQ(decay.total_steps(), paper.total_steps());
+// The candidate configs of the every-seed study: deploy/configs/<name>.textproto is the paper's
+// run with only the named td3 fields set (they are cleared, then everything must equal).
+void expect_the_paper_but_td3(const std::string& name, const std::vector<std::string>& td3_fields) {
+  const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/" + name + ".textproto");
+  auto* td3 = candidate.mutable_td3();
+  for (const auto& field : td3_fields) {
+    const auto* descriptor = td3->GetDescriptor()->FindFieldByName(field);
+    ASSERT_NE(descriptor, nullptr) << field;
+    EXPECT_TRUE(td3->GetReflection()->HasField(*td3, descriptor)) << name << " does not set td3." << field;
+    td3->GetReflection()->ClearField(td3, descriptor);
+  }
+  EXPECT_EQ(config::environment_hash(candidate.environment()), config::environment_hash(paper.environment())) << name;
+  EXPECT_EQ(candidate.td3().SerializeAsString(), paper.td3().SerializeAsString()) << name << ": td3 differs elsewhere";
+  EXPECT_EQ(candidate.total_steps(), paper.total_steps()) << name;
 }
 
-// deploy/configs/paper-actor-rate-decay.textproto is the paper's run with the actor-only
-// learning-rate decay of the every-seed study's candidate, and nothing else.
+TEST(Configs, PaperTargetNoiseDecayDiffersFromThePaperOnlyInTheNoiseDecay) {
+  const auto decay =
+      config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-target-noise-decay.textproto");
+  EXPECT_DOUBLE_EQ(scheduled_target_policy_noise_std(decay.td3(), 300000), 0.3);
+  EXPECT_NEAR(scheduled_target_policy_noise_std(decay.td3(), 900000), 0.03, 1e-12);
+  expect_the_paper_but_td3("paper-target-noise-decay", {"final_target_policy_noise_fraction",
+                                                        "target_policy_noise_decay_start_steps",
+                                                        "target_policy_noise_decay_end_steps"});
+}
+
 TEST(Configs, PaperActorRateDecayDiffersFromThePaperOnlyInTheActorsRate) {
-  auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
-  auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-actor-rate-decay.textproto");
+  const auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-actor-rate-decay.textproto");
   EXPECT_TRUE(decay.td3().learning_rate_decay_actor_only());
   EXPECT_DOUBLE_EQ(scheduled_learning_rate(decay.td3(), 300000), 1e-3);
   EXPECT_NEAR(scheduled_learning_rate(decay.td3(), 900000), 1e-4, 1e-15);
-  for (auto field : {"final_learning_rate_fraction", "learning_rate_decay_start_steps", "learning_rate_decay_end_steps",
-                     "learning_rate_decay_actor_only"})
-    decay.mutable_td3()->GetReflection()->ClearField(
-        decay.mutable_td3(), decay.td3().GetDescriptor()->FindFieldByName(field));
-  EXPECT_EQ(config::environment_hash(decay.environment()), config::environment_hash(paper.environment()));
-  EXPECT_EQ(decay.td3().SerializeAsString(), paper.td3().SerializeAsString()) << "td3 settings differ elsewhere";
-  EXPECT_EQ(decay.total_steps(), paper.total_steps());
+  expect_the_paper_but_td3("paper-actor-rate-decay", {"final_learning_rate_fraction", "learning_rate_decay_start_steps",
+                                                      "learning_rate_decay_end_steps", "learning_rate_decay_actor_only"});
 }
 
 }  // namespace
