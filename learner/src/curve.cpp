@@ -1,6 +1,7 @@
 // The learning-curve schema and its two files (learner/include/l2f/learner/curve.hpp).
 #include "l2f/learner/curve.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -75,17 +76,50 @@ std::string to_csv_row(const CurveRecord& record) {
   return row.str();
 }
 
+namespace {
+
+std::string header_line() {
+  std::string header;
+  for (std::size_t i = 0; i < curve_columns().size(); ++i) header += (i ? "," : "") + curve_columns()[i];
+  return header;
+}
+
+// A curve.csv that a resumed run continues may come from a build with fewer columns: columns are
+// only ever appended, so its header is a prefix of today's. Its rows are then rewritten with
+// empty cells (not available) for the new columns, through a temporary file renamed over it, so
+// that one file keeps one header. Any other header is not this schema: a clear error.
+void upgrade_csv_columns(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::string header;
+  std::getline(in, header);
+  const std::string current = header_line();
+  if (header == current) return;
+  if (current.compare(0, header.size(), header) != 0 || current[header.size()] != ',')
+    throw std::runtime_error(path.string() + " has the columns '" + header + "', not a prefix of this build's '" +
+                             current + "': move it away to resume");
+  const auto missing = static_cast<std::size_t>(std::count(current.begin() + static_cast<std::ptrdiff_t>(header.size()),
+                                                           current.end(), ','));
+  const std::filesystem::path temporary = path.string() + ".tmp";
+  {
+    std::ofstream out = open(temporary, false);
+    out << current << '\n';
+    for (std::string row; std::getline(in, row);) out << row << std::string(missing, ',') << '\n';
+    if (!out.flush()) throw std::runtime_error("cannot write " + temporary.string() + ": " + std::strerror(errno));
+  }
+  std::filesystem::rename(temporary, path);
+}
+
+}  // namespace
+
 CurveWriter::CurveWriter(const std::string& directory, bool append) {
   namespace fs = std::filesystem;
   fs::create_directories(directory);
   const fs::path csv_path = fs::path(directory) / "curve.csv";
   const bool csv_has_header = append && fs::exists(csv_path) && fs::file_size(csv_path) > 0;
+  if (csv_has_header) upgrade_csv_columns(csv_path);
   jsonl_ = open(fs::path(directory) / "curve.jsonl", append);
   csv_ = open(csv_path, append);
-  if (!csv_has_header) {
-    for (std::size_t i = 0; i < curve_columns().size(); ++i) csv_ << (i ? "," : "") << curve_columns()[i];
-    csv_ << '\n' << std::flush;
-  }
+  if (!csv_has_header) csv_ << header_line() << '\n' << std::flush;
 }
 
 void CurveWriter::write(const CurveRecord& record) {

@@ -92,6 +92,40 @@ TEST(Curve, AppendContinuesWithoutASecondHeaderAndFreshStartTruncates) {
   EXPECT_EQ(lines_of(dir + "/curve.jsonl").size(), 1u);
 }
 
+// A run resumed by a build with more columns: the older curve.csv (its header a prefix of
+// today's) is rewritten with empty cells for the new columns, so the file keeps one header; a
+// header of another schema is an error naming the file.
+TEST(Curve, AppendToACurveOfFewerColumnsWidensItsRows) {
+  const std::string dir = test::scratch_directory("l2f-curve-widen");
+  const std::size_t old_columns = 11;  // up to validation_survival_rate
+  ASSERT_LT(old_columns, curve_columns().size());
+  {
+    std::ofstream old(dir + "/curve.csv");
+    for (std::size_t i = 0; i < old_columns; ++i) old << (i ? "," : "") << curve_columns()[i];
+    old << "\n1000,1.25,812.5,3,120.5,100,50,0.03125,,,\n";
+  }
+  { CurveWriter(dir, true).write(sample(2000)); }
+  const auto csv = lines_of(dir + "/curve.csv");
+  ASSERT_EQ(csv.size(), 3u);
+  EXPECT_EQ(split(csv[0]), curve_columns());
+  const auto widened = split(csv[1]);
+  ASSERT_EQ(widened.size(), curve_columns().size()) << csv[1];
+  EXPECT_EQ(widened[0], "1000");
+  EXPECT_EQ(widened[7], "0.03125");
+  EXPECT_EQ(widened.back(), "") << "a column the old build did not have is not available";
+  EXPECT_EQ(split(csv[2]).size(), curve_columns().size());
+
+  const std::string foreign = test::scratch_directory("l2f-curve-foreign");
+  std::ofstream(foreign + "/curve.csv") << "time,reward\n1,2\n";
+  try {
+    CurveWriter(foreign, true);
+    FAIL() << "a curve.csv of another schema was appended to";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("curve.csv"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(lines_of(foreign + "/curve.csv").size(), 2u) << "the foreign file is left as it was";
+}
+
 TEST(Curve, UnwritableDirectoryNamesTheFile) {
   try {
     CurveWriter("/proc/l2f-no-such-dir", false);
