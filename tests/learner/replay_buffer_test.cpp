@@ -724,7 +724,15 @@ TEST(ReplayBuffer, StatePagesAreMappedOnlyWhenPopulatedOrWritten) {
   Batch stored, again;
   buffer.gather(positions, stored);
   if (!buffer.populate_pages()) GTEST_SKIP() << "this kernel has no MADV_POPULATE_WRITE";
-  EXPECT_GT(resident_mb() - constructed, 0.9 * state_mb) << "resident MB added by populate_pages";
+  // A host's memory reclaimer (the test machines run DAMON's pageout scheme) may take back
+  // pages that were mapped and not touched since, so populating (idempotent) is tried up to three
+  // times; a populate_pages that maps nothing fails all three.
+  double added_mb = resident_mb() - constructed;
+  for (int attempt = 1; attempt < 3 && added_mb <= 0.9 * state_mb; ++attempt) {
+    ASSERT_TRUE(buffer.populate_pages());
+    added_mb = std::max(added_mb, resident_mb() - constructed);
+  }
+  EXPECT_GT(added_mb, 0.9 * state_mb) << "resident MB added by populate_pages (best of three)";
   buffer.gather(positions, again);
   EXPECT_EQ(stored.critic_observation, again.critic_observation) << "critic observations after populate_pages";
   EXPECT_EQ(stored.actor_observation, again.actor_observation) << "actor observations after populate_pages";
