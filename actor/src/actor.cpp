@@ -14,7 +14,8 @@ QuadrotorActor::QuadrotorActor(const EnvironmentParameters<float>& parameters, c
       adder_(adder),
       source_(source),
       observer_(observer),
-      exploration_rng_(Rng::derived(options.seed, options.exploration_stream)) {
+      exploration_rng_(Rng::derived(options.seed, options.exploration_stream)),
+      exploration_noise_std_(options.exploration_noise_std) {
   if (options.environments < 1) throw std::invalid_argument("QuadrotorActor needs at least one environment");
   const auto n = static_cast<std::size_t>(options.environments);
   if (!options.environment_streams.empty() && options.environment_streams.size() != n)
@@ -37,6 +38,12 @@ QuadrotorActor::QuadrotorActor(const EnvironmentParameters<float>& parameters, c
     start_episode(i, static_cast<Eigen::Index>(i));
   }
   std::fill(episode_ids_.begin(), episode_ids_.end(), options.first_episode_id);
+}
+
+void QuadrotorActor::set_exploration_noise_std(float std) {
+  if (!(std::isfinite(std) && std >= 0))
+    throw std::invalid_argument("QuadrotorActor: exploration noise std " + std::to_string(std) + ", expected >= 0");
+  exploration_noise_std_ = std;
 }
 
 bool QuadrotorActor::update() {
@@ -81,7 +88,7 @@ void QuadrotorActor::step() {
     float noise[4] = {0, 0, 0, 0};
     if (explore) exploration_rng_.fill_normal(noise, 4);
     for (int k = 0; k < 4; ++k) {
-      action[static_cast<std::size_t>(k)] = flown_action(actions_(k, column) + options_.exploration_noise_std * noise[k]);
+      action[static_cast<std::size_t>(k)] = flown_action(actions_(k, column) + exploration_noise_std_ * noise[k]);
     }
     if (adder_ != nullptr) {
       record.env_id = static_cast<std::uint32_t>(i);

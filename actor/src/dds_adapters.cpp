@@ -91,6 +91,7 @@ std::shared_ptr<const VersionedPolicy> make_versioned_policy(const policy::Polic
 std::shared_ptr<const VersionedPolicy> make_versioned_policy(std::shared_ptr<policy::PolicyRunner> runner) {
   auto versioned = std::make_shared<VersionedPolicy>();
   versioned->version = runner->policy_version();
+  versioned->training_step = runner->training_step();
   versioned->act = [runner](const Eigen::MatrixXf& observations, Eigen::MatrixXf& actions) {
     (*runner)(observations, actions);
   };

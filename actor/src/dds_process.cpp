@@ -55,7 +55,14 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
 
   spdlog::info("waiting for the first policy");
   if (!policies.wait_for_policy(stop, [&] { reporter.heartbeat("waiting_for_policy", 0, 0); })) return 0;
+  // The exploration noise of the schedule at the training step of the policy flown
+  // (td3.final_exploration_noise_fraction; constant by default).
+  const auto follow_schedule = [&] {
+    actor.set_exploration_noise_std(
+        static_cast<float>(config::scheduled_exploration_noise_std(config.td3(), actor.policy_training_step())));
+  };
   actor.update();
+  follow_schedule();
   spdlog::info("acting with policy version {}", actor.policy_version());
   adder.set_policy_version(actor.policy_version());
 
@@ -94,7 +101,10 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
       break;
     }
     // A new version's steps go into batches of their own.
-    if (actor.update()) adder.set_policy_version(actor.policy_version());
+    if (actor.update()) {
+      adder.set_policy_version(actor.policy_version());
+      follow_schedule();
+    }
     actor.step();
     ++step;
     steps_done = step * envs;

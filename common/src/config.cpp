@@ -226,6 +226,10 @@ void validate(const RunConfig& config) {
   if (t.target_policy_noise_decay_end_steps() <= t.target_policy_noise_decay_start_steps())
     c.fail("target_policy_noise_decay_end_steps", static_cast<double>(t.target_policy_noise_decay_end_steps()),
            "> target_policy_noise_decay_start_steps");
+  c.in_closed("final_exploration_noise_fraction", t.final_exploration_noise_fraction(), 0, 1, "in [0, 1]");
+  if (t.exploration_noise_decay_end_steps() <= t.exploration_noise_decay_start_steps())
+    c.fail("exploration_noise_decay_end_steps", static_cast<double>(t.exploration_noise_decay_end_steps()),
+           "> exploration_noise_decay_start_steps");
   if (!(t.adam_beta1() >= 0 && t.adam_beta1() < 1)) c.fail("adam_beta1", t.adam_beta1(), "in [0, 1)");
   if (!(t.adam_beta2() >= 0 && t.adam_beta2() < 1)) c.fail("adam_beta2", t.adam_beta2(), "in [0, 1)");
   c.positive("adam_epsilon", t.adam_epsilon());
@@ -303,6 +307,19 @@ void fill_defaults(google::protobuf::Message* message) {
   }
 }
 }  // namespace
+
+double linear_decay(double value, double final_fraction, std::uint64_t start, std::uint64_t end, std::uint64_t step) {
+  if (final_fraction == 1) return value;
+  const double progress = std::clamp((static_cast<double>(step) - static_cast<double>(start)) /
+                                         (static_cast<double>(end) - static_cast<double>(start)),
+                                     0.0, 1.0);
+  return value * (1 - (1 - final_fraction) * progress);
+}
+
+double scheduled_exploration_noise_std(const Td3Config& td3, std::uint64_t step) {
+  return linear_decay(td3.exploration_noise_std(), td3.final_exploration_noise_fraction(),
+                      td3.exploration_noise_decay_start_steps(), td3.exploration_noise_decay_end_steps(), step);
+}
 
 std::uint64_t environment_hash(const EnvironmentConfig& environment) {
   EnvironmentConfig filled = environment;

@@ -282,7 +282,9 @@ PolicySnapshot load_snapshot(const std::string& path) {
 }
 
 PolicyRunner::PolicyRunner(const PolicySnapshot& snapshot)
-    : network_(verified_network(snapshot)), policy_version_(snapshot.policy_version()) {}
+    : network_(verified_network(snapshot)),
+      policy_version_(snapshot.policy_version()),
+      training_step_(snapshot.training_step()) {}
 
 void PolicyRunner::act(const float* observation, float* action) {
   const Eigen::Map<const Eigen::MatrixXf> input(observation, network_.input_size(), 1);

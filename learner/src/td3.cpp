@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "l2f/config.hpp"
 #include "l2f/environment.hpp"
 
 namespace l2f::learner {
@@ -46,27 +47,13 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
 
 }  // namespace
 
-namespace {
-
-// value falling linearly to value * final_fraction between environment steps start and end
-// (end > start, config::validate), constant before and after.
-double linear_decay(double value, double final_fraction, std::uint64_t start, std::uint64_t end, std::uint64_t step) {
-  if (final_fraction == 1) return value;
-  const double progress = std::clamp((static_cast<double>(step) - static_cast<double>(start)) /
-                                         (static_cast<double>(end) - static_cast<double>(start)),
-                                     0.0, 1.0);
-  return value * (1 - (1 - final_fraction) * progress);
-}
-
-}  // namespace
-
 double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step) {
-  return linear_decay(td3.learning_rate(), td3.final_learning_rate_fraction(), td3.learning_rate_decay_start_steps(),
+  return config::linear_decay(td3.learning_rate(), td3.final_learning_rate_fraction(), td3.learning_rate_decay_start_steps(),
                       td3.learning_rate_decay_end_steps(), step);
 }
 
 double scheduled_target_policy_noise_std(const config::Td3Config& td3, std::uint64_t step) {
-  return linear_decay(td3.target_policy_noise_std(), td3.final_target_policy_noise_fraction(),
+  return config::linear_decay(td3.target_policy_noise_std(), td3.final_target_policy_noise_fraction(),
                       td3.target_policy_noise_decay_start_steps(), td3.target_policy_noise_decay_end_steps(), step);
 }
 
@@ -93,7 +80,8 @@ struct Td3::Worker {
   Matrix next_critic_input;  // ((30 + 4) x share): [next critic observation; smoothed a']
   RowVector targets;         // (1 x share) y
   RowVector value_gradient;  // (1 x share) dL/dQ
-  Matrix action_gradient;    // (4 x share) dL/da through Q1
+  Matrix action_gradient;    // (4 x share) dL/da through Q1 (and Q2, actor_objective_mean_of_critics)
+  Matrix second_action_gradient;  // (4 x share) dL/da through Q2 alone, before the sum
   std::array<Eigen::VectorXf, 2> critic_gradient;
   Eigen::VectorXf actor_gradient;
   std::array<double, 2> critic_loss_sum{};
@@ -325,11 +313,24 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
     k.critic_input.topRows(obs) = k.batch.critic_observation;
     k.critic_input.bottomRows(layout::kActionSize) = action;
     const Matrix& q = critics_[0].forward(k.critic_input, k.critic_workspace[0]);
-    k.actor_loss_sum = -static_cast<double>(q.sum());
-    // L = -mean Q1(s, actor(s)): dL/dQ = -1 / batch_size, then through Q1 to the action rows.
-    k.value_gradient.setConstant(b, -1.0f / total);
-    critics_[0].backward(k.critic_input, k.critic_workspace[0], k.value_gradient, nullptr, false, &k.action_gradient,
-                         obs);
+    if (!config_.actor_objective_mean_of_critics()) {
+      k.actor_loss_sum = -static_cast<double>(q.sum());
+      // L = -mean Q1(s, actor(s)): dL/dQ = -1 / batch_size, then through Q1 to the action rows.
+      k.value_gradient.setConstant(b, -1.0f / total);
+      critics_[0].backward(k.critic_input, k.critic_workspace[0], k.value_gradient, nullptr, false,
+                           &k.action_gradient, obs);
+    } else {
+      // L = -mean (Q1 + Q2) / 2 (td3.actor_objective_mean_of_critics): dL/dQi = -1 / (2 batch_size),
+      // the action rows' gradients of both critics summed.
+      const Matrix& q2 = critics_[1].forward(k.critic_input, k.critic_workspace[1]);
+      k.actor_loss_sum = -0.5 * (static_cast<double>(q.sum()) + static_cast<double>(q2.sum()));
+      k.value_gradient.setConstant(b, -0.5f / total);
+      critics_[0].backward(k.critic_input, k.critic_workspace[0], k.value_gradient, nullptr, false,
+                           &k.action_gradient, obs);
+      critics_[1].backward(k.critic_input, k.critic_workspace[1], k.value_gradient, nullptr, false,
+                           &k.second_action_gradient, obs);
+      k.action_gradient += k.second_action_gradient;
+    }
     actor_.backward(k.batch.actor_observation, k.actor_workspace, k.action_gradient, &k.actor_gradient, false,
                     nullptr);
   });

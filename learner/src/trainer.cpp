@@ -205,6 +205,7 @@ std::uint64_t Trainer::episodes_finished() const { return actor_->episodes_finis
 
 void Trainer::step() {
   actor_->update();
+  actor_->set_exploration_noise_std(static_cast<float>(config::scheduled_exploration_noise_std(config_.td3(), steps_)));
   actor_->step();
   ++steps_;
   run_all_owed_updates(*td3_, *replay_, schedule_, steps_, reuse_critic_batch_);

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
 #include <tuple>
 
@@ -87,6 +88,42 @@ TEST(QuadrotorActor, RecordsMatchWhatThePolicySaw) {
   const auto stats = actor.take_statistics();
   EXPECT_EQ(stats.steps, static_cast<std::uint64_t>(steps * 4));
   EXPECT_EQ(stats.episodes, static_cast<std::uint64_t>(finals));
+}
+
+// set_exploration_noise_std scales the noise on the policy's action: actors of one seed draw the
+// same noise, so an actor at half the std deviates from the policy by half as much wherever
+// neither clamps, and one at 0 flies the policy's own action. Bad stds are refused.
+TEST(QuadrotorActor, ExplorationNoiseStdCanBeChangedAndScalesTheNoise) {
+  ActorOptions options;
+  options.environments = 3;
+  options.seed = 5;
+  VectorAdder full_adder, half_adder, zero_adder;
+  QuadrotorActor full(parameters(), options, &full_adder), half(parameters(), options, &half_adder),
+      zero(parameters(), options, &zero_adder);
+  RecordingPolicy policy;
+  policy.level = 0.1f;
+  for (auto* actor : {&full, &half, &zero}) actor->set_policy(policy.make(1));
+  half.set_exploration_noise_std(0.15f);
+  zero.set_exploration_noise_std(0.0f);
+  EXPECT_FLOAT_EQ(half.exploration_noise_std(), 0.15f);
+  for (int t = 0; t < 50; ++t)
+    for (auto* actor : {&full, &half, &zero}) actor->step();
+  ASSERT_EQ(full_adder.steps.size(), half_adder.steps.size());
+  ASSERT_EQ(full_adder.steps.size(), zero_adder.steps.size());
+  int compared = 0;
+  for (std::size_t k = 0; k < full_adder.steps.size(); ++k) {
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_EQ(zero_adder.steps[k].action[c], 0.1f) << "action of the actor without noise, record " << k;
+      const float full_deviation = full_adder.steps[k].action[c] - 0.1f;
+      if (std::abs(full_deviation) >= 0.85f) continue;  // clamped at -1 or 1 with the full std
+      EXPECT_NEAR(half_adder.steps[k].action[c] - 0.1f, 0.5f * full_deviation, 1e-5f)
+          << "deviation at half the std against half the deviation at the full std, record " << k;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 500);
+  EXPECT_THROW(full.set_exploration_noise_std(-0.1f), std::invalid_argument);
+  EXPECT_THROW(full.set_exploration_noise_std(std::nanf("")), std::invalid_argument);
 }
 
 TEST(QuadrotorActor, NextStateOfNonFinalStepIsTheNextRecord) {

@@ -62,12 +62,35 @@ TEST(Config, OutOfRangeValuesNameTheField) {
   const std::string noise_decay =
       error_of("td3 { target_policy_noise_decay_start_steps: 500 target_policy_noise_decay_end_steps: 500 }");
   EXPECT_NE(noise_decay.find("td3.target_policy_noise_decay_end_steps"), std::string::npos) << noise_decay;
+  for (const char* fraction : {"-0.1", "1.5", "nan"}) {
+    const std::string e = error_of(std::string("td3 { final_exploration_noise_fraction: ") + fraction + " }");
+    EXPECT_NE(e.find("td3.final_exploration_noise_fraction"), std::string::npos) << "fraction " << fraction << ": " << e;
+  }
+  const std::string exploration_decay =
+      error_of("td3 { exploration_noise_decay_start_steps: 900 exploration_noise_decay_end_steps: 300 }");
+  EXPECT_NE(exploration_decay.find("td3.exploration_noise_decay_end_steps"), std::string::npos) << exploration_decay;
   const std::string probability = error_of("environment { initial_state { hover_start_probability: 2 } }");
   EXPECT_NE(probability.find("hover_start_probability"), std::string::npos) << probability;
   for (const char* grace : {"-0.1", "5", "nan"}) {
     const std::string e = error_of(std::string("environment { termination { error_integral_grace_s: ") + grace + " } }");
     EXPECT_NE(e.find("termination.error_integral_grace_s"), std::string::npos) << "grace " << grace << ": " << e;
   }
+}
+
+// td3.final_exploration_noise_fraction: the acting policy's noise std falls linearly between
+// its decay steps and is the paper's constant 0.3 by default.
+TEST(Config, ExplorationNoiseScheduleIsLinearBetweenItsStepsAndConstantByDefault) {
+  config::Td3Config td3;
+  for (std::uint64_t step : {0ull, 450000ull, 7000000ull})
+    EXPECT_EQ(config::scheduled_exploration_noise_std(td3, step), 0.3) << "paper default at step " << step;
+  td3.set_final_exploration_noise_fraction(0.25);
+  td3.set_exploration_noise_decay_start_steps(300000);
+  td3.set_exploration_noise_decay_end_steps(900000);
+  EXPECT_DOUBLE_EQ(config::scheduled_exploration_noise_std(td3, 0), 0.3);
+  EXPECT_DOUBLE_EQ(config::scheduled_exploration_noise_std(td3, 300000), 0.3);
+  EXPECT_DOUBLE_EQ(config::scheduled_exploration_noise_std(td3, 450000), 0.3 * (1 - 0.75 * 0.25));
+  EXPECT_DOUBLE_EQ(config::scheduled_exploration_noise_std(td3, 900000), 0.3 * 0.25);
+  EXPECT_DOUBLE_EQ(config::scheduled_exploration_noise_std(td3, 2000000), 0.3 * 0.25);
 }
 
 TEST(Config, ErrorIntegralGraceBecomesSteps) {

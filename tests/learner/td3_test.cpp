@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -208,6 +209,48 @@ TEST(Td3Update, ActorStepRaisesQ1AndMovesItsTarget) {
   EXPECT_EQ(agent.critic(0).parameters(), critic_before) << "an actor update leaves the critic alone";
   EXPECT_LT(last, first - 0.05) << "-Q1(s, actor(s)), first 10 updates " << first << " vs last 10 " << last;
   EXPECT_EQ(agent.actor_updates(), 100u);
+}
+
+// td3.actor_objective_mean_of_critics: with two equal critics the actor's step on the mean of
+// both is its step on Q1 (halving is exact in floating point); with Q2 flat (a constant) the
+// action gradient is half of Q1's, so Adam's first step, which divides the gradient by its own
+// size (plus epsilon), goes the same way, and the reported loss is the mean of Q1 and the
+// constant; with two different critics the step differs from Q1's.
+TEST(Td3Update, ActorOnTheMeanOfTheCriticsFollowsBothCritics) {
+  Rng rng(11);
+  const ReplayBuffer replay = synthetic_replay(2000, rng);
+  config::Td3Config mean_config = small_config(64);
+  mean_config.set_actor_objective_mean_of_critics(true);
+  auto q1_step = [&](const std::function<void(Td3&)>& prepare) {
+    Td3 agent(small_config(64), kActorObs, kCriticObs, 12, 1);
+    prepare(agent);
+    const double loss = agent.update_actor(replay).loss;
+    return std::pair{Eigen::VectorXf(agent.actor().parameters()), loss};
+  };
+  auto mean_step = [&](const std::function<void(Td3&)>& prepare) {
+    Td3 agent(mean_config, kActorObs, kCriticObs, 12, 1);
+    prepare(agent);
+    const double loss = agent.update_actor(replay).loss;
+    return std::pair{Eigen::VectorXf(agent.actor().parameters()), loss};
+  };
+  const auto equal_critics = [](Td3& agent) { agent.critic(1).parameters() = agent.critic(0).parameters(); };
+  const auto [q1_equal, q1_equal_loss] = q1_step(equal_critics);
+  const auto [mean_equal, mean_equal_loss] = mean_step(equal_critics);
+  EXPECT_EQ(mean_equal, q1_equal) << "actor after one step on the mean of two equal critics and on Q1";
+  EXPECT_DOUBLE_EQ(mean_equal_loss, q1_equal_loss);
+
+  const auto flat_q2 = [](Td3& agent) { make_constant(agent.critic(1), 40.0f); };
+  const auto [q1_flat, q1_flat_loss] = q1_step(flat_q2);
+  const auto [mean_flat, mean_flat_loss] = mean_step(flat_q2);
+  EXPECT_NEAR(mean_flat_loss, 0.5 * (q1_flat_loss - 40.0), 1e-4) << "loss on the mean of Q1 and a constant 40";
+  const Eigen::VectorXf initial = Td3(small_config(64), kActorObs, kCriticObs, 12, 1).actor().parameters();
+  const Eigen::VectorXf q1_move = q1_flat - initial, mean_move = mean_flat - initial;
+  EXPECT_GT(q1_move.dot(mean_move) / (q1_move.norm() * mean_move.norm()), 0.99)
+      << "cosine of Adam's first step on half of Q1's gradient and of its step on Q1's";
+
+  const auto [q1_apart, q1_apart_loss] = q1_step([](Td3&) {});
+  const auto [mean_apart, mean_apart_loss] = mean_step([](Td3&) {});
+  EXPECT_GT((mean_apart - q1_apart).cwiseAbs().maxCoeff(), 1e-4f) << "two different critics, the same actor step";
 }
 
 // td3.final_learning_rate_fraction: linear from learning_rate at the decay start to the fraction

@@ -109,6 +109,36 @@ TEST_P(TrainerResume, NStepsThenResumeForMEqualsNPlusMStraight) {
 INSTANTIATE_TEST_SUITE_P(WorkersAndRandomization, TrainerResume,
                          ::testing::Combine(::testing::Values(1, 2), ::testing::Bool()));
 
+// td3.final_exploration_noise_fraction in l2f-train: with the noise decaying to 0 over the first
+// 100 steps (and no update yet, so one fixed actor), each of those 100 steps flew an action off
+// the actor's, and every later one the actor's own; the paper's constant std flies none.
+TEST(Trainer, ExplorationNoiseFollowsItsSchedule) {
+  auto count_off_policy = [](const config::RunConfig& config) {
+    Trainer trainer(options(config, 1));
+    for (int t = 0; t < 250; ++t) trainer.step();
+    const auto& replay = trainer.replay();
+    std::vector<std::size_t> all(replay.sampleable());
+    for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+    Batch batch;
+    replay.gather(all, batch);
+    nn::MlpWorkspace<float> workspace;
+    const Eigen::MatrixXf policy = trainer.td3().actor().forward(batch.actor_observation, workspace);
+    std::size_t off = 0;
+    for (Eigen::Index j = 0; j < batch.action.cols(); ++j)
+      off += ((batch.action.col(j) - policy.col(j).cwiseMax(-1.0f).cwiseMin(1.0f)).cwiseAbs().maxCoeff() > 1e-5f);
+    return std::pair{off, all.size()};
+  };
+  auto config = small_config();
+  const auto [constant_off, constant_all] = count_off_policy(config);
+  EXPECT_EQ(constant_off, constant_all) << "transitions off the actor's action with the paper's constant noise";
+  config.mutable_td3()->set_final_exploration_noise_fraction(0);
+  config.mutable_td3()->set_exploration_noise_decay_start_steps(0);
+  config.mutable_td3()->set_exploration_noise_decay_end_steps(100);
+  const auto [decayed_off, decayed_all] = count_off_policy(config);
+  EXPECT_GE(decayed_all, 240u);
+  EXPECT_EQ(decayed_off, 100u) << "transitions off the actor's action with the noise gone after step 100";
+}
+
 TEST(Trainer, ResumeWithoutReplayStartsFromAnEmptyBuffer) {
   Trainer t(options(small_config(), 1));
   t.run_until(700, 0, nullptr);
@@ -355,6 +385,20 @@ TEST(Configs, PaperTargetNoiseDecayDiffersFromThePaperOnlyInTheNoiseDecay) {
   expect_the_paper_but_td3("paper-target-noise-decay", {"final_target_policy_noise_fraction",
                                                         "target_policy_noise_decay_start_steps",
                                                         "target_policy_noise_decay_end_steps"});
+}
+
+TEST(Configs, PaperExplorationDecayDiffersFromThePaperOnlyInTheExplorationNoiseDecay) {
+  const auto decay =
+      config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-exploration-decay.textproto");
+  EXPECT_DOUBLE_EQ(config::scheduled_exploration_noise_std(decay.td3(), 300000), 0.3);
+  EXPECT_NEAR(config::scheduled_exploration_noise_std(decay.td3(), 900000), 0.1, 1e-6);
+  expect_the_paper_but_td3("paper-exploration-decay", {"final_exploration_noise_fraction",
+                                                       "exploration_noise_decay_start_steps",
+                                                       "exploration_noise_decay_end_steps"});
+}
+
+TEST(Configs, PaperCriticMeanDiffersFromThePaperOnlyInTheActorObjective) {
+  expect_the_paper_but_td3("paper-critic-mean", {"actor_objective_mean_of_critics"});
 }
 
 TEST(Configs, PaperActorRateDecayDiffersFromThePaperOnlyInTheActorsRate) {

@@ -35,6 +35,15 @@ std::string to_text(const RunConfig& config);
 // they simulate the same thing.
 std::uint64_t environment_hash(const EnvironmentConfig& environment);
 
+// `value` falling linearly to value * final_fraction between environment steps start and end
+// (end > start, validate), constant before and after: the schedules of config.proto's decays.
+double linear_decay(double value, double final_fraction, std::uint64_t start, std::uint64_t end, std::uint64_t step);
+// The exploration noise std of the acting policy at environment step `step`
+// (td3.final_exploration_noise_fraction and its decay steps; td3.exploration_noise_std
+// throughout by default). l2f-train's actor and the service's actors (at the training_step of
+// the policy they fly) follow it.
+double scheduled_exploration_noise_std(const Td3Config& td3, std::uint64_t step);
+
 }  // namespace config
 
 // The simulator's parameters for this environment (presets resolved, defaults applied).

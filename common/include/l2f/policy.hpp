@@ -82,11 +82,13 @@ class PolicyRunner {
   const nn::Mlp<float>& network() const { return network_; }
   int observation_size() const { return network_.input_size(); }
   std::uint64_t policy_version() const { return policy_version_; }
+  std::uint64_t training_step() const { return training_step_; }
 
  private:
   nn::Mlp<float> network_;
   nn::MlpWorkspace<float> workspace_;
   std::uint64_t policy_version_ = 0;
+  std::uint64_t training_step_ = 0;
 };
 
 }  // namespace l2f::policy

@@ -38,6 +38,9 @@ class Adder {
 // A deterministic policy and the version it carries (0: none yet).
 struct VersionedPolicy {
   std::uint64_t version = 0;
+  // Environment steps of the run when the policy was taken (the snapshot's training_step; 0
+  // when unknown): what an exploration-noise schedule follows in a service actor.
+  std::uint64_t training_step = 0;
   BatchPolicy act;
 };
 
@@ -133,7 +136,14 @@ class QuadrotorActor {
   bool update();
   // Swaps in a policy directly (as update() does with the source's).
   void set_policy(std::shared_ptr<const VersionedPolicy> policy) { policy_ = std::move(policy); }
+  // Changes the exploration noise std of the next steps (a schedule, td3.hpp). Whether noise is
+  // drawn at all is fixed at construction (ActorOptions::exploration_noise_std != 0), so that an
+  // evaluation actor never starts exploring and a schedule that reaches 0 keeps the stream's
+  // draws in step with the steps.
+  void set_exploration_noise_std(float std);
   std::uint64_t policy_version() const { return policy_ ? policy_->version : 0; }
+  std::uint64_t policy_training_step() const { return policy_ ? policy_->training_step : 0; }
+  float exploration_noise_std() const { return exploration_noise_std_; }
   bool has_policy() const { return policy_ != nullptr; }
 
   // One step of every environment still flying; finished episodes restart at once (or, with
@@ -187,6 +197,7 @@ class QuadrotorActor {
   std::vector<std::uint64_t> episode_ids_;
   std::vector<float> initial_history_action_;
   Rng exploration_rng_;
+  float exploration_noise_std_;
   // The environments still flying, in column order of observations_ (all of them unless
   // single_episode).
   std::vector<std::size_t> active_;

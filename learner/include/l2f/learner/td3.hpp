@@ -38,7 +38,8 @@ struct CriticUpdateStats {
 };
 
 struct ActorUpdateStats {
-  // -mean Q1(s, actor(s)) on the minibatch, before the update.
+  // -mean Q1(s, actor(s)) on the minibatch, before the update (-mean (Q1 + Q2) / 2 with
+  // td3.actor_objective_mean_of_critics).
   double loss = 0;
 };
 
@@ -60,8 +61,8 @@ class Td3 {
   // One critic update: each worker samples its share of batch_size transitions, then both
   // critics take an Adam step on the clipped double-Q loss and their targets a Polyak step.
   CriticUpdateStats update_critic(const ReplayBuffer& replay);
-  // One actor update on a fresh minibatch: Adam step on -Q1(s, actor(s)), Polyak step of the
-  // actor target.
+  // One actor update on a fresh minibatch: Adam step on -Q1(s, actor(s)) (or on the critics'
+  // mean, td3.actor_objective_mean_of_critics), Polyak step of the actor target.
   ActorUpdateStats update_actor(const ReplayBuffer& replay);
   // false with td3.independent_minibatches: the actor then samples its own (update_actor).
   bool actor_may_reuse_critic_batch() const { return !config_.independent_minibatches(); }
