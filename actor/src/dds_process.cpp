@@ -84,6 +84,8 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
         {"terminated", static_cast<double>(stats.terminated)},
         {"truncated", static_cast<double>(stats.truncated)},
         {"policy_version", static_cast<double>(actor.policy_version())},
+        {"policy_training_step", static_cast<double>(actor.policy_training_step())},
+        {"exploration_noise_std", static_cast<double>(actor.exploration_noise_std())},
         {"batches_sent", static_cast<double>(adder.batches_sent())},
         {"blocked_s", adder.blocked_s()},
         {"running_s", std::chrono::duration<double>(now - loop_start).count()}};
