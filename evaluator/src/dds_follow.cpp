@@ -44,28 +44,6 @@ std::vector<std::pair<std::string, double>> result_values(const nlohmann::json& 
   return values;
 }
 
-// An append-only JSON-lines file that several evaluators of one run may share: each line goes
-// out in one write() on an O_APPEND descriptor, so lines of different processes never
-// interleave (a buffered stream may split a long line into several writes).
-class JsonLines {
- public:
-  explicit JsonLines(const std::string& path) : fd_(::open(path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644)) {
-    if (fd_ < 0) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
-  }
-  ~JsonLines() { ::close(fd_); }
-  JsonLines(const JsonLines&) = delete;
-  JsonLines& operator=(const JsonLines&) = delete;
-  void append(const nlohmann::json& j) {
-    const std::string line = j.dump() + "\n";
-    const ssize_t n = ::write(fd_, line.data(), line.size());
-    if (n != static_cast<ssize_t>(line.size()))
-      spdlog::error("evaluations.jsonl: short write ({} of {} bytes): {}", n, line.size(), std::strerror(errno));
-  }
-
- private:
-  int fd_;
-};
-
 }  // namespace
 
 std::uint64_t follow(const dds::Participant& participant, const FollowOptions& options,
@@ -91,7 +69,7 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
   policies.follow_run(*run);
 
   std::filesystem::create_directories(options.run_directory);
-  JsonLines log(options.run_directory + "/evaluations.jsonl");
+  EvaluationLog log(options.run_directory);
   std::optional<BestPolicyKeeper> keeper;
   if (options.keep_best && benchmark.benchmark == Benchmark::kHover)
     keeper.emplace(options.run_directory, run->run_id, survival_floors(run->run_config.selection()));

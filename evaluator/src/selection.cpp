@@ -292,6 +292,20 @@ bool BestPolicyKeeper::offer(const policy::PolicySnapshot& snapshot, const nlohm
   return true;
 }
 
+EvaluationLog::EvaluationLog(const std::string& run_directory)
+    : fd_(::open((run_directory + "/evaluations.jsonl").c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644)) {
+  if (fd_ < 0) throw std::runtime_error("cannot open " + run_directory + "/evaluations.jsonl: " + std::strerror(errno));
+}
+
+EvaluationLog::~EvaluationLog() { ::close(fd_); }
+
+void EvaluationLog::append(const nlohmann::json& result) {
+  const std::string line = result.dump() + "\n";
+  const ssize_t n = ::write(fd_, line.data(), line.size());
+  if (n != static_cast<ssize_t>(line.size()))
+    spdlog::error("evaluations.jsonl: short write ({} of {} bytes): {}", n, line.size(), std::strerror(errno));
+}
+
 nlohmann::json finish_run(const std::string& run_directory, const RunResultOptions& options) {
   const std::string config_path = run_directory + "/config.textproto";
   const auto run_config = config::load_file(config_path);
@@ -319,6 +333,13 @@ nlohmann::json finish_run(const std::string& run_directory, const RunResultOptio
   if (options.select_best) {
     BestPolicyKeeper keeper(run_directory, final_policy.run_id(), survival_floors(run_config.selection()));
     const nlohmann::json final_validation = run_validation(final_policy, validation, run_config);
+    // The run's record of validations holds the final policy's too, also when no live
+    // evaluator validated anything (a run shorter than its first join).
+    nlohmann::json logged = final_validation;
+    logged["training_step"] = final_policy.training_step();
+    logged["policy_version"] = final_policy.policy_version();
+    logged["evaluator_id"] = "finish-run";
+    EvaluationLog(run_directory).append(logged);
     keeper.offer(final_policy, final_validation);
     const nlohmann::json& best = *keeper.best();
     selection = {{"policy_file", "best_policy.pb"},

@@ -185,16 +185,21 @@ TEST_F(TrainScript, TrainsReportsStopsEverythingAndResumes) {
   EXPECT_EQ(eval["selection"]["policy_file"].get<std::string>(), "best_policy.pb");
   const auto final_eval = nlohmann::json::parse(read_text(run_dir_ / "eval-final-policy.json"));
   EXPECT_EQ(final_eval["policy"]["policy_version"].get<std::uint64_t>(), snapshot.policy_version());
+  // Every validation of the run: the live evaluator's (how many depends on how soon it joined
+  // this 0.2 s run) and finish-run's of the final policy.
   std::ifstream evaluations(run_dir_ / "evaluations.jsonl");
-  int live = 0;
+  int final_validations = 0;
   while (std::getline(evaluations, line)) {
     const auto j = nlohmann::json::parse(line);
-    ++live;
-    EXPECT_EQ(j["seed"].get<int>(), 1) << "a live evaluation on other than the validation starts: " << line;
+    if (j["evaluator_id"] == "finish-run") {
+      ++final_validations;
+      EXPECT_EQ(j["policy_version"].get<std::uint64_t>(), snapshot.policy_version()) << line;
+    }
+    EXPECT_EQ(j["seed"].get<int>(), 1) << "a validation on other than the validation starts: " << line;
     EXPECT_GE(best["validation"]["survival_rate"].get<double>(), j["survival_rate"].get<double>())
         << "best_policy.json is not the best validated: " << line;
   }
-  EXPECT_GT(live, 0) << "the live evaluator evaluated nothing";
+  EXPECT_EQ(final_validations, 1) << "validations of the final policy by finish-run in evaluations.jsonl";
 
   // --resume continues the same run to a larger target with the stored config.
   const int resumed = run_train_script({"--resume", run_dir_.string(), "--steps", "30000", "--no-evaluator"},

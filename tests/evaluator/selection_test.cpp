@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <vector>
 
 #include "../support/child_process.hpp"
 #include "../support/error_of.hpp"
@@ -364,12 +365,29 @@ TEST_F(FinishRunTest, DeliversTheFinalPolicyWhenItValidatesBetterOrWhenAsked) {
   EXPECT_NE(eval["selection"]["final_policy_validation"]["position_rmse_m"].get<double>(),
             eval["position_rmse_m"].get<double>());
 
+  // The run's record of validations got the final policy's, as eval.json reports it.
+  const auto logged_lines = [&] {
+    std::ifstream in(dir_ / "evaluations.jsonl");
+    std::vector<nlohmann::json> lines;
+    for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+    return lines;
+  };
+  const auto logged = logged_lines();
+  ASSERT_EQ(logged.size(), 1u) << "evaluations.jsonl lines after finish_run";
+  EXPECT_EQ(logged[0]["evaluator_id"].get<std::string>(), "finish-run");
+  EXPECT_EQ(logged[0]["policy_version"].get<std::uint64_t>(), 20u);
+  EXPECT_EQ(logged[0]["training_step"].get<std::uint64_t>(), final_.training_step());
+  EXPECT_EQ(logged[0]["seed"].get<std::uint64_t>(), kValidationSeed) << "logged on other than the validation starts";
+  EXPECT_DOUBLE_EQ(logged[0]["position_rmse_m"].get<double>(),
+                   eval["selection"]["final_policy_validation"]["position_rmse_m"].get<double>());
+
   ASSERT_TRUE(BestPolicyKeeper(dir_.string(), kRunId).offer(constant_snapshot(0.0f, 30), hover_result(1.0, 0.0)));
   RunResultOptions final_only;
   final_only.select_best = false;
   const auto forced = finish_run(dir_.string(), final_only);
   EXPECT_EQ(forced["policy"]["policy_version"].get<std::uint64_t>(), 20u);
   EXPECT_EQ(forced["selection"]["policy_file"].get<std::string>(), "policy.pb");
+  EXPECT_EQ(logged_lines().size(), 1u) << "finish_run validated nothing with select_best off, yet logged";
 }
 
 TEST_F(FinishRunTest, MissingOrCorruptFinalPolicyIsAClearError) {

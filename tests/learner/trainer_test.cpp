@@ -401,6 +401,13 @@ TEST(Configs, PaperCriticMeanDiffersFromThePaperOnlyInTheActorObjective) {
   expect_the_paper_but_td3("paper-critic-mean", {"actor_objective_mean_of_critics"});
 }
 
+TEST(Configs, Paper2xUpdatesDiffersFromThePaperOnlyInTheUpdateIntervals) {
+  const auto twice = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-2x-updates.textproto");
+  EXPECT_EQ(twice.td3().critic_update_interval_steps(), 5u);
+  EXPECT_EQ(twice.td3().actor_update_interval_steps(), 10u);
+  expect_the_paper_but_td3("paper-2x-updates", {"critic_update_interval_steps", "actor_update_interval_steps"});
+}
+
 TEST(Configs, PaperActorRateDecayDiffersFromThePaperOnlyInTheActorsRate) {
   const auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-actor-rate-decay.textproto");
   EXPECT_TRUE(decay.td3().learning_rate_decay_actor_only());

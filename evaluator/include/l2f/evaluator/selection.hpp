@@ -118,6 +118,23 @@ class BestPolicyKeeper {
   std::optional<nlohmann::json> best_;
 };
 
+// A run's evaluations.jsonl: every validation of the run, one JSON line each (the live
+// evaluators' and finish_run's). Several evaluators of one run may share it: each line goes out
+// in one write() on an O_APPEND descriptor, so lines of different processes never interleave.
+class EvaluationLog {
+ public:
+  // Opens (creates) <run_directory>/evaluations.jsonl; throws naming it when it cannot.
+  explicit EvaluationLog(const std::string& run_directory);
+  ~EvaluationLog();
+  EvaluationLog(const EvaluationLog&) = delete;
+  EvaluationLog& operator=(const EvaluationLog&) = delete;
+  // A short write is logged, not thrown: the evaluations go on.
+  void append(const nlohmann::json& result);
+
+ private:
+  int fd_;
+};
+
 struct RunResultOptions {
   // false: deliver the final policy (policy.pb) whatever the validation says.
   bool select_best = true;
@@ -126,7 +143,8 @@ struct RunResultOptions {
   int episodes = 100;
 };
 
-// The last step of a run (deploy/train.sh): validates <run_dir>/policy.pb and offers it to the
+// The last step of a run (deploy/train.sh): validates <run_dir>/policy.pb, appends that
+// validation to the run's evaluations.jsonl (evaluator_id "finish-run") and offers it to the
 // keeper, evaluates the delivered policy and the final policy on the test starts, writes
 // eval.json and eval-final-policy.json, and returns eval.json's content. The environment is the
 // run's (<run_dir>/config.textproto). Throws with the file and the reason when policy.pb or the
