@@ -402,10 +402,14 @@ TEST(Configs, PaperCriticMeanDiffersFromThePaperOnlyInTheActorObjective) {
 }
 
 TEST(Configs, Paper2xUpdatesDiffersFromThePaperOnlyInTheUpdateIntervals) {
-  const auto twice = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-2x-updates.textproto");
-  EXPECT_EQ(twice.td3().critic_update_interval_steps(), 5u);
-  EXPECT_EQ(twice.td3().actor_update_interval_steps(), 10u);
-  expect_the_paper_but_td3("paper-2x-updates", {"critic_update_interval_steps", "actor_update_interval_steps"});
+  const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto twice = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-2x-updates.textproto");
+  EXPECT_EQ(twice.td3().critic_update_interval_steps(), paper.td3().critic_update_interval_steps() / 2);
+  EXPECT_EQ(twice.td3().actor_update_interval_steps(), paper.td3().actor_update_interval_steps() / 2);
+  // paper.textproto spells the intervals out: the candidate's are set back to them, not cleared.
+  twice.mutable_td3()->set_critic_update_interval_steps(paper.td3().critic_update_interval_steps());
+  twice.mutable_td3()->set_actor_update_interval_steps(paper.td3().actor_update_interval_steps());
+  EXPECT_EQ(twice.SerializeAsString(), paper.SerializeAsString()) << "paper-2x-updates differs elsewhere";
 }
 
 TEST(Configs, PaperActorRateDecayDiffersFromThePaperOnlyInTheActorsRate) {
