@@ -136,7 +136,7 @@ class QuadrotorActor {
   bool update();
   // Swaps in a policy directly (as update() does with the source's).
   void set_policy(std::shared_ptr<const VersionedPolicy> policy) { policy_ = std::move(policy); }
-  // Changes the exploration noise std of the next steps (a schedule, td3.hpp). Whether noise is
+  // Changes the exploration noise std of the next steps (a schedule, l2f/config.hpp). Whether noise is
   // drawn at all is fixed at construction (ActorOptions::exploration_noise_std != 0), so that an
   // evaluation actor never starts exploring and a schedule that reaches 0 keeps the stream's
   // draws in step with the steps.
