@@ -2,14 +2,10 @@
 // l2f/evaluator/commands.hpp): the evaluator's only DDS code.
 #include "l2f/evaluator/follow.hpp"
 
-#include <fcntl.h>
 #include <spdlog/spdlog.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
-#include <cerrno>
-#include <cstring>
 #include <optional>
 
 #include "l2f/actor/dds_adapters.hpp"

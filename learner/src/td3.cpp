@@ -48,13 +48,14 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
 }  // namespace
 
 double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step) {
-  return config::linear_decay(td3.learning_rate(), td3.final_learning_rate_fraction(), td3.learning_rate_decay_start_steps(),
-                      td3.learning_rate_decay_end_steps(), step);
+  return config::linear_decay(td3.learning_rate(), td3.final_learning_rate_fraction(),
+                              td3.learning_rate_decay_start_steps(), td3.learning_rate_decay_end_steps(), step);
 }
 
 double scheduled_target_policy_noise_std(const config::Td3Config& td3, std::uint64_t step) {
   return config::linear_decay(td3.target_policy_noise_std(), td3.final_target_policy_noise_fraction(),
-                      td3.target_policy_noise_decay_start_steps(), td3.target_policy_noise_decay_end_steps(), step);
+                              td3.target_policy_noise_decay_start_steps(), td3.target_policy_noise_decay_end_steps(),
+                              step);
 }
 
 nn::Mlp<float> make_actor(const config::Td3Config& td3, int actor_observation_size) {
