@@ -221,18 +221,15 @@ TEST(Td3Update, ActorOnTheMeanOfTheCriticsFollowsBothCritics) {
   const ReplayBuffer replay = synthetic_replay(2000, rng);
   config::Td3Config mean_config = small_config(64);
   mean_config.set_actor_objective_mean_of_critics(true);
-  auto q1_step = [&](const std::function<void(Td3&)>& prepare) {
-    Td3 agent(small_config(64), kActorObs, kCriticObs, 12, 1);
+  // The actor's parameters and loss after one update of an agent of `config` that `prepare` set up.
+  auto actor_step = [&](const config::Td3Config& config, const std::function<void(Td3&)>& prepare) {
+    Td3 agent(config, kActorObs, kCriticObs, 12, 1);
     prepare(agent);
     const double loss = agent.update_actor(replay).loss;
     return std::pair{Eigen::VectorXf(agent.actor().parameters()), loss};
   };
-  auto mean_step = [&](const std::function<void(Td3&)>& prepare) {
-    Td3 agent(mean_config, kActorObs, kCriticObs, 12, 1);
-    prepare(agent);
-    const double loss = agent.update_actor(replay).loss;
-    return std::pair{Eigen::VectorXf(agent.actor().parameters()), loss};
-  };
+  auto q1_step = [&](const std::function<void(Td3&)>& prepare) { return actor_step(small_config(64), prepare); };
+  auto mean_step = [&](const std::function<void(Td3&)>& prepare) { return actor_step(mean_config, prepare); };
   const auto equal_critics = [](Td3& agent) { agent.critic(1).parameters() = agent.critic(0).parameters(); };
   const auto [q1_equal, q1_equal_loss] = q1_step(equal_critics);
   const auto [mean_equal, mean_equal_loss] = mean_step(equal_critics);
