@@ -86,9 +86,7 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
     // Hover versions are validated as the run's selection says (its validation airframes too).
     nlohmann::json result = benchmark.benchmark == Benchmark::kHover ? run_validation(snapshot, benchmark, run->run_config)
                                                                      : run_benchmark(snapshot, benchmark);
-    result["training_step"] = snapshot.training_step();
-    result["policy_version"] = snapshot.policy_version();
-    result["evaluator_id"] = options.evaluator_id;
+    tag_evaluation(result, snapshot, options.evaluator_id);
     auto values = result_values(result);
     values.emplace_back("policy_version", static_cast<double>(snapshot.policy_version()));
     values.emplace_back("rejected_policies", static_cast<double>(rejected));

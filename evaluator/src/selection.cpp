@@ -306,6 +306,12 @@ void EvaluationLog::append(const nlohmann::json& result) {
     spdlog::error("evaluations.jsonl: short write ({} of {} bytes): {}", n, line.size(), std::strerror(errno));
 }
 
+void tag_evaluation(nlohmann::json& result, const policy::PolicySnapshot& snapshot, const std::string& evaluator_id) {
+  result["training_step"] = snapshot.training_step();
+  result["policy_version"] = snapshot.policy_version();
+  result["evaluator_id"] = evaluator_id;
+}
+
 nlohmann::json finish_run(const std::string& run_directory, const RunResultOptions& options) {
   const std::string config_path = run_directory + "/config.textproto";
   const auto run_config = config::load_file(config_path);
@@ -336,9 +342,7 @@ nlohmann::json finish_run(const std::string& run_directory, const RunResultOptio
     // The run's record of validations holds the final policy's too, also when no live
     // evaluator validated anything (a run shorter than its first join).
     nlohmann::json logged = final_validation;
-    logged["training_step"] = final_policy.training_step();
-    logged["policy_version"] = final_policy.policy_version();
-    logged["evaluator_id"] = "finish-run";
+    tag_evaluation(logged, final_policy, "finish-run");
     EvaluationLog(run_directory).append(logged);
     keeper.offer(final_policy, final_validation);
     const nlohmann::json& best = *keeper.best();

@@ -135,6 +135,10 @@ class EvaluationLog {
   int fd_;
 };
 
+// Names what an evaluation line of evaluations.jsonl refers to: the policy's training step and
+// version, and the evaluator that made it.
+void tag_evaluation(nlohmann::json& result, const policy::PolicySnapshot& snapshot, const std::string& evaluator_id);
+
 struct RunResultOptions {
   // false: deliver the final policy (policy.pb) whatever the validation says.
   bool select_best = true;
