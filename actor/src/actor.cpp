@@ -109,6 +109,7 @@ void QuadrotorActor::step() {
       since_last_.episode_steps_sum += env.step_count();
       since_last_.terminated += outcome.terminated();
       since_last_.truncated += outcome.truncated;
+      if (outcome.terminated()) ++since_last_.terminated_by[static_cast<std::size_t>(outcome.termination) - 1];
     }
     if (done && options_.single_episode) continue;  // leaves the batch
     // Its next observation goes to the first free column (the one it leaves is read no more).
@@ -133,13 +134,18 @@ void QuadrotorActor::step() {
   observations_.conservativeResize(Eigen::NoChange, static_cast<Eigen::Index>(kept));
 }
 
+void ActorStatistics::add(const ActorStatistics& other) {
+  steps += other.steps;
+  episodes += other.episodes;
+  episode_steps_sum += other.episode_steps_sum;
+  terminated += other.terminated;
+  truncated += other.truncated;
+  for (std::size_t i = 0; i < terminated_by.size(); ++i) terminated_by[i] += other.terminated_by[i];
+}
+
 ActorStatistics QuadrotorActor::take_statistics() {
   ActorStatistics s = since_last_;
-  total_.steps += s.steps;
-  total_.episodes += s.episodes;
-  total_.episode_steps_sum += s.episode_steps_sum;
-  total_.terminated += s.terminated;
-  total_.truncated += s.truncated;
+  total_.add(s);
   since_last_ = {};
   return s;
 }

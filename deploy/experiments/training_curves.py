@@ -48,6 +48,32 @@ def mean_at_end(records, key):
     return statistics.fmean(values) if values else float("nan")
 
 
+# How training episodes ended (curve.jsonl's episodes_terminated_* and episodes_truncated): the box
+# (position limit), a velocity limit, an error integral, the time limit.
+ENDINGS = {
+    "box": ["episodes_terminated_position"],
+    "velocity": ["episodes_terminated_linear_velocity", "episodes_terminated_angular_velocity"],
+    "error_integral": ["episodes_terminated_position_error_integral",
+                       "episodes_terminated_orientation_error_integral"],
+    "time_limit": ["episodes_truncated"],
+}
+LATE_WINDOW_STEPS = 200_000
+
+
+def late_endings(records):
+    """The share of the episodes that ended in the last LATE_WINDOW_STEPS by each way of ending;
+    None for each when the curve does not count them (a curve from before they were counted)."""
+    if not records:
+        return {name: None for name in ENDINGS}
+    last = records[-1]["step"]
+    late = [r for r in records if r["step"] > last - LATE_WINDOW_STEPS]
+    if any(r.get(key) is None for r in late for keys in ENDINGS.values() for key in keys):
+        return {name: None for name in ENDINGS}
+    counts = {name: sum(float(r[key]) for r in late for key in keys) for name, keys in ENDINGS.items()}
+    total = sum(counts.values())
+    return {name: (count / total if total > 0 else None) for name, count in counts.items()}
+
+
 def validation_history(records, interval):
     """(step, survival) of each validation: l2f-train validates at the multiples of its interval
     but not at its last step, and the records between carry the newest value on (so the last
@@ -73,6 +99,7 @@ def analyse_run(workers, seed, directory, interval):
         if flying:
             went_wrong = history[flying[-1] + 1][0]
     late = [s for step, s in history if step > history[-1][0] - 200_000] if history else []
+    endings = late_endings(records)
     return {
         "workers": workers,
         "seed": seed,
@@ -90,6 +117,10 @@ def analyse_run(workers, seed, directory, interval):
         "late_validations_flying": (sum(s >= FLIES for s in late) / len(late)) if late else None,
         "first_flying_step": next((step for step, s in history if s >= FLIES), None),
         "went_wrong_at_step": went_wrong,
+        "late_ended_by_box": endings["box"],
+        "late_ended_by_velocity": endings["velocity"],
+        "late_ended_by_error_integral": endings["error_integral"],
+        "late_ended_by_time_limit": endings["time_limit"],
         "curve": records,
     }
 
@@ -116,7 +147,13 @@ COLUMNS = [
     ("late_validations_flying", "share of the last 200k steps' validations >= 0.95", 2),
     ("first_flying_step", "first validation >= 0.95 [step]", 0),
     ("went_wrong_at_step", "went wrong at [step]", 0),
+    ("late_ended_by_box", "last 200k steps' episodes ended by the box", 2),
+    ("late_ended_by_error_integral", "... by an error integral", 2),
+    ("late_ended_by_time_limit", "... by the time limit", 2),
 ]
+# The columns averaged over the runs that fly and over those that fail.
+SUMMARY = [c for c in COLUMNS if c[0] not in ("survival_rate", "final_position_error_m",
+                                              "first_flying_step", "went_wrong_at_step")]
 
 
 def main():
@@ -142,7 +179,7 @@ def main():
     summary = {}
     for name, rs in groups.items():
         summary[name] = {"runs": len(rs)}
-        for key, _, _ in COLUMNS[2:8]:
+        for key, _, _ in SUMMARY:
             values = [number(r[key]) for r in rs if r[key] is not None and math.isfinite(number(r[key]))]
             summary[name][key] = statistics.fmean(values) if values else None
     lines = [f"# What training did: {steps} steps per run, FACTS section 9 (last policy on the test starts)", "",
@@ -152,11 +189,11 @@ def main():
              "|---|---|" + "---|" * len(COLUMNS)]
     for r in sorted(runs, key=lambda r: (r["workers"], r["seed"])):
         lines.append(f"| {r['workers']} | {r['seed']} | " + " | ".join(fmt(r[k], d) for k, _, d in COLUMNS) + " |")
-    lines += ["", "| runs | count | " + " | ".join(title for _, title, _ in COLUMNS[2:8]) + " |",
-              "|---|---|" + "---|" * 6]
+    lines += ["", "| runs | count | " + " | ".join(title for _, title, _ in SUMMARY) + " |",
+              "|---|---|" + "---|" * len(SUMMARY)]
     for name in ("flies", "fails"):
         s = summary[name]
-        lines.append(f"| {name} | {s['runs']} | " + " | ".join(fmt(s[k], d) for k, _, d in COLUMNS[2:8]) + " |")
+        lines.append(f"| {name} | {s['runs']} | " + " | ".join(fmt(s[k], d) for k, _, d in SUMMARY) + " |")
     open(os.path.join(out, "training.md"), "w").write("\n".join(lines) + "\n")
     json.dump({"steps": steps, "summary": summary, "runs": [{k: v for k, v in r.items() if k != "curve"} for r in runs]},
               open(os.path.join(out, "training.json"), "w"), indent=1)

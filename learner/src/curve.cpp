@@ -28,7 +28,13 @@ std::vector<double> values_of(const CurveRecord& r) {
           r.start_q_mean,
           r.start_q_min,
           r.actor_saturation,
-          r.mean_target_q};
+          r.mean_target_q,
+          r.episodes_terminated_position,
+          r.episodes_terminated_linear_velocity,
+          r.episodes_terminated_angular_velocity,
+          r.episodes_terminated_position_error_integral,
+          r.episodes_terminated_orientation_error_integral,
+          r.episodes_truncated};
 }
 
 std::ofstream open(const std::filesystem::path& path, bool append) {
@@ -45,7 +51,13 @@ const std::vector<std::string>& curve_columns() {
                                                 "actor_updates", "critic_loss",    "actor_loss",
                                                 "policy_version", "validation_survival_rate",
                                                 "start_q_mean",  "start_q_min",    "actor_saturation",
-                                                "mean_target_q"};
+                                                "mean_target_q",
+                                                "episodes_terminated_position",
+                                                "episodes_terminated_linear_velocity",
+                                                "episodes_terminated_angular_velocity",
+                                                "episodes_terminated_position_error_integral",
+                                                "episodes_terminated_orientation_error_integral",
+                                                "episodes_truncated"};
   return columns;
 }
 

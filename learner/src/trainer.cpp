@@ -89,13 +89,29 @@ Trainer::Trainer(const TrainerOptions& options)
 
 namespace {
 
-actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState& s) {
+// The episode statistics of a checkpoint, checked: the reasons' counts (absent before they were
+// counted) must sum to the terminations. Throws CheckpointError.
+actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState& s, const std::string& path) {
   actor::ActorStatistics out;
   out.steps = s.steps();
   out.episodes = s.episodes();
   out.episode_steps_sum = s.episode_steps_sum();
   out.terminated = s.terminated();
   out.truncated = s.truncated();
+  const int reasons = s.terminated_by_reason_size();
+  if (reasons == 0) return out;
+  if (reasons != actor::ActorStatistics::kTerminationReasons)
+    throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + std::to_string(reasons) +
+                          " termination reasons, expected " +
+                          std::to_string(actor::ActorStatistics::kTerminationReasons));
+  std::uint64_t sum = 0;
+  for (int i = 0; i < reasons; ++i) {
+    out.terminated_by[static_cast<std::size_t>(i)] = s.terminated_by_reason(i);
+    sum += s.terminated_by_reason(i);
+  }
+  if (sum != out.terminated)
+    throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + std::to_string(sum) +
+                          " terminations by reason and " + std::to_string(out.terminated) + " in all");
   return out;
 }
 
@@ -105,6 +121,8 @@ void save_statistics(const actor::ActorStatistics& s, checkpoint::ActorStatistic
   out->set_episode_steps_sum(s.episode_steps_sum);
   out->set_terminated(s.terminated);
   out->set_truncated(s.truncated);
+  out->clear_terminated_by_reason();
+  for (const std::uint64_t count : s.terminated_by) out->add_terminated_by_reason(count);
 }
 
 template <typename Repeated>
@@ -177,8 +195,8 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
   actor::QuadrotorActor::State state;
   for (const auto& e : t.environments()) state.environments.push_back(restore_environment(e, parameters_, path));
   state.exploration_rng = restore_rng(t.exploration_rng());
-  state.since_last = restore_statistics(t.statistics_since_record());
-  state.total = restore_statistics(t.statistics_total());
+  state.since_last = restore_statistics(t.statistics_since_record(), path);
+  state.total = restore_statistics(t.statistics_total(), path);
   actor_->restore_state(state);
   steps_ = t.environment_steps();
   policy_version_ = t.policy_version();
@@ -218,6 +236,15 @@ CurveRecord Trainer::take_curve_record() {
   const actor::ActorStatistics episodes = actor_->take_statistics();
   r.episodes = episodes.episodes;
   if (episodes.episodes > 0) r.mean_episode_steps = episodes.mean_episode_steps();
+  const auto ended_by = [&episodes](Termination reason) {
+    return static_cast<double>(episodes.terminated_by_reason(reason));
+  };
+  r.episodes_terminated_position = ended_by(Termination::kPosition);
+  r.episodes_terminated_linear_velocity = ended_by(Termination::kLinearVelocity);
+  r.episodes_terminated_angular_velocity = ended_by(Termination::kAngularVelocity);
+  r.episodes_terminated_position_error_integral = ended_by(Termination::kPositionErrorIntegral);
+  r.episodes_terminated_orientation_error_integral = ended_by(Termination::kOrientationErrorIntegral);
+  r.episodes_truncated = static_cast<double>(episodes.truncated);
   r.critic_updates = td3_->critic_updates();
   r.actor_updates = td3_->actor_updates();
   if (r.critic_updates > 0) {

@@ -90,6 +90,66 @@ TEST(QuadrotorActor, RecordsMatchWhatThePolicySaw) {
   EXPECT_EQ(stats.episodes, static_cast<std::uint64_t>(finals));
 }
 
+// Counts the terminations the environments report, by reason, independently of the actor.
+struct TerminationCounter final : EnvironmentObserver {
+  std::map<Termination, std::uint64_t> terminated;
+  std::uint64_t truncated = 0;
+  void observe_step(int, const QuadrotorEnvironment<float>&, const StepOutcome<float>& outcome) override {
+    if (outcome.terminated()) ++terminated[outcome.termination];
+    truncated += outcome.truncated;
+  }
+};
+
+// The actor counts each terminated episode under its reason, the counts sum to the
+// terminations, and take_statistics() hands them over once. With the motors off every episode
+// falls out of the box (a 0.6 m fall reaches about 3.4 m/s, far from the 50 m/s limit); with a
+// position error-integral threshold of 0.001 m s every one ends by the integral first (at
+// throttle 0.5 even a hover start, rising, passes it within about 0.1 s, well inside the box).
+TEST(QuadrotorActor, CountsEachTerminationByItsReason) {
+  const auto run = [](const config::EnvironmentConfig& environment, float level) {
+    ActorOptions options;
+    options.environments = 3;
+    options.seed = 4;
+    options.exploration_noise_std = 0;
+    TerminationCounter counter;
+    QuadrotorActor actor(environment_parameters<float>(environment), options, nullptr, nullptr, &counter);
+    RecordingPolicy policy;
+    policy.level = level;
+    actor.set_policy(policy.make(1));
+    for (int t = 0; t < 400; ++t) actor.step();
+    const ActorStatistics stats = actor.take_statistics();
+    std::uint64_t by_reason = 0;
+    for (const Termination reason : {Termination::kPosition, Termination::kLinearVelocity, Termination::kAngularVelocity,
+                                     Termination::kPositionErrorIntegral, Termination::kOrientationErrorIntegral}) {
+      EXPECT_EQ(stats.terminated_by_reason(reason), counter.terminated[reason])
+          << termination_name(reason) << " terminations: actor against environment";
+      by_reason += stats.terminated_by_reason(reason);
+    }
+    EXPECT_EQ(by_reason, stats.terminated) << "terminations by reason against all terminations";
+    EXPECT_EQ(stats.truncated, counter.truncated);
+    EXPECT_EQ(stats.terminated_by_reason(Termination::kNone), 0u);
+    const ActorStatistics again = actor.take_statistics();
+    EXPECT_EQ(again.terminated, 0u);
+    EXPECT_EQ(again.terminated_by, (std::array<std::uint64_t, ActorStatistics::kTerminationReasons>{}))
+        << "counts handed over twice";
+    EXPECT_EQ(actor.total_statistics().terminated_by, stats.terminated_by) << "the totals";
+    return stats;
+  };
+  config::EnvironmentConfig box_only;
+  box_only.mutable_termination()->set_error_integral_termination(false);
+  const ActorStatistics falling = run(box_only, -1.0f);
+  EXPECT_GT(falling.terminated, 3u) << "episodes with the motors off";
+  EXPECT_EQ(falling.terminated_by_reason(Termination::kPosition), falling.terminated)
+      << "position-limit terminations of falling episodes";
+
+  config::EnvironmentConfig tight;
+  tight.mutable_termination()->set_position_error_integral_threshold(0.001);
+  const ActorStatistics integral = run(tight, 0.0f);
+  EXPECT_GT(integral.terminated, 100u);
+  EXPECT_EQ(integral.terminated_by_reason(Termination::kPositionErrorIntegral), integral.terminated)
+      << "position error-integral terminations with a 0.001 m s threshold";
+}
+
 // set_exploration_noise_std scales the noise on the policy's action: actors of one seed draw the
 // same noise, so an actor at half the std deviates from the policy by half as much wherever
 // neither clamps, and one at 0 flies the policy's own action. Bad stds are refused.

@@ -19,8 +19,10 @@ namespace fs = std::filesystem;
 
 // A run folder of a study: curve.jsonl with a validation every 20,000 steps (records every
 // 10,000 carry the newest one on, as l2f-train writes them) and the test evaluation.
+// `counts_endings`: each record counts 3 episodes ended by the box, 1 by the position error
+// integral and 0 by anything else; otherwise it does not count endings (an older curve).
 void write_run(const fs::path& study, int workers, int seed, const std::vector<double>& validations,
-               double test_survival) {
+               double test_survival, bool counts_endings = false) {
   const fs::path dir = study / "runs" / ("w" + std::to_string(workers)) / "steps100000" / ("seed" + std::to_string(seed));
   fs::create_directories(dir);
   std::ofstream curve(dir / "curve.jsonl");
@@ -32,6 +34,13 @@ void write_run(const fs::path& study, int workers, int seed, const std::vector<d
                         {"critic_loss", 0.5},     {"start_q_mean", 90.0},
                         {"start_q_min", 60.0},    {"actor_saturation", 0.25},
                         {"mean_target_q", 55.0},  {"validation_survival_rate", newest}};
+    if (counts_endings) {
+      r["episodes_terminated_position"] = 3;
+      r["episodes_terminated_position_error_integral"] = 1;
+      for (const char* zero : {"episodes_terminated_linear_velocity", "episodes_terminated_angular_velocity",
+                               "episodes_terminated_orientation_error_integral", "episodes_truncated"})
+        r[zero] = 0;
+    }
     curve << r.dump() << '\n';
   }
   std::ofstream(dir / "eval-paper.json")
@@ -51,7 +60,7 @@ TEST(TrainingCurves, TellWhenAFailingRunsPolicyWentWrong) {
   // validate at its last step, so 100k carries 80k's on).
   write_run(study, 1, 0, {0.5, 0.97, 0.99, 0.6}, 0.50);  // flew at 40k and 60k, wrong from 80k
   write_run(study, 1, 1, {0.2, 0.3, 0.1, 0.4}, 0.10);    // never flew
-  write_run(study, 2, 0, {0.2, 0.96, 0.5, 0.98}, 1.00);  // flies at its last validation
+  write_run(study, 2, 0, {0.2, 0.96, 0.5, 0.98}, 1.00, true);  // flies at its last validation
   const auto result = l2f::test::run_command("/usr/bin/env python3 " + l2f::test::quoted(std::string(L2F_SOURCE_DIR) +
                                                  "/deploy/experiments/training_curves.py") +
                                              " " + l2f::test::quoted(study.string()) + " 100000 20000 1 2");
@@ -75,6 +84,11 @@ TEST(TrainingCurves, TellWhenAFailingRunsPolicyWentWrong) {
   EXPECT_EQ(flies["late_validations_flying"], 0.5) << "2 of the 4 validations of the last 200,000 steps";
   // The end of training: the records of the last 50,000 steps (60k..100k: lengths 160..200).
   EXPECT_DOUBLE_EQ(flies["mean_episode_steps_end"].get<double>(), 180.0);
+  // How its episodes ended: 3 of every 4 by the box, 1 by the error integral.
+  EXPECT_DOUBLE_EQ(flies["late_ended_by_box"].get<double>(), 0.75);
+  EXPECT_DOUBLE_EQ(flies["late_ended_by_error_integral"].get<double>(), 0.25);
+  EXPECT_DOUBLE_EQ(flies["late_ended_by_time_limit"].get<double>(), 0.0);
+  EXPECT_TRUE(wrong["late_ended_by_box"].is_null()) << "a curve that does not count endings: " << wrong.dump();
   EXPECT_EQ(j["summary"]["flies"]["runs"], 1);
   EXPECT_EQ(j["summary"]["fails"]["runs"], 2);
   std::ifstream table(study / "training.md");
@@ -101,6 +115,13 @@ TEST(SeedStudy, RecordsWhatTrainingDidFromTheRunsOwnCurves) {
   for (const auto& r : j["runs"]) {
     EXPECT_EQ(r["validations"], 1) << "validated at step 20,000 only (not at the last step): " << r.dump();
     EXPECT_TRUE(r["start_q_mean_end"].is_number()) << r.dump();
+    double ended = 0;
+    for (const char* share : {"late_ended_by_box", "late_ended_by_velocity", "late_ended_by_error_integral",
+                              "late_ended_by_time_limit"}) {
+      ASSERT_TRUE(r[share].is_number()) << share << ": " << r.dump();
+      ended += r[share].get<double>();
+    }
+    EXPECT_NEAR(ended, 1.0, 1e-12) << "shares of the episodes by how they ended: " << r.dump();
     const double saturation = r["actor_saturation_end"].get<double>();
     EXPECT_TRUE(saturation >= 0 && saturation <= 1) << r.dump();
     std::ifstream evaluation(study / "runs" / "w1" / "steps40000" / ("seed" + std::to_string(r["seed"].get<int>())) /

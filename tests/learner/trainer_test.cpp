@@ -186,6 +186,29 @@ TEST(Trainer, ResumeRefusesATamperedEnvironmentState) {
           << "error for a " << expected << ": " << e.what();
     }
   }
+  // The episode statistics: the reasons' counts must be five and sum to the terminations.
+  ASSERT_GT(good.trainer().statistics_since_record().terminated(), 0u);
+  ASSERT_EQ(good.trainer().statistics_since_record().terminated_by_reason_size(), 5);
+  const std::vector<std::pair<std::string, std::function<void(checkpoint::ActorStatisticsState&)>>> statistics{
+      {"termination reasons", [](auto& s) { s.add_terminated_by_reason(0); }},
+      {"terminations by reason", [](auto& s) { s.set_terminated_by_reason(0, s.terminated_by_reason(0) + 1); }},
+  };
+  for (const auto& [expected, tamper] : statistics) {
+    auto header = good;
+    tamper(*header.mutable_trainer()->mutable_statistics_since_record());
+    learner::write_checkpoint(dir + "/statistics.pb", header, nullptr);
+    try {
+      Trainer::resume(dir + "/statistics.pb");
+      ADD_FAILURE() << "a checkpoint with tampered " << expected << " was resumed";
+    } catch (const CheckpointError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << "error for " << expected << ": " << e.what();
+    }
+  }
+  auto older = good;
+  older.mutable_trainer()->mutable_statistics_since_record()->clear_terminated_by_reason();
+  learner::write_checkpoint(dir + "/older.pb", older, nullptr);
+  EXPECT_NO_THROW(Trainer::resume(dir + "/older.pb")) << "a checkpoint from before the reasons were counted";
+
   auto two = good;
   *two.mutable_trainer()->add_environments() = good.trainer().environments(0);
   learner::write_checkpoint(dir + "/two.pb", two, nullptr);
@@ -256,6 +279,17 @@ TEST(Trainer, TrainWritesPolicyCheckpointAndCurve) {
     EXPECT_LE(r["actor_saturation"].get<double>(), 1.0) << r.dump();
   }
   EXPECT_NE(records[0]["start_q_mean"], records[4]["start_q_mean"]) << "the start Q moves as the critics learn";
+  // Every episode that ended is counted once, under its termination reason or as truncated.
+  for (const auto& r : records) {
+    double ended = 0;
+    for (const char* column : {"episodes_terminated_position", "episodes_terminated_linear_velocity",
+                               "episodes_terminated_angular_velocity", "episodes_terminated_position_error_integral",
+                               "episodes_terminated_orientation_error_integral", "episodes_truncated"}) {
+      ASSERT_TRUE(r[column].is_number()) << column << ": " << r.dump();
+      ended += r[column].get<double>();
+    }
+    EXPECT_EQ(ended, r["episodes"].get<double>()) << "episodes by how they ended against episodes: " << r.dump();
+  }
   EXPECT_TRUE(records[0]["validation_survival_rate"].is_null()) << records[0].dump();
   EXPECT_EQ(records[1]["validation_survival_rate"], 0.25) << "validated at step 1000: " << records[1].dump();
   EXPECT_EQ(records[2]["validation_survival_rate"], 0.25) << records[2].dump();

@@ -113,12 +113,23 @@ std::uint64_t actor_episode_base();
 
 // Episode statistics since the last call to take_statistics().
 struct ActorStatistics {
+  // The termination reasons counted apart (l2f::Termination without kNone, in its order).
+  static constexpr int kTerminationReasons = 5;
   std::uint64_t steps = 0;
   std::uint64_t episodes = 0;
   std::uint64_t episode_steps_sum = 0;
   std::uint64_t terminated = 0;
   std::uint64_t truncated = 0;
+  // Terminated episodes by reason: the box and the velocity limits or an error integral (which
+  // a box-only evaluation, FACTS section 9, does not apply); they sum to `terminated`.
+  std::array<std::uint64_t, kTerminationReasons> terminated_by{};
+  static_assert(static_cast<int>(Termination::kOrientationErrorIntegral) == kTerminationReasons);
   double mean_episode_steps() const { return episodes ? static_cast<double>(episode_steps_sum) / episodes : 0.0; }
+  std::uint64_t terminated_by_reason(Termination reason) const {
+    return reason == Termination::kNone ? 0 : terminated_by[static_cast<std::size_t>(reason) - 1];
+  }
+  // Adds `other`'s counts to these.
+  void add(const ActorStatistics& other);
 };
 
 // Steps `environments` quadrotors in lockstep with one batched policy call per step. Every

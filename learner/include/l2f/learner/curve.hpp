@@ -43,6 +43,17 @@ struct CurveRecord {
   double actor_saturation = std::nan("");
   // Mean TD target y of the latest critic update's minibatch [discounted steps].
   double mean_target_q = std::nan("");
+  // How the episodes since the previous record ended [episodes]: terminated by the position
+  // limit (the box), the linear or angular velocity limit, the position or orientation error
+  // integral (FACTS section 3), or truncated at the step limit. The evaluation (FACTS section 9)
+  // terminates by the limits only, so a training run whose episodes end by the integrals says
+  // little about the box. l2f-train only (the service's learner is not told why an episode ended).
+  double episodes_terminated_position = std::nan("");
+  double episodes_terminated_linear_velocity = std::nan("");
+  double episodes_terminated_angular_velocity = std::nan("");
+  double episodes_terminated_position_error_integral = std::nan("");
+  double episodes_terminated_orientation_error_integral = std::nan("");
+  double episodes_truncated = std::nan("");
 };
 
 // The column names, in order: the CSV header and the JSON keys.
