@@ -209,6 +209,7 @@ LearnerService::LearnerService(const LearnerOptions& options, TransitionSource& 
       validator_(run_id_, environment_hash_, BatchValidator::limits_for(options.config.service())),
       bounds_(transition_bounds(options.config)) {
   const auto parameters = environment_parameters<float>(config_.environment());
+  termination_limits_ = parameters.termination;
   td3_ = std::make_unique<Td3>(config_.td3(), parameters.actor_observation_size(), layout::kCriticObservationSize,
                                seed_, workers_);
   replay_ = std::make_unique<ReplayBuffer>(config_.td3().replay_capacity(), parameters.action_history_length);
@@ -400,6 +401,11 @@ void LearnerService::ingest(IncomingBatch& batch) {
       ++episodes_;
       episode_steps_sum_ += step.step_in_episode + 1.0;
     }
+    if (step.terminated) {
+      const Termination why = termination_of_critic_observation(termination_limits_, step.next_critic_observation.data());
+      ++terminated_by_[static_cast<std::size_t>(why)];
+    }
+    truncated_ += step.truncated;
   }
 }
 
@@ -430,6 +436,17 @@ void LearnerService::report(bool force) {
       {"actor_loss", actor_loss_count_ ? actor_loss_sum_ / static_cast<double>(actor_loss_count_) : nan},
       {"mean_episode_steps", episodes_ ? episode_steps_sum_ / static_cast<double>(episodes_) : nan},
       {"episodes", static_cast<double>(episodes_)},
+      {"episodes_terminated_position", static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kPosition)])},
+      {"episodes_terminated_linear_velocity",
+       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kLinearVelocity)])},
+      {"episodes_terminated_angular_velocity",
+       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kAngularVelocity)])},
+      {"episodes_terminated_position_error_integral",
+       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kPositionErrorIntegral)])},
+      {"episodes_terminated_orientation_error_integral",
+       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kOrientationErrorIntegral)])},
+      {"episodes_terminated_unexplained", static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kNone)])},
+      {"episodes_truncated", static_cast<double>(truncated_)},
       {"policy_version", static_cast<double>(policy_version_)},
       {"policy_lag_versions", policy_lag_count_ ? policy_lag_sum_ / static_cast<double>(policy_lag_count_) : nan},
       {"sequence_gaps", static_cast<double>(validator_.sequence_gaps())},
@@ -467,7 +484,8 @@ void LearnerService::report(bool force) {
   last_report_ = std::chrono::steady_clock::now();
   inserted_at_last_report_ = inserted_;
   critic_loss_sum_ = actor_loss_sum_ = policy_lag_sum_ = episode_steps_sum_ = 0;
-  critic_loss_count_ = actor_loss_count_ = policy_lag_count_ = episodes_ = 0;
+  critic_loss_count_ = actor_loss_count_ = policy_lag_count_ = episodes_ = truncated_ = 0;
+  terminated_by_ = {};
 }
 
 bool LearnerService::run(const std::atomic<bool>& stop) {

@@ -210,6 +210,12 @@ learner::CurveRecord curve_record(const MetricsSample& m, const ProcessTable& ta
   r.start_q_min = value_or_nan(v, "start_q_min");
   r.actor_saturation = value_or_nan(v, "actor_saturation");
   r.mean_target_q = value_or_nan(v, "mean_target_q");
+  r.episodes_terminated_position = value_or_nan(v, "episodes_terminated_position");
+  r.episodes_terminated_linear_velocity = value_or_nan(v, "episodes_terminated_linear_velocity");
+  r.episodes_terminated_angular_velocity = value_or_nan(v, "episodes_terminated_angular_velocity");
+  r.episodes_terminated_position_error_integral = value_or_nan(v, "episodes_terminated_position_error_integral");
+  r.episodes_terminated_orientation_error_integral = value_or_nan(v, "episodes_terminated_orientation_error_integral");
+  r.episodes_truncated = value_or_nan(v, "episodes_truncated");
   return r;
 }
 

@@ -67,23 +67,32 @@ class FakeReporter final : public LearnerReporter {
   std::map<std::string, int> states;
   std::map<std::string, int> from_other_threads;  // heartbeats not sent by the service's thread
   std::thread::id constructed_on = std::this_thread::get_id();
-  void metrics(std::uint64_t, const std::vector<std::pair<std::string, double>>& v) override { last = v; }
+  void metrics(std::uint64_t, const std::vector<std::pair<std::string, double>>& v) override {
+    last = v;
+    for (const auto& [key, value] : v) sums[key] += value;
+  }
   std::vector<std::pair<std::string, double>> last;
+  // Each metric summed over the reports (for the per-report counts).
+  std::map<std::string, double> sums;
 };
 
 // Steps from a real actor with a constant policy, cut into batches of `steps_per_batch`.
+// `statistics`, when given, receives the actor's episode statistics.
 std::vector<IncomingBatch> actor_batches(const std::string& run_id, std::uint64_t hash, std::uint32_t actor_id,
-                                         int steps, std::size_t steps_per_batch) {
+                                         int steps, std::size_t steps_per_batch,
+                                         actor::ActorStatistics* statistics = nullptr,
+                                         const config::EnvironmentConfig& environment = {}) {
   actor::VectorAdder adder;
   actor::ActorOptions options;
   options.actor_id = actor_id;
   options.seed = actor_id;
-  actor::QuadrotorActor a(environment_parameters<float>(config::EnvironmentConfig{}), options, &adder);
+  actor::QuadrotorActor a(environment_parameters<float>(environment), options, &adder);
   auto p = std::make_shared<actor::VersionedPolicy>();
   p->version = 1;
   p->act = [](const Eigen::MatrixXf&, Eigen::MatrixXf& actions) { actions.setConstant(0.33f); };
   a.set_policy(p);
   for (int t = 0; t < steps; ++t) a.step();
+  if (statistics != nullptr) *statistics = a.take_statistics();
   std::vector<IncomingBatch> batches;
   for (std::size_t k = 0; k < adder.steps.size(); k += steps_per_batch) {
     IncomingBatch b;
@@ -453,6 +462,51 @@ TEST(LearnerService, AbsurdStepsAreRefusedByReasonAndTrainingGoesOn) {
   EXPECT_TRUE(std::isfinite(start_q)) << "start Q " << start_q << " (l2f/learner/diagnostics.hpp)";
   EXPECT_TRUE(saturation >= 0 && saturation <= 1) << "actor saturation " << saturation;
   EXPECT_LT(critic_loss, 1000) << "critic loss of a constant reward of 1 (values below 1 / (1 - gamma) = 100)";
+}
+
+// The learner is told only that an episode terminated; its metrics say why, read from the final
+// step's next state: the same counts as the actor's own environments reported, by reason. A
+// step that claims a termination its state does not show is counted as unexplained.
+TEST(LearnerService, CountsEndedEpisodesByTheReasonTheirFinalStateShows) {
+  // A position error-integral threshold at which some episodes end by the integral, others by
+  // the box.
+  const auto tighter = [](config::RunConfig& c) {
+    c.mutable_environment()->mutable_termination()->set_position_error_integral_threshold(0.1);
+  };
+  ServiceUnderTest t("endings-run", 0, tighter);
+  config::RunConfig run;
+  tighter(run);
+  actor::ActorStatistics actor_counts;
+  auto batches = actor_batches("endings-run", t.hash, 0, 4000, 50, &actor_counts, run.environment());
+  ASSERT_GT(actor_counts.terminated_by_reason(Termination::kPosition), 0u) << "the 0.33 action climbs out of the box";
+  ASSERT_GT(actor_counts.terminated_by_reason(Termination::kPositionErrorIntegral), 0u) << "or passes the threshold";
+  // Forges one final step: its next state back at the origin, at rest, with no error.
+  bool forged = false;
+  for (auto& b : batches)
+    for (auto& step : b.steps)
+      if (!forged && step.terminated) {
+        for (int i = 0; i < 20; ++i)
+          if (i < layout::kCriticRotation || i >= layout::kCriticLinearVelocity) step.next_critic_observation[i] = 0;
+        forged = true;
+      }
+  ASSERT_TRUE(forged);
+  for (auto& b : batches) t.source.queue.push_back(std::move(b));
+  ASSERT_TRUE(t.run());
+  ASSERT_EQ(t.service->inserted_steps(), 4000u);
+  const auto& sums = t.reporter.sums;
+  double mismatch = 0, explained = 0;
+  for (const Termination reason : {Termination::kPosition, Termination::kLinearVelocity, Termination::kAngularVelocity,
+                                   Termination::kPositionErrorIntegral, Termination::kOrientationErrorIntegral}) {
+    const std::string key = std::string("episodes_terminated_") + termination_name(reason);
+    ASSERT_TRUE(sums.count(key)) << key << " not reported";
+    mismatch += std::abs(sums.at(key) - static_cast<double>(actor_counts.terminated_by_reason(reason)));
+    explained += sums.at(key);
+  }
+  EXPECT_EQ(mismatch, 1.0) << "terminations counted under another reason than the actor's (one forged)";
+  EXPECT_EQ(explained, static_cast<double>(actor_counts.terminated) - 1) << "explained terminations";
+  EXPECT_EQ(sums.at("episodes_terminated_unexplained"), 1.0) << "the forged final step";
+  EXPECT_EQ(sums.at("episodes_truncated"), static_cast<double>(actor_counts.truncated));
+  EXPECT_EQ(sums.at("episodes"), static_cast<double>(actor_counts.episodes));
 }
 
 // A second writer of a live actor's stream is held until the first has been silent long

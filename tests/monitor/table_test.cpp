@@ -125,7 +125,9 @@ TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
               {"episodes", 7.0},            {"mean_episode_steps", 88.0}, {"critic_updates", 1500.0},
               {"actor_updates", 1.0},       {"critic_loss", 0.25},  {"actor_loss", std::nan("")},
               {"policy_version", 3.0},      {"start_q_mean", 41.5},  {"start_q_min", 12.25},
-              {"actor_saturation", 0.125},  {"mean_target_q", 38.0}};
+              {"actor_saturation", 0.125},  {"mean_target_q", 38.0},
+              {"episodes_terminated_position", 4.0}, {"episodes_terminated_position_error_integral", 2.0},
+              {"episodes_truncated", 1.0}};
   table.on_metrics(m, 2);
   const learner::CurveRecord r = curve_record(m, table);
   EXPECT_EQ(r.step, 30'000u);
@@ -143,6 +145,10 @@ TEST(ServiceCurve, LearnerMetricsMapOntoTheCurveSchema) {
   EXPECT_DOUBLE_EQ(r.start_q_min, 12.25);
   EXPECT_DOUBLE_EQ(r.actor_saturation, 0.125);
   EXPECT_DOUBLE_EQ(r.mean_target_q, 38.0);
+  EXPECT_DOUBLE_EQ(r.episodes_terminated_position, 4.0);
+  EXPECT_DOUBLE_EQ(r.episodes_terminated_position_error_integral, 2.0);
+  EXPECT_DOUBLE_EQ(r.episodes_truncated, 1.0);
+  EXPECT_TRUE(std::isnan(r.episodes_terminated_linear_velocity)) << "a count the learner did not report";
 }
 
 }  // namespace

@@ -181,6 +181,22 @@ inline Termination check_termination(const TerminationLimits<T>& L, const Quadro
   return Termination::kNone;
 }
 
+// Which limit the state in a critic observation (layout::kCritic*) exceeds: why an episode whose
+// final step carries that next observation terminated, for a learner that is told only that it
+// did. kNone when it exceeds none (a step that claims a termination its state does not show).
+template <typename T>
+inline Termination termination_of_critic_observation(const TerminationLimits<T>& L, const T* critic_observation) {
+  QuadrotorState<T> s;
+  for (int i = 0; i < 3; ++i) {
+    s.position_m[i] = critic_observation[layout::kCriticPosition + i];
+    s.linear_velocity_mps[i] = critic_observation[layout::kCriticLinearVelocity + i];
+    s.angular_velocity_radps[i] = critic_observation[layout::kCriticAngularVelocity + i];
+  }
+  s.position_error_integral = critic_observation[layout::kCriticPositionErrorIntegral];
+  s.orientation_error_integral = critic_observation[layout::kCriticOrientationErrorIntegral];
+  return check_termination(L, s);
+}
+
 // A uniformly random unit quaternion (Shoemake's method), w >= 0.
 template <typename T>
 inline std::array<T, 4> uniform_quaternion(Rng& rng) {

@@ -47,7 +47,9 @@ struct CurveRecord {
   // limit (the box), the linear or angular velocity limit, the position or orientation error
   // integral (FACTS section 3), or truncated at the step limit. The evaluation (FACTS section 9)
   // terminates by the limits only, so a training run whose episodes end by the integrals says
-  // little about the box. l2f-train only (the service's learner is not told why an episode ended).
+  // little about the box. l2f-train counts what its actor's environments report; the service's
+  // learner, told only that an episode terminated, reads why from the final step's next state
+  // (termination_of_critic_observation in l2f/environment.hpp).
   double episodes_terminated_position = std::nan("");
   double episodes_terminated_linear_velocity = std::nan("");
   double episodes_terminated_angular_velocity = std::nan("");

@@ -4,6 +4,7 @@
 // interfaces below (DDS adapters in learner/src/dds_learner.cpp; tests use fakes).
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -17,6 +18,7 @@
 
 #include "checkpoint.pb.h"
 #include "config.pb.h"
+#include "l2f/environment.hpp"
 #include "l2f/transition_batch.hpp"
 #include "l2f/learner/rate_limiter.hpp"
 #include "l2f/learner/checkpoint.hpp"
@@ -321,6 +323,11 @@ class LearnerService {
   std::uint64_t policy_lag_count_ = 0;
   double episode_steps_sum_ = 0;
   std::uint64_t episodes_ = 0;
+  // Episodes ended since the last report, by the Termination their final state shows (kNone:
+  // claimed but not shown), and truncated; the limits come from the run's config.
+  TerminationLimits<float> termination_limits_;
+  std::array<std::uint64_t, 6> terminated_by_{};
+  std::uint64_t truncated_ = 0;
   std::map<std::uint32_t, std::uint64_t> last_step_in_episode_;
 };
 
