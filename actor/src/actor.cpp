@@ -60,8 +60,14 @@ std::uint64_t actor_episode_base() {
   return static_cast<std::uint64_t>(ns) / 64;
 }
 
-void QuadrotorActor::start_episode(std::size_t env, Eigen::Index column) {
-  envs_[env].reset(env_rngs_[env], options_.evaluation_starts);
+void QuadrotorActor::start_episode(std::size_t env, Eigen::Index column, Termination ended_by) {
+  const bool by_integral =
+      ended_by == Termination::kPositionErrorIntegral || ended_by == Termination::kOrientationErrorIntegral;
+  if (by_integral && envs_[env].parameters().termination.continue_after_error_integral_termination &&
+      !options_.evaluation_starts)
+    envs_[env].continue_from_current_state();
+  else
+    envs_[env].reset(env_rngs_[env], options_.evaluation_starts);
   ++episode_ids_[env];
   initial_history_action_[env] = envs_[env].action_history().at(0)[0];
   envs_[env].observe_actor(observations_.col(column).data(), env_rngs_[env]);
@@ -128,7 +134,7 @@ void QuadrotorActor::step() {
       }
       adder_->add(record);
     }
-    if (done) start_episode(i, to);
+    if (done) start_episode(i, to, outcome.termination);
   }
   active_.resize(kept);
   observations_.conservativeResize(Eigen::NoChange, static_cast<Eigen::Index>(kept));

@@ -327,6 +327,8 @@ std::uint64_t environment_hash(const EnvironmentConfig& environment) {
   // Fields added after policies were saved count only when they differ from the default that
   // reproduces the earlier behaviour, so every earlier snapshot keeps its hash.
   if (filled.termination().error_integral_grace_s() == 0) filled.mutable_termination()->clear_error_integral_grace_s();
+  if (!filled.termination().continue_after_error_integral_termination())
+    filled.mutable_termination()->clear_continue_after_error_integral_termination();
   std::string bytes;
   {
     google::protobuf::io::StringOutputStream stream(&bytes);
@@ -394,6 +396,7 @@ EnvironmentParameters<T> environment_parameters(const config::EnvironmentConfig&
   P.termination.episode_step_limit = t.episode_step_limit();
   P.termination.error_integral_grace_steps =
       static_cast<std::uint32_t>(std::lround(t.error_integral_grace_s() / e.dynamics().dt_s()));
+  P.termination.continue_after_error_integral_termination = t.continue_after_error_integral_termination();
   P.constant_reward = T(e.reward().constant_reward());
   P.zero_reward_on_termination = e.reward().zero_on_termination();
   P.action_history_length = static_cast<int>(e.action_history_length());

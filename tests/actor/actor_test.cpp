@@ -150,6 +150,69 @@ TEST(QuadrotorActor, CountsEachTerminationByItsReason) {
       << "position error-integral terminations with a 0.001 m s threshold";
 }
 
+// termination.continue_after_error_integral_termination: after an error-integral termination the
+// next episode starts where the flight was (the terminal step's next state, integrals 0, the
+// same disturbance), a new episode to the replay; without it, and after the box, from the sampler.
+TEST(QuadrotorActor, AnErrorIntegralTerminationCanContinueTheFlightAsANewEpisode) {
+  const auto episodes_after_integral = [](bool continue_flight, float level) {
+    config::EnvironmentConfig environment;
+    environment.mutable_termination()->set_position_error_integral_threshold(0.02);
+    environment.mutable_termination()->set_continue_after_error_integral_termination(continue_flight);
+    ActorOptions options;
+    options.environments = 2;
+    options.seed = 11;
+    VectorAdder adder;
+    TerminationCounter counter;
+    QuadrotorActor actor(environment_parameters<float>(environment), options, &adder, nullptr, &counter);
+    RecordingPolicy policy;
+    policy.level = level;
+    actor.set_policy(policy.make(1));
+    for (int t = 0; t < 600; ++t) actor.step();
+    // Per environment: each final step, then the first step of the next episode.
+    int continued = 0, fresh = 0;
+    std::map<std::uint32_t, const learner::StepRecord*> last_final;
+    for (const auto& r : adder.steps) {
+      if (const auto it = last_final.find(r.env_id); it != last_final.end() && it->second != nullptr) {
+        const learner::StepRecord& f = *it->second;
+        EXPECT_EQ(r.step_in_episode, 0u);
+        EXPECT_EQ(r.episode_id, f.episode_id + 1);
+        bool same_place = true;
+        for (int i = 0; i < 3; ++i)
+          same_place &= r.critic_observation[layout::kCriticPosition + i] ==
+                        f.next_critic_observation[layout::kCriticPosition + i];
+        bool same_disturbance = true;
+        for (int i = 0; i < 6; ++i)
+          same_disturbance &= r.critic_observation[layout::kCriticForce + i] ==
+                              f.next_critic_observation[layout::kCriticForce + i];
+        const bool by_integral = f.terminated && termination_of_critic_observation(
+                                                     environment_parameters<float>(environment).termination,
+                                                     f.next_critic_observation.data()) ==
+                                                     Termination::kPositionErrorIntegral;
+        if (same_place && same_disturbance) {
+          ++continued;
+          EXPECT_TRUE(continue_flight && by_integral) << "a flight went on after a final step that was not an "
+                                                      << "error-integral termination, or with the option off";
+          EXPECT_EQ(r.critic_observation[layout::kCriticPositionErrorIntegral], 0.0f);
+          EXPECT_EQ(r.critic_observation[layout::kCriticOrientationErrorIntegral], 0.0f);
+        } else {
+          ++fresh;
+          EXPECT_FALSE(continue_flight && by_integral) << "an error-integral termination started afresh";
+        }
+      }
+      last_final[r.env_id] = (r.terminated || r.truncated) ? &r : nullptr;
+    }
+    return std::pair{continued, fresh};
+  };
+  // Hovering near the target (action 0: throttle 0.5, climbing slowly), episodes end by the
+  // integral and the flight goes on, until it climbs out of the box.
+  const auto [on_continued, on_fresh] = episodes_after_integral(true, 0.0f);
+  EXPECT_GT(on_continued, 5) << "flights continued after an error-integral termination";
+  EXPECT_GT(on_fresh, 0) << "fresh starts after the box";
+  const auto [off_continued, off_fresh] = episodes_after_integral(false, 0.0f);
+  EXPECT_EQ(off_continued, 0) << "flights continued with the option off";
+  EXPECT_GT(off_fresh, 5);
+}
+
 // set_exploration_noise_std scales the noise on the policy's action: actors of one seed draw the
 // same noise, so an actor at half the std deviates from the policy by half as much wherever
 // neither clamps, and one at 0 flies the policy's own action. Bad stds are refused.

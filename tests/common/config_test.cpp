@@ -107,6 +107,19 @@ TEST(Config, ErrorIntegralGraceBecomesSteps) {
   EXPECT_NE(config::environment_hash(e), config::environment_hash(config::EnvironmentConfig{}));
 }
 
+// continue_after_error_integral_termination reaches the environment, and is hashed only when on:
+// the paper's environment (false) keeps the hash its saved policies carry.
+TEST(Config, ContinuingAfterAnErrorIntegralReachesTheEnvironmentAndIsHashedOnlyWhenOn) {
+  config::EnvironmentConfig e;
+  EXPECT_FALSE(environment_parameters<float>(e).termination.continue_after_error_integral_termination) << "the paper";
+  config::EnvironmentConfig off;
+  off.mutable_termination()->set_continue_after_error_integral_termination(false);
+  EXPECT_EQ(config::environment_hash(off), config::environment_hash(e));
+  e.mutable_termination()->set_continue_after_error_integral_termination(true);
+  EXPECT_TRUE(environment_parameters<float>(e).termination.continue_after_error_integral_termination);
+  EXPECT_NE(config::environment_hash(e), config::environment_hash(off));
+}
+
 TEST(Config, UnknownFieldAndWrongTypeAreParseErrors) {
   const std::string unknown = error_of("environment { dynamics { mass_gram: 27 } }");
   EXPECT_NE(unknown.find("mass_gram"), std::string::npos) << unknown;

@@ -446,6 +446,19 @@ TEST(Configs, Paper2xUpdatesDiffersFromThePaperOnlyInTheUpdateIntervals) {
   EXPECT_EQ(twice.SerializeAsString(), paper.SerializeAsString()) << "paper-2x-updates differs elsewhere";
 }
 
+TEST(Configs, PaperContinueDiffersFromThePaperOnlyInContinuingAfterAnErrorIntegral) {
+  const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-continue.textproto");
+  EXPECT_TRUE(candidate.environment().termination().continue_after_error_integral_termination());
+  candidate.mutable_environment()->mutable_termination()->clear_continue_after_error_integral_termination();
+  EXPECT_EQ(candidate.SerializeAsString(), paper.SerializeAsString()) << "paper-continue differs elsewhere";
+  EXPECT_NE(config::environment_hash(paper.environment()),
+            config::environment_hash(config::load_file(std::string(L2F_SOURCE_DIR) +
+                                                       "/deploy/configs/paper-continue.textproto")
+                                         .environment()))
+      << "a policy trained with the option is of another environment";
+}
+
 TEST(Configs, PaperActorRateDecayDiffersFromThePaperOnlyInTheActorsRate) {
   const auto decay = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-actor-rate-decay.textproto");
   EXPECT_TRUE(decay.td3().learning_rate_decay_actor_only());

@@ -79,6 +79,9 @@ struct TerminationLimits {
   // The error integrals stay 0 for this many steps of an episode (TerminationConfig
   // error_integral_grace_s; 0 in the paper).
   std::uint32_t error_integral_grace_steps = 0;
+  // A training flight an error integral terminates goes on as a new episode from the state it
+  // reached (TerminationConfig continue_after_error_integral_termination; false in the paper).
+  bool continue_after_error_integral_termination = false;
 };
 
 // Per-episode dynamics randomization (config DynamicsRandomizationConfig): each factor is drawn
@@ -323,6 +326,15 @@ class QuadrotorEnvironment {
     disturbance_ = disturbance;
     history_.fill(history_action);
     step_ = 0;
+  }
+
+  // Starts a new episode from the state the last one reached, with both error integrals at 0 and
+  // the same disturbance and airframe (TerminationConfig continue_after_error_integral_termination).
+  void continue_from_current_state() {
+    QuadrotorState<T> s = state_;
+    s.position_error_integral = T(0);
+    s.orientation_error_integral = T(0);
+    reset_to(s, disturbance_);
   }
 
   // Applies the normalized action for one dt and reports termination, truncation and reward.

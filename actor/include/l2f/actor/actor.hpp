@@ -196,7 +196,10 @@ class QuadrotorActor {
   const Rng& exploration_rng() const { return exploration_rng_; }
 
  private:
-  void start_episode(std::size_t env, Eigen::Index column);
+  // The next episode of environment `env`, its noisy observation into `column`: from the sampler,
+  // or, after an error-integral termination with continue_after_error_integral_termination, from
+  // the state the flight reached (`ended_by`: why the last episode ended; kNone at the first).
+  void start_episode(std::size_t env, Eigen::Index column, Termination ended_by = Termination::kNone);
 
   ActorOptions options_;
   Adder* adder_;
