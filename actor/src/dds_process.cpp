@@ -83,19 +83,15 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
         {"mean_episode_steps", stats.episodes ? stats.mean_episode_steps() : std::nan("")},
         {"terminated", static_cast<double>(stats.terminated)},
         {"truncated", static_cast<double>(stats.truncated)},
-        {"terminated_position", static_cast<double>(stats.terminated_by_reason(Termination::kPosition))},
-        {"terminated_linear_velocity", static_cast<double>(stats.terminated_by_reason(Termination::kLinearVelocity))},
-        {"terminated_angular_velocity", static_cast<double>(stats.terminated_by_reason(Termination::kAngularVelocity))},
-        {"terminated_position_error_integral",
-         static_cast<double>(stats.terminated_by_reason(Termination::kPositionErrorIntegral))},
-        {"terminated_orientation_error_integral",
-         static_cast<double>(stats.terminated_by_reason(Termination::kOrientationErrorIntegral))},
         {"policy_version", static_cast<double>(actor.policy_version())},
         {"policy_training_step", static_cast<double>(actor.policy_training_step())},
         {"exploration_noise_std", static_cast<double>(actor.exploration_noise_std())},
         {"batches_sent", static_cast<double>(adder.batches_sent())},
         {"blocked_s", adder.blocked_s()},
         {"running_s", std::chrono::duration<double>(now - loop_start).count()}};
+    for (const Termination reason : kTerminationReasons)
+      values.emplace_back(std::string("terminated_") + termination_name(reason),
+                          static_cast<double>(stats.terminated_by_reason(reason)));
     for (const auto& [reason, count] : policies.rejections())
       values.emplace_back("policy_rejected_" + reason, static_cast<double>(count));
     reporter.publish_metrics(total_steps, values);

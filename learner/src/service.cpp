@@ -436,15 +436,6 @@ void LearnerService::report(bool force) {
       {"actor_loss", actor_loss_count_ ? actor_loss_sum_ / static_cast<double>(actor_loss_count_) : nan},
       {"mean_episode_steps", episodes_ ? episode_steps_sum_ / static_cast<double>(episodes_) : nan},
       {"episodes", static_cast<double>(episodes_)},
-      {"episodes_terminated_position", static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kPosition)])},
-      {"episodes_terminated_linear_velocity",
-       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kLinearVelocity)])},
-      {"episodes_terminated_angular_velocity",
-       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kAngularVelocity)])},
-      {"episodes_terminated_position_error_integral",
-       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kPositionErrorIntegral)])},
-      {"episodes_terminated_orientation_error_integral",
-       static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kOrientationErrorIntegral)])},
       {"episodes_terminated_unexplained", static_cast<double>(terminated_by_[static_cast<std::size_t>(Termination::kNone)])},
       {"episodes_truncated", static_cast<double>(truncated_)},
       {"policy_version", static_cast<double>(policy_version_)},
@@ -458,6 +449,9 @@ void LearnerService::report(bool force) {
       {"time_waiting_s", time_.waiting_s},
       {"time_checkpoints_s", time_.checkpoints_s},
       {"checkpoint_failures", static_cast<double>(checkpoint_failures_)}};
+  for (const Termination reason : kTerminationReasons)
+    values.emplace_back(std::string("episodes_terminated_") + termination_name(reason),
+                        static_cast<double>(terminated_by_[static_cast<std::size_t>(reason)]));
   if (td3_->critic_updates() > 0) {
     const TrainingDiagnostics d = probe_->measure(*td3_, *replay_);
     values.emplace_back("start_q_mean", d.start_q_mean);

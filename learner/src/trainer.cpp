@@ -100,10 +100,10 @@ actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState
   out.truncated = s.truncated();
   const int reasons = s.terminated_by_reason_size();
   if (reasons == 0) return out;
-  if (reasons != actor::ActorStatistics::kTerminationReasons)
+  if (reasons != actor::ActorStatistics::kTerminationReasonCount)
     throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + std::to_string(reasons) +
                           " termination reasons, expected " +
-                          std::to_string(actor::ActorStatistics::kTerminationReasons));
+                          std::to_string(actor::ActorStatistics::kTerminationReasonCount));
   std::uint64_t sum = 0;
   for (int i = 0; i < reasons; ++i) {
     out.terminated_by[static_cast<std::size_t>(i)] = s.terminated_by_reason(i);

@@ -119,8 +119,7 @@ TEST(QuadrotorActor, CountsEachTerminationByItsReason) {
     for (int t = 0; t < 400; ++t) actor.step();
     const ActorStatistics stats = actor.take_statistics();
     std::uint64_t by_reason = 0;
-    for (const Termination reason : {Termination::kPosition, Termination::kLinearVelocity, Termination::kAngularVelocity,
-                                     Termination::kPositionErrorIntegral, Termination::kOrientationErrorIntegral}) {
+    for (const Termination reason : kTerminationReasons) {
       EXPECT_EQ(stats.terminated_by_reason(reason), counter.terminated[reason])
           << termination_name(reason) << " terminations: actor against environment";
       by_reason += stats.terminated_by_reason(reason);
@@ -130,7 +129,7 @@ TEST(QuadrotorActor, CountsEachTerminationByItsReason) {
     EXPECT_EQ(stats.terminated_by_reason(Termination::kNone), 0u);
     const ActorStatistics again = actor.take_statistics();
     EXPECT_EQ(again.terminated, 0u);
-    EXPECT_EQ(again.terminated_by, (std::array<std::uint64_t, ActorStatistics::kTerminationReasons>{}))
+    EXPECT_EQ(again.terminated_by, (std::array<std::uint64_t, ActorStatistics::kTerminationReasonCount>{}))
         << "counts handed over twice";
     EXPECT_EQ(actor.total_statistics().terminated_by, stats.terminated_by) << "the totals";
     return stats;

@@ -495,8 +495,7 @@ TEST(LearnerService, CountsEndedEpisodesByTheReasonTheirFinalStateShows) {
   ASSERT_EQ(t.service->inserted_steps(), 4000u);
   const auto& sums = t.reporter.sums;
   double mismatch = 0, explained = 0;
-  for (const Termination reason : {Termination::kPosition, Termination::kLinearVelocity, Termination::kAngularVelocity,
-                                   Termination::kPositionErrorIntegral, Termination::kOrientationErrorIntegral}) {
+  for (const Termination reason : kTerminationReasons) {
     const std::string key = std::string("episodes_terminated_") + termination_name(reason);
     ASSERT_TRUE(sums.count(key)) << key << " not reported";
     mismatch += std::abs(sums.at(key) - static_cast<double>(actor_counts.terminated_by_reason(reason)));

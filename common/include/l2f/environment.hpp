@@ -57,6 +57,11 @@ enum class Termination : std::uint8_t {
 
 const char* termination_name(Termination t);
 
+// Every reason an episode terminates for, in Termination's order.
+inline constexpr std::array<Termination, 5> kTerminationReasons{
+    Termination::kPosition, Termination::kLinearVelocity, Termination::kAngularVelocity,
+    Termination::kPositionErrorIntegral, Termination::kOrientationErrorIntegral};
+
 template <typename T>
 struct InitialStateDistribution {
   T hover_start_probability = T(0.1);

@@ -114,7 +114,7 @@ std::uint64_t actor_episode_base();
 // Episode statistics since the last call to take_statistics().
 struct ActorStatistics {
   // The termination reasons counted apart (l2f::Termination without kNone, in its order).
-  static constexpr int kTerminationReasons = 5;
+  static constexpr int kTerminationReasonCount = static_cast<int>(kTerminationReasons.size());
   std::uint64_t steps = 0;
   std::uint64_t episodes = 0;
   std::uint64_t episode_steps_sum = 0;
@@ -122,8 +122,8 @@ struct ActorStatistics {
   std::uint64_t truncated = 0;
   // Terminated episodes by reason: the box and the velocity limits or an error integral (which
   // a box-only evaluation, FACTS section 9, does not apply); they sum to `terminated`.
-  std::array<std::uint64_t, kTerminationReasons> terminated_by{};
-  static_assert(static_cast<int>(Termination::kOrientationErrorIntegral) == kTerminationReasons);
+  std::array<std::uint64_t, kTerminationReasonCount> terminated_by{};
+  static_assert(static_cast<int>(Termination::kOrientationErrorIntegral) == kTerminationReasonCount);
   double mean_episode_steps() const { return episodes ? static_cast<double>(episode_steps_sum) / episodes : 0.0; }
   std::uint64_t terminated_by_reason(Termination reason) const {
     return reason == Termination::kNone ? 0 : terminated_by[static_cast<std::size_t>(reason) - 1];
