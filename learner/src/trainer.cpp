@@ -90,7 +90,7 @@ Trainer::Trainer(const TrainerOptions& options)
 namespace {
 
 // The episode statistics of a checkpoint, checked: the reasons' counts (absent before they were
-// counted) must sum to the terminations. Throws CheckpointError.
+// counted) must sum to the terminations, without wrapping around. Throws CheckpointError.
 actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState& s, const std::string& path) {
   actor::ActorStatistics out;
   out.steps = s.steps();
@@ -105,11 +105,13 @@ actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState
                           " termination reasons, expected " +
                           std::to_string(actor::ActorStatistics::kTerminationReasonCount));
   std::uint64_t sum = 0;
+  bool wrapped = false;
   for (int i = 0; i < reasons; ++i) {
     out.terminated_by[static_cast<std::size_t>(i)] = s.terminated_by_reason(i);
+    wrapped |= s.terminated_by_reason(i) > out.terminated - std::min(sum, out.terminated);
     sum += s.terminated_by_reason(i);
   }
-  if (sum != out.terminated)
+  if (wrapped || sum != out.terminated)
     throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + std::to_string(sum) +
                           " terminations by reason and " + std::to_string(out.terminated) + " in all");
   return out;

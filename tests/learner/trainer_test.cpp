@@ -192,6 +192,11 @@ TEST(Trainer, ResumeRefusesATamperedEnvironmentState) {
   const std::vector<std::pair<std::string, std::function<void(checkpoint::ActorStatisticsState&)>>> statistics{
       {"termination reasons", [](auto& s) { s.add_terminated_by_reason(0); }},
       {"terminations by reason", [](auto& s) { s.set_terminated_by_reason(0, s.terminated_by_reason(0) + 1); }},
+      // Counts that sum to the terminations only modulo 2^64.
+      {"terminations by reason", [](auto& s) {
+         s.set_terminated_by_reason(1, s.terminated_by_reason(1) + (std::uint64_t{1} << 63));
+         s.set_terminated_by_reason(2, s.terminated_by_reason(2) + (std::uint64_t{1} << 63));
+       }},
   };
   for (const auto& [expected, tamper] : statistics) {
     auto header = good;
