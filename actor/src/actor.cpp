@@ -113,9 +113,8 @@ void QuadrotorActor::step() {
     if (done) {
       ++since_last_.episodes;
       since_last_.episode_steps_sum += env.step_count();
-      since_last_.terminated += outcome.terminated();
+      if (outcome.terminated()) since_last_.count_termination(outcome.termination);
       since_last_.truncated += outcome.truncated;
-      if (outcome.terminated()) ++since_last_.terminated_by[static_cast<std::size_t>(outcome.termination) - 1];
     }
     if (done && options_.single_episode) continue;  // leaves the batch
     // Its next observation goes to the first free column (the one it leaves is read no more).

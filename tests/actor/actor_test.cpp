@@ -167,6 +167,7 @@ TEST(QuadrotorActor, AnErrorIntegralTerminationCanContinueTheFlightAsANewEpisode
     policy.level = level;
     actor.set_policy(policy.make(1));
     for (int t = 0; t < 600; ++t) actor.step();
+    const auto limits = environment_parameters<float>(environment).termination;
     // Per environment: each final step, then the first step of the next episode.
     int continued = 0, fresh = 0;
     std::map<std::uint32_t, const learner::StepRecord*> last_final;
@@ -183,10 +184,9 @@ TEST(QuadrotorActor, AnErrorIntegralTerminationCanContinueTheFlightAsANewEpisode
         for (int i = 0; i < 6; ++i)
           same_disturbance &= r.critic_observation[layout::kCriticForce + i] ==
                               f.next_critic_observation[layout::kCriticForce + i];
-        const bool by_integral = f.terminated && termination_of_critic_observation(
-                                                     environment_parameters<float>(environment).termination,
-                                                     f.next_critic_observation.data()) ==
-                                                     Termination::kPositionErrorIntegral;
+        const bool by_integral =
+            f.terminated && termination_of_critic_observation(limits, f.next_critic_observation.data()) ==
+                                Termination::kPositionErrorIntegral;
         if (same_place && same_disturbance) {
           ++continued;
           EXPECT_TRUE(continue_flight && by_integral) << "a flight went on after a final step that was not an "

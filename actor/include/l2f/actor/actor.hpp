@@ -126,10 +126,18 @@ struct ActorStatistics {
   static_assert(static_cast<int>(Termination::kOrientationErrorIntegral) == kTerminationReasonCount);
   double mean_episode_steps() const { return episodes ? static_cast<double>(episode_steps_sum) / episodes : 0.0; }
   std::uint64_t terminated_by_reason(Termination reason) const {
-    return reason == Termination::kNone ? 0 : terminated_by[static_cast<std::size_t>(reason) - 1];
+    return reason == Termination::kNone ? 0 : terminated_by[slot_of(reason)];
+  }
+  // Counts one episode terminated for `reason` (not kNone).
+  void count_termination(Termination reason) {
+    ++terminated;
+    ++terminated_by[slot_of(reason)];
   }
   // Adds `other`'s counts to these.
   void add(const ActorStatistics& other);
+
+ private:
+  static std::size_t slot_of(Termination reason) { return static_cast<std::size_t>(reason) - 1; }
 };
 
 // Steps `environments` quadrotors in lockstep with one batched policy call per step. Every
