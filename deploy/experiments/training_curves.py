@@ -12,7 +12,8 @@ A run "flies" when its last policy survives >= 0.95 of the test episodes (the ev
 "Went wrong at" is the first of the validations after the last one at >= 0.95, when the last
 validation is below it: the step at which the run's policy last stopped flying on the validation
 starts (FACTS section 9 rules, 100 other starts); none when its last validation flies or when no
-validation ever did.
+validation ever did. The last policy's own validation (eval.json, written when the run keeps its
+best policy) is the last of them, at the run's last step.
 """
 import json
 import math
@@ -74,13 +75,29 @@ def late_endings(records):
     return {name: (count / total if total > 0 else None) for name, count in counts.items()}
 
 
-def validation_history(records, interval):
+def validation_history(records, interval, final_validation=None):
     """(step, survival) of each validation: l2f-train validates at the multiples of its interval
     but not at its last step, and the records between carry the newest value on (so the last
-    record, at the last step, repeats the validation before it)."""
+    record, at the last step, repeats the validation before it). The last policy is validated
+    when the run delivers (eval.json's selection.final_policy_validation, `final_validation`):
+    it closes the history at the last step, so that a policy that went wrong after the last
+    periodic validation is seen to."""
     last = records[-1]["step"] if records else None
-    return [(r["step"], float(r["validation_survival_rate"])) for r in records
-            if r.get("validation_survival_rate") is not None and r["step"] % interval == 0 and r["step"] != last]
+    history = [(r["step"], float(r["validation_survival_rate"])) for r in records
+               if r.get("validation_survival_rate") is not None and r["step"] % interval == 0 and r["step"] != last]
+    if final_validation is not None and last is not None:
+        history.append((last, float(final_validation)))
+    return history
+
+
+def final_policy_validation(directory):
+    """The last policy's survival on the validation starts, from the run's eval.json (written when
+    l2f-train keeps the best policy); None without one."""
+    path = os.path.join(directory, "eval.json")
+    if not os.path.exists(path):
+        return None
+    validation = json.load(open(path)).get("selection", {}).get("final_policy_validation", {})
+    return validation.get("survival_rate")
 
 
 def analyse_run(workers, seed, directory, interval):
@@ -90,7 +107,7 @@ def analyse_run(workers, seed, directory, interval):
         return None
     records = load_curve(curve_path)
     evaluation = json.load(open(eval_path))
-    history = validation_history(records, interval)
+    history = validation_history(records, interval, final_policy_validation(directory))
     # None when the last validation flies, and when none ever did (nothing went wrong: it never
     # went right).
     went_wrong = None

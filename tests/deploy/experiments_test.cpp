@@ -21,8 +21,10 @@ namespace fs = std::filesystem;
 // 10,000 carry the newest one on, as l2f-train writes them) and the test evaluation.
 // `counts_endings`: each record counts 3 episodes ended by the box, 1 by the position error
 // integral and 0 by anything else; otherwise it does not count endings (an older curve).
+// `final_validation` >= 0: the run delivered (l2f-train --keep-best-every) and eval.json holds the
+// last policy's validation.
 void write_run(const fs::path& study, int workers, int seed, const std::vector<double>& validations,
-               double test_survival, bool counts_endings = false) {
+               double test_survival, bool counts_endings = false, double final_validation = -1) {
   const fs::path dir = study / "runs" / ("w" + std::to_string(workers)) / "steps100000" / ("seed" + std::to_string(seed));
   fs::create_directories(dir);
   std::ofstream curve(dir / "curve.jsonl");
@@ -45,6 +47,9 @@ void write_run(const fs::path& study, int workers, int seed, const std::vector<d
   }
   std::ofstream(dir / "eval-paper.json")
       << nlohmann::json{{"survival_rate", test_survival}, {"final_position_error_m", 0.2}}.dump();
+  if (final_validation >= 0)
+    std::ofstream(dir / "eval.json") << nlohmann::json{
+        {"selection", {{"final_policy_validation", {{"survival_rate", final_validation}}}}}}.dump();
 }
 
 nlohmann::json run_of(const nlohmann::json& study, int workers, int seed) {
@@ -61,13 +66,15 @@ TEST(TrainingCurves, TellWhenAFailingRunsPolicyWentWrong) {
   write_run(study, 1, 0, {0.5, 0.97, 0.99, 0.6}, 0.50);  // flew at 40k and 60k, wrong from 80k
   write_run(study, 1, 1, {0.2, 0.3, 0.1, 0.4}, 0.10);    // never flew
   write_run(study, 2, 0, {0.2, 0.96, 0.5, 0.98}, 1.00, true);  // flies at its last validation
+  // Flies at every periodic validation; the last policy, validated when the run delivered, does not.
+  write_run(study, 2, 1, {0.96, 0.97, 0.99, 1.0}, 0.60, false, 0.58);
   const auto result = l2f::test::run_command("/usr/bin/env python3 " + l2f::test::quoted(std::string(L2F_SOURCE_DIR) +
                                                  "/deploy/experiments/training_curves.py") +
                                              " " + l2f::test::quoted(study.string()) + " 100000 20000 1 2");
   ASSERT_EQ(result.status, 0) << result.output;
   std::ifstream in(study / "training.json");
   const auto j = nlohmann::json::parse(in);
-  ASSERT_EQ(j["runs"].size(), 3u) << j.dump();
+  ASSERT_EQ(j["runs"].size(), 4u) << j.dump();
 
   const auto wrong = run_of(j, 1, 0);
   EXPECT_FALSE(wrong["flies"].get<bool>());
@@ -82,6 +89,10 @@ TEST(TrainingCurves, TellWhenAFailingRunsPolicyWentWrong) {
   EXPECT_TRUE(flies["flies"].get<bool>());
   EXPECT_TRUE(flies["went_wrong_at_step"].is_null()) << flies.dump();
   EXPECT_EQ(flies["late_validations_flying"], 0.5) << "2 of the 4 validations of the last 200,000 steps";
+  const auto late = run_of(j, 2, 1);
+  EXPECT_EQ(late["validations"], 5) << "four periodic ones and the last policy's: " << late.dump();
+  EXPECT_EQ(late["went_wrong_at_step"], 100000) << "the last policy's validation, at the last step: " << late.dump();
+  EXPECT_EQ(late["late_validations_flying"], 0.8) << "4 of the 5 validations of the last 200,000 steps";
   // The end of training: the records of the last 50,000 steps (60k..100k: lengths 160..200).
   EXPECT_DOUBLE_EQ(flies["mean_episode_steps_end"].get<double>(), 180.0);
   // How its episodes ended: 3 of every 4 by the box, 1 by the error integral.
@@ -90,7 +101,7 @@ TEST(TrainingCurves, TellWhenAFailingRunsPolicyWentWrong) {
   EXPECT_DOUBLE_EQ(flies["late_ended_by_time_limit"].get<double>(), 0.0);
   EXPECT_TRUE(wrong["late_ended_by_box"].is_null()) << "a curve that does not count endings: " << wrong.dump();
   EXPECT_EQ(j["summary"]["flies"]["runs"], 1);
-  EXPECT_EQ(j["summary"]["fails"]["runs"], 2);
+  EXPECT_EQ(j["summary"]["fails"]["runs"], 3);
   std::ifstream table(study / "training.md");
   const std::string text((std::istreambuf_iterator<char>(table)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("| 1 | 0 | 0.50 |"), std::string::npos) << text;
@@ -113,7 +124,8 @@ TEST(SeedStudy, RecordsWhatTrainingDidFromTheRunsOwnCurves) {
   const auto j = nlohmann::json::parse(in);
   ASSERT_EQ(j["runs"].size(), 2u) << j.dump();
   for (const auto& r : j["runs"]) {
-    EXPECT_EQ(r["validations"], 1) << "validated at step 20,000 only (not at the last step): " << r.dump();
+    EXPECT_EQ(r["validations"], 2) << "validated at step 20,000 and, as the run delivered, the last policy: "
+                                   << r.dump();
     EXPECT_TRUE(r["start_q_mean_end"].is_number()) << r.dump();
     double ended = 0;
     for (const char* share : {"late_ended_by_box", "late_ended_by_velocity", "late_ended_by_error_integral",

@@ -451,6 +451,17 @@ TEST(Configs, Paper2xUpdatesDiffersFromThePaperOnlyInTheUpdateIntervals) {
   EXPECT_EQ(twice.SerializeAsString(), paper.SerializeAsString()) << "paper-2x-updates differs elsewhere";
 }
 
+TEST(Configs, PaperReplay300kDiffersFromThePaperOnlyInTheReplayCapacity) {
+  const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-replay-300k.textproto");
+  EXPECT_EQ(candidate.td3().replay_capacity(), 300000u) << "paper-replay-300k's replay capacity";
+  EXPECT_LT(candidate.td3().replay_capacity(), candidate.total_steps())
+      << "paper-replay-300k's replay must overwrite its oldest steps within the run";
+  // paper.textproto spells the capacity out: the candidate's is set back to it, not cleared.
+  candidate.mutable_td3()->set_replay_capacity(paper.td3().replay_capacity());
+  EXPECT_EQ(candidate.SerializeAsString(), paper.SerializeAsString()) << "paper-replay-300k differs elsewhere";
+}
+
 TEST(Configs, PaperContinueDiffersFromThePaperOnlyInContinuingAfterAnErrorIntegral) {
   const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
   auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-continue.textproto");
