@@ -451,15 +451,15 @@ TEST(Configs, Paper2xUpdatesDiffersFromThePaperOnlyInTheUpdateIntervals) {
   EXPECT_EQ(twice.SerializeAsString(), paper.SerializeAsString()) << "paper-2x-updates differs elsewhere";
 }
 
-TEST(Configs, PaperReplay300kDiffersFromThePaperOnlyInTheReplayCapacity) {
+TEST(Configs, PaperReplay150kDiffersFromThePaperOnlyInTheReplayCapacity) {
   const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
-  auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-replay-300k.textproto");
-  EXPECT_EQ(candidate.td3().replay_capacity(), 300000u) << "paper-replay-300k's replay capacity";
+  auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-replay-150k.textproto");
+  EXPECT_EQ(candidate.td3().replay_capacity(), 150000u) << "paper-replay-150k's replay capacity";
   EXPECT_LT(candidate.td3().replay_capacity(), candidate.total_steps())
-      << "paper-replay-300k's replay must overwrite its oldest steps within the run";
+      << "paper-replay-150k's replay must overwrite its oldest steps within the run";
   // paper.textproto spells the capacity out: the candidate's is set back to it, not cleared.
   candidate.mutable_td3()->set_replay_capacity(paper.td3().replay_capacity());
-  EXPECT_EQ(candidate.SerializeAsString(), paper.SerializeAsString()) << "paper-replay-300k differs elsewhere";
+  EXPECT_EQ(candidate.SerializeAsString(), paper.SerializeAsString()) << "paper-replay-150k differs elsewhere";
 }
 
 TEST(Configs, PaperContinueDiffersFromThePaperOnlyInContinuingAfterAnErrorIntegral) {
