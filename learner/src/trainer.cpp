@@ -104,16 +104,20 @@ actor::ActorStatistics restore_statistics(const checkpoint::ActorStatisticsState
     throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + std::to_string(reasons) +
                           " termination reasons, expected " +
                           std::to_string(actor::ActorStatistics::kTerminationReasonCount));
-  std::uint64_t sum = 0;
-  bool wrapped = false;
-  for (int i = 0; i < reasons; ++i) {
-    out.terminated_by[static_cast<std::size_t>(i)] = s.terminated_by_reason(i);
-    wrapped |= s.terminated_by_reason(i) > out.terminated - std::min(sum, out.terminated);
-    sum += s.terminated_by_reason(i);
-  }
-  if (wrapped || sum != out.terminated)
-    throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + std::to_string(sum) +
+  const auto refuse = [&](const std::string& by_reason) {
+    throw CheckpointError("checkpoint " + path + ": the trainer's episode statistics count " + by_reason +
                           " terminations by reason and " + std::to_string(out.terminated) + " in all");
+  };
+  // The sum never passes the terminations (a count that would make it is refused first), so
+  // neither it nor the subtraction can wrap around.
+  std::uint64_t sum = 0;
+  for (int i = 0; i < reasons; ++i) {
+    const std::uint64_t count = s.terminated_by_reason(i);
+    if (count > out.terminated - sum) refuse("more than " + std::to_string(out.terminated));
+    out.terminated_by[static_cast<std::size_t>(i)] = count;
+    sum += count;
+  }
+  if (sum != out.terminated) refuse(std::to_string(sum));
   return out;
 }
 
