@@ -98,9 +98,10 @@ std::shared_ptr<const VersionedPolicy> make_versioned_policy(std::shared_ptr<pol
   return versioned;
 }
 
-DdsPolicySource::DdsPolicySource(const dds::Participant& participant, int observation_size)
+DdsPolicySource::DdsPolicySource(const dds::Participant& participant, int observation_size,
+                                 idl::PolicyStream stream)
     : observation_size_(observation_size),
-      topic_(idl::policy_topic(participant)),
+      topic_(idl::policy_topic(participant, stream)),
       reader_(participant, topic_, idl::policy_qos()),
       run_config_topic_(idl::run_config_topic(participant)),
       run_config_reader_(participant, run_config_topic_, idl::run_config_qos()),

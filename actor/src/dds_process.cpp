@@ -31,7 +31,8 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
 
   DdsTransitionAdder adder(participant, o.actor_id, config.service().transitions_per_batch(), stop);
   adder.set_run(run->run_id, run->environment_hash);
-  DdsPolicySource policies(participant, parameters.actor_observation_size());
+  // TD3 acts with the online actor: the learner's behaviour policy (idl/policy.idl).
+  DdsPolicySource policies(participant, parameters.actor_observation_size(), idl::PolicyStream::kBehaviour);
   policies.follow_run(*run);
   ActorOptions options;
   options.actor_id = o.actor_id;

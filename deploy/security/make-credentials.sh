@@ -46,11 +46,12 @@ esac
 
 # What each role may publish and subscribe to (topic names: idl/include/l2f/idl/topics.hpp;
 # publishers and subscribers: the comment at the top of each idl/*.idl).
-policy="rt/l2f/policy" run_config="l2f/run_config" transitions="l2f/transitions"
+policy="rt/l2f/policy" behaviour_policy="l2f/behaviour_policy" run_config="l2f/run_config"
+transitions="l2f/transitions"
 status="l2f/status" metrics="l2f/metrics"
 publishes() {
   case "$1" in
-    learner) echo "$policy $run_config $status $metrics" ;;
+    learner) echo "$policy $behaviour_policy $run_config $status $metrics" ;;
     actor) echo "$transitions $status $metrics" ;;
     evaluator|monitor|follower) echo "$status $metrics" ;;
     *) die "unknown role '$1' (learner, actor, evaluator, monitor, follower)" ;;
@@ -59,7 +60,9 @@ publishes() {
 subscribes() {
   case "$1" in
     learner) echo "$transitions $status" ;;
-    actor|evaluator) echo "$policy $run_config $status" ;;
+    # The actors fly the behaviour policy (TD3's online actor), the evaluator the deployed one.
+    actor) echo "$behaviour_policy $run_config $status" ;;
+    evaluator) echo "$policy $run_config $status" ;;
     # A flight stack (l2f-policy-follower, follower/src/dds_follower.cpp) reads the policy and
     # nothing else: it flies what passes its own gates, takes no environment from the run
     # configuration and watches no other process. Its heartbeat and its rejections by reason

@@ -61,7 +61,8 @@ std::uint64_t follow(const dds::Participant& participant, const FollowOptions& o
   // rising per participant, rejections counted and logged. Its newest snapshot is always the
   // learner's newest, so a snapshot that is not due now never blocks a later one that is.
   actor::DdsPolicySource policies(participant,
-                                  environment_parameters<float>(benchmark.environment).actor_observation_size());
+                                  environment_parameters<float>(benchmark.environment).actor_observation_size(),
+                                  idl::PolicyStream::kDeployed);
   policies.follow_run(*run);
 
   std::filesystem::create_directories(options.run_directory);

@@ -2,6 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <chrono>
+
 #include "l2f/idl/policy.hpp"
 #include "l2f/idl/run_config.hpp"
 
@@ -77,13 +80,24 @@ bool DdsTransitionSource::drain() {
 }
 
 DdsPolicyPublisher::DdsPolicyPublisher(const dds::Participant& participant)
-    : topic_(idl::policy_topic(participant)),
-      writer_(participant, topic_, idl::policy_qos()),
+    : deployed_topic_(idl::policy_topic(participant, idl::PolicyStream::kDeployed)),
+      behaviour_topic_(idl::policy_topic(participant, idl::PolicyStream::kBehaviour)),
+      deployed_writer_(participant, deployed_topic_, idl::policy_qos()),
+      behaviour_writer_(participant, behaviour_topic_, idl::policy_qos()),
       sample_(l2f_msg_dds__PolicySnapshot__desc) {}
 
-void DdsPolicyPublisher::publish(const policy::PolicySnapshot& snapshot) {
-  idl::to_wire(snapshot, *sample_);
-  writer_.write(sample_.get());
+void DdsPolicyPublisher::publish(const policy::PolicySnapshot& deployed, const policy::PolicySnapshot& behaviour) {
+  idl::to_wire(deployed, *sample_);
+  deployed_writer_.write(sample_.get());
+  idl::to_wire(behaviour, *sample_);
+  behaviour_writer_.write(sample_.get());
+}
+
+bool DdsPolicyPublisher::flush(std::chrono::nanoseconds timeout) const {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  if (!deployed_writer_.wait_for_acknowledgments(timeout)) return false;
+  const auto left = std::max<std::chrono::nanoseconds>(deadline - std::chrono::steady_clock::now(), std::chrono::nanoseconds(0));
+  return behaviour_writer_.wait_for_acknowledgments(left);
 }
 
 bool drain_until_actors_left(DdsTransitionSource& source, const DdsPolicyPublisher& publisher,

@@ -336,12 +336,13 @@ policy::PolicySnapshot LearnerService::publish_policy() {
   info.environment_hash = environment_hash_;
   info.hover_throttle = environment_parameters<double>(config_.environment()).dynamics.hover_throttle();
   info.action_history_length = config_.environment().action_history_length();
-  // The Polyak-averaged actor is what every consumer gets (actors, evaluator, flight stacks), as
-  // l2f-train deploys it: it follows the online actor within ~1 / (1 - polyak) actor updates
-  // but does not carry the online actor's late-training oscillations. TD3 is off-policy, so
-  // acting with it changes only how far the data lags the online actor.
+  // The Polyak-averaged actor is what consumers get (evaluator, flight stacks), as l2f-train
+  // deploys it: it follows the online actor within ~1 / (1 - polyak) actor updates but does not
+  // carry the online actor's late-training oscillations. The actors act with the online actor,
+  // as TD3 does (Fujimoto et al. 2018, Algorithm 1) and as l2f-train's actor does: acting with
+  // the lagging target lost precision and seeds (README, "Why seeds fail").
   auto snapshot = policy::build_snapshot(td3_->actor_target(), info);
-  publisher_.publish(snapshot);
+  publisher_.publish(snapshot, policy::build_snapshot(td3_->actor(), info));
   actor_updates_at_last_publish_ = td3_->actor_updates();
   return snapshot;
 }

@@ -3,7 +3,8 @@
 // publishes the run's policy with a version far ahead. Every bad one is refused under its reason
 // (a wire check, the observation size, the checksum, a foreign run, an old version, training
 // steps going back, a writer that is not the learner) and counted; none is handed out, and the
-// learner's next policy still is.
+// learner's next policy still is. And each reader gets the policy of its stream from the
+// learner's publisher: the actors' the behaviour policy, the evaluator's the deployed one.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -30,7 +31,8 @@ TEST(DdsPolicySource, RefusesEachBadSnapshotByReasonAndStillTakesTheLearners) {
   const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
   const dds::Participant learner(kDomain), stranger(kDomain), follower(kDomain);
   const learner::RunConfigPublisher run_config(learner, "run-a", config);
-  test::DdsPolicyWriter learner_policies(learner), stranger_policies(stranger);
+  test::DdsPolicyWriter learner_policies(learner, idl::PolicyStream::kBehaviour),
+      stranger_policies(stranger, idl::PolicyStream::kBehaviour);
 
   std::atomic<bool> stop{false};
   const auto deadline = std::chrono::steady_clock::now() + 20s;
@@ -38,7 +40,7 @@ TEST(DdsPolicySource, RefusesEachBadSnapshotByReasonAndStillTakesTheLearners) {
     if (std::chrono::steady_clock::now() > deadline) stop = true;
   });
   ASSERT_TRUE(run) << "no run configuration within 20 s";
-  actor::DdsPolicySource source(follower, observation_size);
+  actor::DdsPolicySource source(follower, observation_size, idl::PolicyStream::kBehaviour);
   source.follow_run(*run);
   ASSERT_TRUE(learner_policies.wait_for_readers(1, 20s));
   ASSERT_TRUE(stranger_policies.wait_for_readers(1, 20s));
@@ -85,6 +87,43 @@ TEST(DdsPolicySource, RefusesEachBadSnapshotByReasonAndStillTakesTheLearners) {
   EXPECT_EQ(source.latest_snapshot()->policy_version(), 2u) << "the learner was locked out";
   EXPECT_EQ(source.latest()->version, 2u);
   EXPECT_EQ(source.rejected(), 7u);
+}
+
+TEST(DdsPolicySource, TheActorsGetTheBehaviourPolicyAndTheEvaluatorTheDeployedOne) {
+  const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
+  const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
+  const dds::Participant learner(kDomain), actor_participant(kDomain), evaluator_participant(kDomain);
+  const learner::RunConfigPublisher run_config(learner, "run-s", config);
+  learner::DdsPolicyPublisher publisher(learner);
+  std::atomic<bool> stop{false};
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  const auto run = actor::wait_for_run_configuration(actor_participant, stop, [&] {
+    if (std::chrono::steady_clock::now() > deadline) stop = true;
+  });
+  ASSERT_TRUE(run) << "no run configuration within 20 s";
+  actor::DdsPolicySource actors(actor_participant, observation_size, idl::PolicyStream::kBehaviour);
+  actor::DdsPolicySource evaluator(evaluator_participant, observation_size, idl::PolicyStream::kDeployed);
+  actors.follow_run(*run);
+  evaluator.follow_run(*run);
+
+  // One version, two networks (weights from seeds 3 and 4), as LearnerService::publish_policy.
+  const auto deployed = test::small_snapshot(config, "run-s", 1, 100, 0, 3);
+  const auto behaviour = test::small_snapshot(config, "run-s", 1, 100, 0, 4);
+  ASSERT_NE(deployed.layers(0).weights(0), behaviour.layers(0).weights(0));
+  publisher.publish(deployed, behaviour);
+  const auto limit = std::chrono::steady_clock::now() + 20s;
+  while ((actors.accepted() == 0 || evaluator.accepted() == 0) && std::chrono::steady_clock::now() < limit) {
+    (void)actors.latest();
+    (void)evaluator.latest();
+    actors.wait(50ms);
+  }
+  ASSERT_EQ(actors.accepted(), 1u) << ::testing::PrintToString(actors.rejections());
+  ASSERT_EQ(evaluator.accepted(), 1u) << ::testing::PrintToString(evaluator.rejections());
+  EXPECT_EQ(actors.latest_snapshot()->layers(0).weights(0), behaviour.layers(0).weights(0))
+      << "the actors' reader took the deployed policy";
+  EXPECT_EQ(evaluator.latest_snapshot()->layers(0).weights(0), deployed.layers(0).weights(0))
+      << "the evaluator's reader took the behaviour policy";
+  EXPECT_EQ(actors.latest_snapshot()->policy_version(), evaluator.latest_snapshot()->policy_version());
 }
 
 }  // namespace

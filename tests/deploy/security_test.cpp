@@ -182,13 +182,18 @@ TEST_F(Security, PolicyWritersWithoutValidCredentialsReachNoSubscriber) {
 TEST_F(Security, ActorCredentialsCannotPublishAPolicy) {
   constexpr int kNotAllowed = DDS_RETCODE_NOT_ALLOWED_BY_SECURITY;
   EXPECT_EQ(writer_rc("actor-policy", uri("actor"), "policy"), kNotAllowed);
+  EXPECT_EQ(writer_rc("actor-behaviour-policy", uri("actor"), "behaviour_policy"), kNotAllowed);
   EXPECT_EQ(writer_rc("actor-run-config", uri("actor"), "run_config"), kNotAllowed);
   EXPECT_EQ(writer_rc("actor-transitions", uri("actor"), "transitions"), 0) << "the actor's own topic";
   EXPECT_EQ(writer_rc("learner-policy", uri("learner"), "policy"), 0) << "the learner's own topic";
+  EXPECT_EQ(writer_rc("learner-behaviour-policy", uri("learner"), "behaviour_policy"), 0) << "the learner's own topic";
+  EXPECT_EQ(reader_rc("actor-reads-behaviour-policy", uri("actor"), "behaviour_policy"), 0) << "the actor's input";
   for (const std::string role : {"learner", "evaluator", "monitor", "follower"})
     EXPECT_EQ(writer_rc(role + "-transitions", uri(role), "transitions"), kNotAllowed) << role << " publishing transitions";
   for (const std::string role : {"evaluator", "monitor", "follower"}) {
     EXPECT_EQ(writer_rc(role + "-policy", uri(role), "policy"), kNotAllowed) << role << " publishing a policy";
+    EXPECT_EQ(writer_rc(role + "-behaviour-policy", uri(role), "behaviour_policy"), kNotAllowed)
+        << role << " publishing a behaviour policy";
     EXPECT_EQ(writer_rc(role + "-status", uri(role), "status"), 0) << role << " heartbeats";
   }
 
@@ -291,10 +296,10 @@ TEST_F(Security, FollowerCredentialsFlyThePolicyAndGrantNothingElse) {
   EXPECT_EQ(reader_rc("follower-reads-policy", uri("follower"), "policy"), 0) << "the follower's own input";
   EXPECT_EQ(writer_rc("follower-status", uri("follower"), "status"), 0) << "the follower's heartbeat";
   EXPECT_EQ(writer_rc("follower-metrics", uri("follower"), "metrics"), 0) << "the follower's rejections by reason";
-  for (const std::string topic : {"policy", "run_config", "transitions"})
+  for (const std::string topic : {"policy", "behaviour_policy", "run_config", "transitions"})
     EXPECT_EQ(writer_rc("follower-writes-" + topic, uri("follower"), topic), kNotAllowed)
         << "a writer on " << topic << " with the follower's credentials";
-  for (const std::string topic : {"transitions", "run_config", "status", "metrics"})
+  for (const std::string topic : {"behaviour_policy", "transitions", "run_config", "status", "metrics"})
     EXPECT_EQ(reader_rc("follower-reads-" + topic, uri("follower"), topic), kNotAllowed)
         << "a reader on " << topic << " with the follower's credentials";
 

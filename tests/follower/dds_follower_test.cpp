@@ -25,6 +25,13 @@ namespace {
 constexpr std::uint32_t kDomain = 160;
 using namespace std::chrono_literals;
 
+// The learner's two policies of one version, as LearnerService publishes them: the deployed one
+// (weights from `seed`), which followers fly, and a behaviour policy with other weights.
+void publish_both(learner::DdsPolicyPublisher& learner, std::uint64_t seed, std::uint64_t version,
+                  const std::string& run) {
+  learner.publish(testing::paper_snapshot(seed, version, run), testing::paper_snapshot(seed + 1000, version, run));
+}
+
 // Polls until `done` or 10 s pass.
 template <typename Done>
 bool poll_until(DdsPolicyFollower& receiver, Done done) {
@@ -40,7 +47,7 @@ bool poll_until(DdsPolicyFollower& receiver, Done done) {
 TEST(DdsFollower, LateJoinerGetsThePolicyAndAdversarialSamplesAreRejectedByReason) {
   dds::Participant learner_participant(kDomain);
   learner::DdsPolicyPublisher learner(learner_participant);
-  learner.publish(testing::paper_snapshot(1, 7, "run-a"));
+  publish_both(learner, 1, 7, "run-a");
 
   // The follower starts after the policy was published.
   dds::Participant participant(kDomain);
@@ -60,7 +67,7 @@ TEST(DdsFollower, LateJoinerGetsThePolicyAndAdversarialSamplesAreRejectedByReaso
   learner::DdsPolicyPublisher adversary(adversary_participant);
   auto expect_rejected = [&](const policy::PolicySnapshot& bad, const std::string& reason) {
     const auto before = receiver.rejections()[reason];
-    adversary.publish(bad);
+    adversary.publish(bad, bad);
     ASSERT_TRUE(poll_until(receiver, [&] { return receiver.rejections()[reason] > before; }))
         << "no '" << reason << "' rejection counted (rejected " << receiver.rejected() << " in all)";
     EXPECT_EQ(follower.flying_version(), 7u) << "flying version after a '" << reason << "' sample";
@@ -88,7 +95,7 @@ TEST(DdsFollower, LateJoinerGetsThePolicyAndAdversarialSamplesAreRejectedByReaso
   EXPECT_EQ(receiver.rejected(), 5u);
 
   // The learner's next version still swaps in.
-  learner.publish(testing::paper_snapshot(3, 12, "run-a"));
+  publish_both(learner, 3, 12, "run-a");
   ASSERT_TRUE(poll_until(receiver, [&] { return follower.flying_version() == 12u; }));
 
   // Its heartbeat, as l2f-monitor sees it.
@@ -133,12 +140,12 @@ TEST(DdsFollowerProcess, FliesThePublishedPolicyAndShowsInTheMonitor) {
   const std::string log = "/tmp/l2f-follower-process-test-" + std::to_string(::getpid());
   dds::Participant learner_participant(161);
   learner::DdsPolicyPublisher learner(learner_participant);
-  learner.publish(testing::paper_snapshot(1, 3, "run-p"));
+  publish_both(learner, 1, 3, "run-p");
   const std::string follower_command = bin + "/l2f-policy-follower --domain-id 161 --duration-s 6 --print-interval-s 0.5 --pin-run run-p > " +
                                        log + ".follower 2>&1 &";
   ASSERT_EQ(std::system(follower_command.c_str()), 0);
   std::this_thread::sleep_for(1500ms);
-  learner.publish(testing::paper_snapshot(2, 4, "run-p"));
+  publish_both(learner, 2, 4, "run-p");
   const std::string monitor_command =
       bin + "/l2f-monitor --domain-id 161 --once --once-wait-s 2 > " + log + ".monitor 2>&1";
   EXPECT_EQ(std::system(monitor_command.c_str()), 0) << read_text(log + ".monitor");

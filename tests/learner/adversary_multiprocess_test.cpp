@@ -45,9 +45,11 @@ class Adversary {
   explicit Adversary(dds_domainid_t domain)
       : participant_(domain),
         transitions_topic_(idl::transitions_topic(participant_)),
-        policy_topic_(idl::policy_topic(participant_)),
+        policy_topic_(idl::policy_topic(participant_, idl::PolicyStream::kDeployed)),
+        behaviour_topic_(idl::policy_topic(participant_, idl::PolicyStream::kBehaviour)),
         transitions_(participant_, transitions_topic_, idl::transitions_qos()),
         policies_(participant_, policy_topic_, idl::policy_qos()),
+        behaviour_policies_(participant_, behaviour_topic_, idl::policy_qos()),
         batch_(l2f_wire_TransitionBatch_desc),
         policy_(l2f_msg_dds__PolicySnapshot__desc) {}
   const dds::Participant& participant() const { return participant_; }
@@ -89,18 +91,22 @@ class Adversary {
     // Back to a sample of ordinary size.
     idl::to_wire(header, std::vector<StepRecord>{steps[0]}, *batch_);
   }
-  // Waits until `readers` policy readers (actor, evaluator, listener) matched, so that none
-  // misses the burst.
-  bool wait_for_policy_readers(std::uint32_t readers) { return policies_.wait_for_readers(readers, 20s); }
+  // Waits until the deployed policy's `deployed` readers (evaluator, listener) and the behaviour
+  // policy's `behaviour` readers (actors) matched, so that none misses the burst.
+  bool wait_for_policy_readers(std::uint32_t deployed, std::uint32_t behaviour) {
+    return policies_.wait_for_readers(deployed, 20s) && behaviour_policies_.wait_for_readers(behaviour, 20s);
+  }
+  // On both policy topics, as the learner publishes.
   void publish(const policy::PolicySnapshot& snapshot) {
     idl::to_wire(snapshot, *policy_);
     policies_.write(policy_.get());
+    behaviour_policies_.write(policy_.get());
   }
 
  private:
   dds::Participant participant_;
-  dds::Topic transitions_topic_, policy_topic_;
-  dds::Writer transitions_, policies_;
+  dds::Topic transitions_topic_, policy_topic_, behaviour_topic_;
+  dds::Writer transitions_, policies_, behaviour_policies_;
   std::optional<dds::Writer> other_;
   dds::OwnedSample<l2f_wire_TransitionBatch> batch_;
   dds::OwnedSample<l2f_msg_dds__PolicySnapshot_> policy_;
@@ -256,7 +262,7 @@ TEST(Adversary, RejectedByReasonTrainingGoesOnAndNobodyIsLockedOut) {
   nn::Mlp<float> rogue = td3.actor();
   rogue.parameters().setZero();
   rogue.parameters().tail(4).setConstant(5);
-  ASSERT_TRUE(adversary.wait_for_policy_readers(3));
+  ASSERT_TRUE(adversary.wait_for_policy_readers(2, 1));
   auto rogue_snapshot = [&](std::uint64_t k) {
     policy::SnapshotInfo info;
     info.run_id = run->run_id;

@@ -55,8 +55,11 @@ class FakeSource final : public TransitionSource {
 };
 class FakePublisher final : public PolicyPublisher {
  public:
-  std::vector<policy::PolicySnapshot> published;
-  void publish(const policy::PolicySnapshot& s) override { published.push_back(s); }
+  std::vector<policy::PolicySnapshot> published, behaviour;  // deployed, and the actors' policies
+  void publish(const policy::PolicySnapshot& d, const policy::PolicySnapshot& b) override {
+    published.push_back(d);
+    behaviour.push_back(b);
+  }
 };
 class FakeReporter final : public LearnerReporter {
  public:
@@ -638,6 +641,29 @@ TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
   EXPECT_EQ(publisher.published.size(), 1 + service.td3().actor_updates() / 10);
   EXPECT_NO_THROW(policy::verify_snapshot(publisher.published.back()));
   EXPECT_EQ(publisher.published.back().run_id(), "test-run");
+  // With each version the actors' behaviour policy, of the same version and step.
+  ASSERT_EQ(publisher.behaviour.size(), publisher.published.size());
+  for (std::size_t i = 0; i < publisher.published.size(); ++i) {
+    EXPECT_EQ(publisher.behaviour[i].policy_version(), publisher.published[i].policy_version());
+    EXPECT_EQ(publisher.behaviour[i].training_step(), publisher.published[i].training_step());
+  }
+  EXPECT_NO_THROW(policy::verify_snapshot(publisher.behaviour.back()));
+}
+
+TEST(LearnerService, DeploysTheActorTargetAndActsWithTheOnlineActor) {
+  ServiceUnderTest t("test-run");
+  t.queue("test-run", t.hash, 0, 2500, 50);
+  t.queue("test-run", t.hash, 1, 2500, 50);
+  ASSERT_TRUE(t.run()) << "the step target was not reached";
+  ASSERT_GT(t.service->td3().actor_updates(), 0u);
+  t.service->publish_policy();
+  const auto& td3 = t.service->td3();
+  const Eigen::VectorXf deployed = policy::network_from_snapshot(t.publisher.published.back()).parameters();
+  const Eigen::VectorXf behaviour = policy::network_from_snapshot(t.publisher.behaviour.back()).parameters();
+  EXPECT_EQ(deployed, td3.actor_target().parameters()) << "the deployed policy is not the actor target";
+  EXPECT_EQ(behaviour, td3.actor().parameters()) << "the behaviour policy is not the online actor";
+  EXPECT_GT((deployed - behaviour).cwiseAbs().maxCoeff(), 1e-4f)
+      << "after " << td3.actor_updates() << " actor updates target and online actor are the same";
 }
 
 TEST(LearnerService, ForeignRunIsRejectedAndCounted) {

@@ -1,4 +1,4 @@
-// A policy writer on the policy topic of one DDS participant (the learner's QoS: reliable,
+// A policy writer on a policy topic (the deployed one unless told) of one DDS participant (the learner's QoS: reliable,
 // transient-local, keep-last 1), for tests of the policy followers: writes a snapshot as the
 // learner would, or a wire sample corrupted after conversion, as an outsider could.
 #pragma once
@@ -17,8 +17,9 @@ namespace l2f::test {
 
 class DdsPolicyWriter {
  public:
-  explicit DdsPolicyWriter(const dds::Participant& participant)
-      : topic_(idl::policy_topic(participant)),
+  explicit DdsPolicyWriter(const dds::Participant& participant,
+                           idl::PolicyStream stream = idl::PolicyStream::kDeployed)
+      : topic_(idl::policy_topic(participant, stream)),
         writer_(participant, topic_, idl::policy_qos()),
         sample_(l2f_msg_dds__PolicySnapshot__desc) {}
   void publish(const policy::PolicySnapshot& snapshot,

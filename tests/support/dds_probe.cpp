@@ -2,8 +2,9 @@
 // of its own so that it carries its own CYCLONEDDS_URI (its own credentials, or none). It does
 // one thing and prints one JSON line on stdout:
 //   --create-writer TOPIC   creates a writer on an l2f topic:  {"rc": 0 or the Cyclone code}
-//   --write-policy FILE     publishes the snapshot of FILE (a policy.pb) with --policy-version
-//                           every 100 ms for --seconds: {"rc", "written", "max_matched_readers"}
+//   --write-policy FILE     publishes the snapshot of FILE (a policy.pb) with --policy-version on
+//                           both policy topics (deployed and behaviour) every 100 ms for
+//                           --seconds: {"rc", "written", "max_matched_readers"} (readers of both)
 //   --listen TOPIC          counts the valid samples it receives for --seconds:
 //                           {"rc", "samples", "max_matched_writers", "max_policy_version"}
 // "rc" is 0 or the negative Cyclone return code of the call that failed (-13: not allowed by
@@ -40,13 +41,17 @@ struct TopicChoice {
 
 TopicChoice make_topic(const dds::Participant& participant, const std::string& name) {
   if (name == "policy") return {idl::policy_topic(participant), &l2f_msg_dds__PolicySnapshot__desc, idl::policy_qos()};
+  if (name == "behaviour_policy")
+    return {idl::policy_topic(participant, idl::PolicyStream::kBehaviour), &l2f_msg_dds__PolicySnapshot__desc,
+            idl::policy_qos()};
   if (name == "run_config")
     return {idl::run_config_topic(participant), &l2f_wire_RunConfiguration_desc, idl::run_config_qos()};
   if (name == "transitions")
     return {idl::transitions_topic(participant), &l2f_wire_TransitionBatch_desc, idl::transitions_qos()};
   if (name == "status") return {idl::status_topic(participant), &l2f_wire_Status_desc, idl::status_qos()};
   if (name == "metrics") return {idl::metrics_topic(participant), &l2f_wire_Metrics_desc, idl::metrics_qos()};
-  throw std::invalid_argument("unknown topic '" + name + "' (policy, run_config, transitions, status, metrics)");
+  throw std::invalid_argument("unknown topic '" + name +
+                              "' (policy, behaviour_policy, run_config, transitions, status, metrics)");
 }
 
 int print_rc(const char* key, dds_return_t rc) {
@@ -106,15 +111,18 @@ int main(int argc, char** argv) {
     if (!write_policy.empty()) {
       auto snapshot = l2f::policy::load_snapshot(write_policy);
       snapshot.set_policy_version(policy_version);
-      const auto choice = make_topic(*participant, "policy");
-      const dds::Writer writer(*participant, choice.topic, choice.qos);
+      const auto deployed = make_topic(*participant, "policy");
+      const auto behaviour = make_topic(*participant, "behaviour_policy");
+      const dds::Writer deployed_writer(*participant, deployed.topic, deployed.qos);
+      const dds::Writer behaviour_writer(*participant, behaviour.topic, behaviour.qos);
       dds::OwnedSample<l2f_msg_dds__PolicySnapshot_> sample(l2f_msg_dds__PolicySnapshot__desc);
       idl::to_wire(snapshot, *sample);
       std::uint32_t max_matched = 0;
       std::uint64_t written = 0;
       while (Clock::now() < deadline) {
-        max_matched = std::max(max_matched, writer.matched_readers());
-        writer.write(sample.get());
+        max_matched = std::max(max_matched, deployed_writer.matched_readers() + behaviour_writer.matched_readers());
+        deployed_writer.write(sample.get());
+        behaviour_writer.write(sample.get());
         ++written;
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
       }
@@ -132,7 +140,7 @@ int main(int argc, char** argv) {
     while (Clock::now() < deadline) {
       waitset.wait(std::min<Clock::duration>(deadline - Clock::now(), std::chrono::milliseconds(100)));
       max_matched = std::max(max_matched, reader.matched_writers());
-      samples += take_all(reader, listen == "policy", max_policy_version);
+      samples += take_all(reader, listen == "policy" || listen == "behaviour_policy", max_policy_version);
     }
     std::printf("{\"rc\": 0, \"samples\": %llu, \"max_matched_writers\": %u, \"max_policy_version\": %llu}\n",
                 static_cast<unsigned long long>(samples), max_matched,

@@ -20,11 +20,11 @@ namespace l2f::test {
 // `observation_size` 0: the one the run's environment gives (another size cannot fly there).
 inline policy::PolicySnapshot small_snapshot(const config::RunConfig& config, const std::string& run_id,
                                              std::uint64_t version, std::uint64_t training_step,
-                                             int observation_size = 0) {
+                                             int observation_size = 0, std::uint64_t weights_seed = 0) {
   const int run_size = environment_parameters<float>(config.environment()).actor_observation_size();
   const int inputs = observation_size > 0 ? observation_size : run_size;
   nn::Mlp<float> actor(inputs, {{16, nn::Activation::kTanh}, {4, nn::Activation::kTanh}});
-  Rng rng(version);
+  Rng rng(weights_seed > 0 ? weights_seed : version);
   actor.initialize(rng);
   policy::SnapshotInfo info;
   info.run_id = run_id;

@@ -83,7 +83,8 @@ class DdsTransitionAdder final : public Adder {
 // one whose policies are taken.
 class DdsPolicySource final : public VariableSource {
  public:
-  DdsPolicySource(const dds::Participant& participant, int observation_size);
+  // `stream`: the actors read the behaviour policy, the live evaluator the deployed one.
+  DdsPolicySource(const dds::Participant& participant, int observation_size, idl::PolicyStream stream);
   // The run joined: its id and the participant that published its configuration.
   void follow_run(const idl::RunConfiguration& run);
   void set_run_id(const std::string& run_id) { filter_.pin_run(run_id); }

@@ -18,8 +18,12 @@ namespace l2f::idl {
 
 // actor -> learner, back-pressure stream (idl/transitions.idl).
 inline constexpr const char* kTransitionsTopic = "l2f/transitions";
-// learner -> actors, evaluator, flight stacks; ROS 2 topic /l2f/policy (idl/policy.idl).
+// learner -> evaluator, flight stacks; ROS 2 topic /l2f/policy (idl/policy.idl): the deployed
+// policy, TD3's Polyak-averaged actor target.
 inline constexpr const char* kPolicyTopic = "rt/l2f/policy";
+// learner -> actors, the same type: the behaviour policy, TD3's online actor, which the actors
+// explore with (idl/policy.idl). Not for flight stacks.
+inline constexpr const char* kBehaviourPolicyTopic = "l2f/behaviour_policy";
 // every process -> monitors (idl/metrics.idl).
 inline constexpr const char* kMetricsTopic = "l2f/metrics";
 // learner -> actors, evaluator, latest value (idl/run_config.idl).
@@ -45,7 +49,7 @@ inline constexpr std::int32_t kEventsDepth = 32;
 dds::Qos transitions_qos(std::uint32_t steps_per_batch);
 // The same with the most batches in flight, for tools and tests that follow no run's batch size.
 dds::Qos transitions_qos();
-dds::Qos policy_qos();       // latest value, data representation XCDR1 (ROS 2)
+dds::Qos policy_qos();       // latest value, data representation XCDR1 (ROS 2); both policy topics
 dds::Qos metrics_qos();      // events, reliable
 dds::Qos run_config_qos();   // latest value
 // Events, reliable, with automatic liveliness: a reader notices a dead process after
@@ -54,7 +58,13 @@ dds::Qos status_qos(std::chrono::nanoseconds liveliness_lease = std::chrono::sec
 
 // Each topic with its name, type and QoS.
 dds::Topic transitions_topic(const dds::Participant& participant);
-dds::Topic policy_topic(const dds::Participant& participant);
+// Which of the learner's two policies a policy topic carries (the same snapshot type).
+enum class PolicyStream {
+  kDeployed,   // kPolicyTopic: what consumers fly and evaluate
+  kBehaviour,  // kBehaviourPolicyTopic: what the actors act with
+};
+const char* policy_topic_name(PolicyStream stream);
+dds::Topic policy_topic(const dds::Participant& participant, PolicyStream stream = PolicyStream::kDeployed);
 dds::Topic metrics_topic(const dds::Participant& participant);
 dds::Topic run_config_topic(const dds::Participant& participant);
 dds::Topic status_topic(const dds::Participant& participant);

@@ -46,16 +46,18 @@ class DdsTransitionSource final : public TransitionSource {
   std::unordered_map<dds_instance_handle_t, std::uint64_t> writer_guids_;
 };
 
+// The deployed policy on idl::kPolicyTopic, the behaviour policy on idl::kBehaviourPolicyTopic.
 class DdsPolicyPublisher final : public PolicyPublisher {
  public:
   explicit DdsPolicyPublisher(const dds::Participant& participant);
-  void publish(const policy::PolicySnapshot& snapshot) override;
-  // Waits until every matched reader acknowledged what was published; false on timeout.
-  bool flush(std::chrono::nanoseconds timeout) const { return writer_.wait_for_acknowledgments(timeout); }
+  void publish(const policy::PolicySnapshot& deployed, const policy::PolicySnapshot& behaviour) override;
+  // Waits until every matched reader of both topics acknowledged what was published; false on
+  // timeout.
+  bool flush(std::chrono::nanoseconds timeout) const;
 
  private:
-  dds::Topic topic_;
-  dds::Writer writer_;
+  dds::Topic deployed_topic_, behaviour_topic_;
+  dds::Writer deployed_writer_, behaviour_writer_;
   dds::OwnedSample<l2f_msg_dds__PolicySnapshot_> sample_;
 };
 

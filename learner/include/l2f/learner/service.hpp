@@ -51,10 +51,12 @@ class TransitionSource {
   virtual std::map<std::string, std::uint64_t> wire_rejections() const { return {}; }
 };
 
+// The learner's two policies of one version: `deployed` (the Polyak-averaged actor target) is
+// what consumers fly and evaluate, `behaviour` (the online actor) is what the actors act with.
 class PolicyPublisher {
  public:
   virtual ~PolicyPublisher() = default;
-  virtual void publish(const policy::PolicySnapshot& snapshot) = 0;
+  virtual void publish(const policy::PolicySnapshot& deployed, const policy::PolicySnapshot& behaviour) = 0;
 };
 
 class LearnerReporter {
