@@ -48,6 +48,9 @@ namespace dds = l2f::dds;
 namespace idl = l2f::idl;
 
 constexpr std::size_t kStepsPerBatch = 64;
+// The throughput figures' window: 256 batches in flight, as this benchmark measured before the
+// service's window became service.transition_steps_in_flight.
+constexpr std::uint32_t kStepsInFlight = 256 * kStepsPerBatch;
 constexpr std::uint32_t kEpisodeSteps = 500;  // truncation limit (FACTS section 3)
 
 Clock::duration seconds(double value) {
@@ -137,7 +140,7 @@ int publish_transitions(const Options& options, const Pipe& done) {
   use_role(options, "actor");
   dds::Participant participant(options.domain_id);
   const dds::Topic topic = idl::transitions_topic(participant);
-  const dds::Writer writer(participant, topic, idl::transitions_qos(kStepsPerBatch));
+  const dds::Writer writer(participant, topic, idl::transitions_qos(kStepsPerBatch, kStepsInFlight));
   if (!writer.wait_for_readers(1, 20s)) return 3;
   dds::OwnedSample<l2f_wire_TransitionBatch> sample(l2f_wire_TransitionBatch_desc);
   std::vector<l2f::learner::StepRecord> steps(kStepsPerBatch);
@@ -172,7 +175,7 @@ ThroughputResult ingest_transitions(const Options& options) {
     use_role(options, "learner");
     dds::Participant participant(options.domain_id);
     const dds::Topic topic = idl::transitions_topic(participant);
-    const dds::Reader reader(participant, topic, idl::transitions_qos(kStepsPerBatch));
+    const dds::Reader reader(participant, topic, idl::transitions_qos(kStepsPerBatch, kStepsInFlight));
     const dds::ReadCondition data(reader);
     dds::WaitSet waitset(participant);
     waitset.attach(data, 1);

@@ -11,12 +11,13 @@ namespace l2f::actor {
 using namespace std::chrono_literals;
 
 DdsTransitionAdder::DdsTransitionAdder(const dds::Participant& participant, std::uint32_t actor_id,
-                                       std::uint32_t steps_per_batch, const std::atomic<bool>& stop)
+                                       std::uint32_t steps_per_batch, std::uint32_t steps_in_flight,
+                                       const std::atomic<bool>& stop)
     : actor_id_(actor_id),
       steps_per_batch_(std::max<std::uint32_t>(1, steps_per_batch)),
       stop_(stop),
       topic_(idl::transitions_topic(participant)),
-      writer_(participant, topic_, idl::transitions_qos(steps_per_batch)),
+      writer_(participant, topic_, idl::transitions_qos(steps_per_batch, steps_in_flight)),
       sample_(l2f_wire_TransitionBatch_desc) {
   header_.actor_id = actor_id;
   header_.actor_incarnation = static_cast<std::uint64_t>(

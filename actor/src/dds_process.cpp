@@ -29,7 +29,8 @@ int run_actor_process(const ActorProcessOptions& o, std::atomic<bool>& stop) {
   spdlog::info("run {}: environment hash {:016x}", run->run_id, run->environment_hash);
   const auto parameters = environment_parameters<float>(config.environment());
 
-  DdsTransitionAdder adder(participant, o.actor_id, config.service().transitions_per_batch(), stop);
+  DdsTransitionAdder adder(participant, o.actor_id, config.service().transitions_per_batch(),
+                           config.service().transition_steps_in_flight(), stop);
   adder.set_run(run->run_id, run->environment_hash);
   // TD3 acts with the online actor: the learner's behaviour policy (idl/policy.idl).
   DdsPolicySource policies(participant, parameters.actor_observation_size(), idl::PolicyStream::kBehaviour);

@@ -252,6 +252,8 @@ void validate(const RunConfig& config) {
   if (s.transitions_per_batch() < 1 || s.transitions_per_batch() > 4096)
     sc.fail("transitions_per_batch", s.transitions_per_batch(), "in [1, 4096]");
   if (s.max_ratio_error_steps() < 1) sc.fail("max_ratio_error_steps", 0, ">= 1");
+  if (s.transition_steps_in_flight() < 1 || s.transition_steps_in_flight() > 1048576)
+    sc.fail("transition_steps_in_flight", s.transition_steps_in_flight(), "in [1, 1048576]");
   sc.positive("heartbeat_interval_s", s.heartbeat_interval_s());
   if (s.heartbeats_missed_for_lost() < 1) sc.fail("heartbeats_missed_for_lost", 0, ">= 1");
   if (s.max_actors() < 1) sc.fail("max_actors", 0, ">= 1");

@@ -4,10 +4,10 @@
 
 namespace l2f::idl {
 
-std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch) {
-  const std::uint32_t batches = kTransitionStepsInFlight / std::max<std::uint32_t>(steps_per_batch, 1);
-  return static_cast<std::int32_t>(
-      std::clamp<std::uint32_t>(batches, kMinTransitionBatchesInFlight, kTransitionBatchesInFlight));
+std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch, std::uint32_t steps_in_flight) {
+  const std::uint64_t per_batch = std::max<std::uint32_t>(steps_per_batch, 1);
+  const std::uint64_t batches = (std::uint64_t{steps_in_flight} + per_batch - 1) / per_batch;
+  return static_cast<std::int32_t>(std::clamp<std::uint64_t>(batches, kMinTransitionBatchesInFlight, kTransitionBatchesInFlight));
 }
 
 namespace {
@@ -17,8 +17,8 @@ dds::Qos transitions_back_pressure(std::int32_t batches_in_flight) {
 }
 }  // namespace
 
-dds::Qos transitions_qos(std::uint32_t steps_per_batch) {
-  return transitions_back_pressure(transition_batches_in_flight(steps_per_batch));
+dds::Qos transitions_qos(std::uint32_t steps_per_batch, std::uint32_t steps_in_flight) {
+  return transitions_back_pressure(transition_batches_in_flight(steps_per_batch, steps_in_flight));
 }
 dds::Qos transitions_qos() { return transitions_back_pressure(kTransitionBatchesInFlight); }
 // XCDR1 so that ROS 2 subscribers (rmw_cyclonedds_cpp) match the policy topic (idl/WIRE.md).

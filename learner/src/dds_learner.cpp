@@ -10,9 +10,10 @@
 
 namespace l2f::learner {
 
-DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant, std::uint32_t steps_per_batch)
+DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant, std::uint32_t steps_per_batch,
+                                         std::uint32_t steps_in_flight)
     : topic_(idl::transitions_topic(participant)),
-      reader_(participant, topic_, idl::transitions_qos(steps_per_batch)),
+      reader_(participant, topic_, idl::transitions_qos(steps_per_batch, steps_in_flight)),
       ready_(reader_),
       waitset_(participant) {
   waitset_.attach(ready_, 1);

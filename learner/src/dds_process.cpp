@@ -52,7 +52,8 @@ int run_learner_process(const LearnerProcessOptions& options) {
     }
     const auto domain = static_cast<dds_domainid_t>(options.domain_id.value_or(config.service().domain_id()));
     dds::Participant participant(domain);
-    DdsTransitionSource source(participant, config.service().transitions_per_batch());
+    DdsTransitionSource source(participant, config.service().transitions_per_batch(),
+                               config.service().transition_steps_in_flight());
     DdsPolicyPublisher publisher(participant);
     DdsLearnerReporter reporter(participant, config.service().heartbeat_interval_s());
     reporter.process().heartbeat("starting", 0, 0, true);

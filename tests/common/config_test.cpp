@@ -75,6 +75,10 @@ TEST(Config, OutOfRangeValuesNameTheField) {
     const std::string e = error_of(std::string("environment { termination { error_integral_grace_s: ") + grace + " } }");
     EXPECT_NE(e.find("termination.error_integral_grace_s"), std::string::npos) << "grace " << grace << ": " << e;
   }
+  for (const char* window : {"0", "1048577"}) {
+    const std::string e = error_of(std::string("service { transition_steps_in_flight: ") + window + " }");
+    EXPECT_NE(e.find("service.transition_steps_in_flight"), std::string::npos) << "window " << window << ": " << e;
+  }
 }
 
 // td3.final_exploration_noise_fraction: the acting policy's noise std falls linearly between

@@ -209,14 +209,17 @@ TEST(TransitionBounds, FollowTheConfiguration) {
 }
 
 // The back-pressure bound is a number of steps (how far an actor's data may run ahead of the
-// learner), counted in batches of the run's size, within [16, 256] batches.
-TEST(TransitionsQos, BatchesInFlightHoldTheSameStepsWhateverTheBatchSize) {
-  EXPECT_EQ(transition_batches_in_flight(64), 256) << "64-step batches";
-  EXPECT_EQ(transition_batches_in_flight(256), 64) << "256-step batches (the default)";
-  EXPECT_EQ(transition_batches_in_flight(128) * 128, kTransitionStepsInFlight);
-  EXPECT_EQ(transition_batches_in_flight(1), kTransitionBatchesInFlight) << "at most";
-  EXPECT_EQ(transition_batches_in_flight(0), kTransitionBatchesInFlight) << "0 counts as 1";
-  EXPECT_EQ(transition_batches_in_flight(4096), kMinTransitionBatchesInFlight) << "at least";
+// learner, service.transition_steps_in_flight), counted in whole batches of the run's size,
+// within [2, 256] batches.
+TEST(TransitionsQos, BatchesInFlightHoldTheConfiguredStepsWhateverTheBatchSize) {
+  EXPECT_EQ(transition_batches_in_flight(256, 2048), 8) << "256-step batches, 2048 steps (the defaults)";
+  EXPECT_EQ(transition_batches_in_flight(64, 2048), 32) << "64-step batches";
+  EXPECT_EQ(transition_batches_in_flight(100, 2048), 21) << "rounded up to whole batches";
+  EXPECT_EQ(transition_batches_in_flight(64, 16384), 256) << "the window until 2026-12-24";
+  EXPECT_EQ(transition_batches_in_flight(1, 2048), kTransitionBatchesInFlight) << "at most";
+  EXPECT_EQ(transition_batches_in_flight(0, 100), 100) << "0 steps per batch counts as 1";
+  EXPECT_EQ(transition_batches_in_flight(4096, 2048), kMinTransitionBatchesInFlight) << "at least";
+  EXPECT_EQ(transition_batches_in_flight(256, 0), kMinTransitionBatchesInFlight) << "an empty window";
 }
 
 }  // namespace

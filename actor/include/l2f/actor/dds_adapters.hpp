@@ -35,7 +35,7 @@ namespace l2f::actor {
 class DdsTransitionAdder final : public Adder {
  public:
   DdsTransitionAdder(const dds::Participant& participant, std::uint32_t actor_id, std::uint32_t steps_per_batch,
-                     const std::atomic<bool>& stop);
+                     std::uint32_t steps_in_flight, const std::atomic<bool>& stop);
   void set_run(const std::string& run_id, std::uint64_t environment_hash);
   // Called about every 200 ms while a write waits for a learner or for back-pressure to ease
   // (heartbeats keep the process visible as alive but blocked).

@@ -31,22 +31,22 @@ inline constexpr const char* kRunConfigTopic = "l2f/run_config";
 // every process -> monitors, heartbeats (idl/status.idl).
 inline constexpr const char* kStatusTopic = "l2f/status";
 
-// Steps the transitions stream holds in flight before a writer blocks (back-pressure): the
-// reader's and each writer's resource limit, counted in batches of service.transitions_per_batch
-// steps. It bounds how far an actor's data runs ahead of the learner's ingest, so how old a policy
-// made the newest data (about 20 versions in a paper run of deploy/train.sh).
-inline constexpr std::int32_t kTransitionStepsInFlight = 16384;
-// The most batches in flight (batches of 64 steps or fewer) and the fewest (large batches).
+// The transitions stream holds service.transition_steps_in_flight steps in flight before a writer
+// blocks (back-pressure): the reader's and each writer's resource limit, counted in batches of
+// service.transitions_per_batch steps. It bounds how far an actor's data runs ahead of the
+// learner's ingest, so how old a policy made the newest data (common/proto/config.proto).
+// The most batches in flight and the fewest (one being written while one is read).
 inline constexpr std::int32_t kTransitionBatchesInFlight = 256;
-inline constexpr std::int32_t kMinTransitionBatchesInFlight = 16;
-// kTransitionStepsInFlight / steps_per_batch within those two bounds.
-std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch);
+inline constexpr std::int32_t kMinTransitionBatchesInFlight = 2;
+// steps_in_flight / steps_per_batch rounded up, within those two bounds (0 counts as 1).
+std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch, std::uint32_t steps_in_flight);
 // Metrics and status samples kept per writer for late acknowledgments.
 inline constexpr std::int32_t kEventsDepth = 32;
 
-// Back-pressure stream for batches of `steps_per_batch` steps; writers and the reader of a run
-// use its service.transitions_per_batch.
-dds::Qos transitions_qos(std::uint32_t steps_per_batch);
+// Back-pressure stream for batches of `steps_per_batch` steps, `steps_in_flight` of them in
+// flight; writers and the reader of a run use its service.transitions_per_batch and
+// service.transition_steps_in_flight.
+dds::Qos transitions_qos(std::uint32_t steps_per_batch, std::uint32_t steps_in_flight);
 // The same with the most batches in flight, for tools and tests that follow no run's batch size.
 dds::Qos transitions_qos();
 dds::Qos policy_qos();       // latest value, data representation XCDR1 (ROS 2); both policy topics

@@ -19,7 +19,8 @@ class DdsTransitionSource final : public TransitionSource {
  public:
   // Its back-pressure bound is set for batches of `steps_per_batch` steps (the run's
   // service.transitions_per_batch; idl::transitions_qos).
-  DdsTransitionSource(const dds::Participant& participant, std::uint32_t steps_per_batch);
+  DdsTransitionSource(const dds::Participant& participant, std::uint32_t steps_per_batch,
+                      std::uint32_t steps_in_flight);
   std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) override;
   void wait(std::chrono::milliseconds timeout) override;
   // Decoding refusals by reason, plus dds_sample_lost: samples Cyclone DDS reports as lost to
