@@ -222,5 +222,23 @@ TEST(TransitionsQos, BatchesInFlightHoldTheConfiguredStepsWhateverTheBatchSize) 
   EXPECT_EQ(transition_batches_in_flight(256, 0), kMinTransitionBatchesInFlight) << "an empty window";
 }
 
+// The window of the run's configuration is the resource limit of the stream's readers and
+// writers (what blocks an actor), on top of KEEP_ALL history.
+TEST(TransitionsQos, TheConfiguredWindowIsTheResourceLimit) {
+  const config::ServiceConfig service;
+  const dds::Qos qos = transitions_qos(service.transitions_per_batch(), service.transition_steps_in_flight());
+  int32_t max_samples = 0, max_instances = 0, max_samples_per_instance = 0;
+  ASSERT_TRUE(dds_qget_resource_limits(qos.get(), &max_samples, &max_instances, &max_samples_per_instance));
+  EXPECT_EQ(max_samples, 8) << "2048 steps in batches of 256";
+  EXPECT_EQ(max_samples_per_instance, 8);
+  dds_history_kind_t history{};
+  int32_t depth = 0;
+  ASSERT_TRUE(dds_qget_history(qos.get(), &history, &depth));
+  EXPECT_EQ(history, DDS_HISTORY_KEEP_ALL);
+  ASSERT_TRUE(dds_qget_resource_limits(transitions_qos(64, 16384).get(), &max_samples, &max_instances,
+                                       &max_samples_per_instance));
+  EXPECT_EQ(max_samples, 256) << "16384 steps in batches of 64";
+}
+
 }  // namespace
 }  // namespace l2f::idl
