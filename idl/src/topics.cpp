@@ -7,7 +7,8 @@ namespace l2f::idl {
 std::int32_t transition_batches_in_flight(std::uint32_t steps_per_batch, std::uint32_t steps_in_flight) {
   const std::uint64_t per_batch = std::max<std::uint32_t>(steps_per_batch, 1);
   const std::uint64_t batches = (std::uint64_t{steps_in_flight} + per_batch - 1) / per_batch;
-  return static_cast<std::int32_t>(std::clamp<std::uint64_t>(batches, kMinTransitionBatchesInFlight, kTransitionBatchesInFlight));
+  return static_cast<std::int32_t>(
+      std::clamp<std::uint64_t>(batches, kMinTransitionBatchesInFlight, kTransitionBatchesInFlight));
 }
 
 namespace {

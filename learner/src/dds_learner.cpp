@@ -97,7 +97,8 @@ void DdsPolicyPublisher::publish(const policy::PolicySnapshot& deployed, const p
 bool DdsPolicyPublisher::flush(std::chrono::nanoseconds timeout) const {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   if (!deployed_writer_.wait_for_acknowledgments(timeout)) return false;
-  const auto left = std::max<std::chrono::nanoseconds>(deadline - std::chrono::steady_clock::now(), std::chrono::nanoseconds(0));
+  const auto left =
+      std::max<std::chrono::nanoseconds>(deadline - std::chrono::steady_clock::now(), std::chrono::nanoseconds(0));
   return behaviour_writer_.wait_for_acknowledgments(left);
 }
 
