@@ -212,7 +212,7 @@ TEST(TransitionBounds, FollowTheConfiguration) {
 // learner, service.transition_steps_in_flight), counted in whole batches of the run's size,
 // within [2, 256] batches.
 TEST(TransitionsQos, BatchesInFlightHoldTheConfiguredStepsWhateverTheBatchSize) {
-  EXPECT_EQ(transition_batches_in_flight(256, 2048), 8) << "256-step batches, 2048 steps (the defaults)";
+  EXPECT_EQ(transition_batches_in_flight(256, 1024), 4) << "256-step batches, 1024 steps (the defaults)";
   EXPECT_EQ(transition_batches_in_flight(64, 2048), 32) << "64-step batches";
   EXPECT_EQ(transition_batches_in_flight(100, 2048), 21) << "rounded up to whole batches";
   EXPECT_EQ(transition_batches_in_flight(64, 16384), 256) << "the window until 2026-12-24";
@@ -229,8 +229,8 @@ TEST(TransitionsQos, TheConfiguredWindowIsTheResourceLimit) {
   const dds::Qos qos = transitions_qos(service.transitions_per_batch(), service.transition_steps_in_flight());
   int32_t max_samples = 0, max_instances = 0, max_samples_per_instance = 0;
   ASSERT_TRUE(dds_qget_resource_limits(qos.get(), &max_samples, &max_instances, &max_samples_per_instance));
-  EXPECT_EQ(max_samples, 8) << "2048 steps in batches of 256";
-  EXPECT_EQ(max_samples_per_instance, 8);
+  EXPECT_EQ(max_samples, 4) << "1024 steps in batches of 256";
+  EXPECT_EQ(max_samples_per_instance, 4);
   dds_history_kind_t history{};
   int32_t depth = 0;
   ASSERT_TRUE(dds_qget_history(qos.get(), &history, &depth));
