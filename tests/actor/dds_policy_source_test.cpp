@@ -26,6 +26,15 @@ using namespace std::chrono_literals;
 // This test's own DDS domain (every test has one, so ctest -j runs never meet).
 constexpr int kDomain = 131;
 
+// The run configuration `participant` receives within 20 s, as an actor waits for it.
+auto run_configuration_within_20s(const dds::Participant& participant) {
+  std::atomic<bool> stop{false};
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  return actor::wait_for_run_configuration(participant, stop, [&] {
+    if (std::chrono::steady_clock::now() > deadline) stop = true;
+  });
+}
+
 TEST(DdsPolicySource, RefusesEachBadSnapshotByReasonAndStillTakesTheLearners) {
   const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
   const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
@@ -34,11 +43,7 @@ TEST(DdsPolicySource, RefusesEachBadSnapshotByReasonAndStillTakesTheLearners) {
   test::DdsPolicyWriter learner_policies(learner, idl::PolicyStream::kBehaviour),
       stranger_policies(stranger, idl::PolicyStream::kBehaviour);
 
-  std::atomic<bool> stop{false};
-  const auto deadline = std::chrono::steady_clock::now() + 20s;
-  const auto run = actor::wait_for_run_configuration(follower, stop, [&] {
-    if (std::chrono::steady_clock::now() > deadline) stop = true;
-  });
+  const auto run = run_configuration_within_20s(follower);
   ASSERT_TRUE(run) << "no run configuration within 20 s";
   actor::DdsPolicySource source(follower, observation_size, idl::PolicyStream::kBehaviour);
   source.follow_run(*run);
@@ -95,11 +100,7 @@ TEST(DdsPolicySource, TheActorsGetTheBehaviourPolicyAndTheEvaluatorTheDeployedOn
   const dds::Participant learner(kDomain), actor_participant(kDomain), evaluator_participant(kDomain);
   const learner::RunConfigPublisher run_config(learner, "run-s", config);
   learner::DdsPolicyPublisher publisher(learner);
-  std::atomic<bool> stop{false};
-  const auto deadline = std::chrono::steady_clock::now() + 20s;
-  const auto run = actor::wait_for_run_configuration(actor_participant, stop, [&] {
-    if (std::chrono::steady_clock::now() > deadline) stop = true;
-  });
+  const auto run = run_configuration_within_20s(actor_participant);
   ASSERT_TRUE(run) << "no run configuration within 20 s";
   actor::DdsPolicySource actors(actor_participant, observation_size, idl::PolicyStream::kBehaviour);
   actor::DdsPolicySource evaluator(evaluator_participant, observation_size, idl::PolicyStream::kDeployed);
