@@ -1,6 +1,7 @@
-// A policy writer on a policy topic (the deployed one unless told) of one DDS participant (the learner's QoS: reliable,
-// transient-local, keep-last 1), for tests of the policy followers: writes a snapshot as the
-// learner would, or a wire sample corrupted after conversion, as an outsider could.
+// A policy writer on a policy topic (the deployed one unless told) of one DDS participant (the
+// learner's QoS: reliable, transient-local, keep-last 1), for tests of the policy followers:
+// writes a snapshot as the learner would, or a wire sample corrupted after conversion, as an
+// outsider could.
 #pragma once
 
 #include <chrono>

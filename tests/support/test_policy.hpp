@@ -17,7 +17,8 @@
 
 namespace l2f::test {
 
-// `observation_size` 0: the one the run's environment gives (another size cannot fly there).
+// `observation_size` 0: the one the run's environment gives (another size cannot fly there);
+// `weights_seed` 0: the weights are drawn from `version`.
 inline policy::PolicySnapshot small_snapshot(const config::RunConfig& config, const std::string& run_id,
                                              std::uint64_t version, std::uint64_t training_step,
                                              int observation_size = 0, std::uint64_t weights_seed = 0) {

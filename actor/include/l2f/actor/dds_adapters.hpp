@@ -29,9 +29,10 @@ namespace l2f::actor {
 
 // Publishes an actor's steps in batches of `steps_per_batch` with rising sequence numbers. A
 // batch holds steps of one policy version. The topic is RELIABLE + KEEP_ALL with bounded
-// resources: when the learner is behind, writing blocks (back-pressure) and is retried until it
-// succeeds or `stop` turns true; with no learner matched it waits for one, since a volatile
-// topic would drop what is written to nobody.
+// resources (`steps_in_flight` steps, the run's service.transition_steps_in_flight): when the
+// learner is behind, writing blocks (back-pressure) and is retried until it succeeds or `stop`
+// turns true; with no learner matched it waits for one, since a volatile topic would drop what
+// is written to nobody.
 class DdsTransitionAdder final : public Adder {
  public:
   DdsTransitionAdder(const dds::Participant& participant, std::uint32_t actor_id, std::uint32_t steps_per_batch,

@@ -17,8 +17,9 @@ namespace l2f::learner {
 
 class DdsTransitionSource final : public TransitionSource {
  public:
-  // Its back-pressure bound is set for batches of `steps_per_batch` steps (the run's
-  // service.transitions_per_batch; idl::transitions_qos).
+  // Its back-pressure bound is `steps_in_flight` steps in batches of `steps_per_batch` (the
+  // run's service.transition_steps_in_flight and service.transitions_per_batch;
+  // idl::transitions_qos).
   DdsTransitionSource(const dds::Participant& participant, std::uint32_t steps_per_batch,
                       std::uint32_t steps_in_flight);
   std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) override;
