@@ -35,11 +35,9 @@ dds::Qos status_qos(std::chrono::nanoseconds liveliness_lease) {
 dds::Topic transitions_topic(const dds::Participant& participant) {
   return dds::Topic(participant, l2f_wire_TransitionBatch_desc, kTransitionsTopic, transitions_qos());
 }
-const char* policy_topic_name(PolicyStream stream) {
-  return stream == PolicyStream::kBehaviour ? kBehaviourPolicyTopic : kPolicyTopic;
-}
 dds::Topic policy_topic(const dds::Participant& participant, PolicyStream stream) {
-  return dds::Topic(participant, l2f_msg_dds__PolicySnapshot__desc, policy_topic_name(stream), policy_qos());
+  const char* name = stream == PolicyStream::kBehaviour ? kBehaviourPolicyTopic : kPolicyTopic;
+  return dds::Topic(participant, l2f_msg_dds__PolicySnapshot__desc, name, policy_qos());
 }
 dds::Topic metrics_topic(const dds::Participant& participant) {
   return dds::Topic(participant, l2f_wire_Metrics_desc, kMetricsTopic, metrics_qos());

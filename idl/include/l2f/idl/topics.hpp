@@ -63,7 +63,6 @@ enum class PolicyStream {
   kDeployed,   // kPolicyTopic: what consumers fly and evaluate
   kBehaviour,  // kBehaviourPolicyTopic: what the actors act with
 };
-const char* policy_topic_name(PolicyStream stream);
 dds::Topic policy_topic(const dds::Participant& participant, PolicyStream stream = PolicyStream::kDeployed);
 dds::Topic metrics_topic(const dds::Participant& participant);
 dds::Topic run_config_topic(const dds::Participant& participant);
