@@ -10,9 +10,12 @@
 //  (process CPU time per update), "cycles_per_s": ..., "update_gflops": ... (the paper's cycle),
 //  "update_gflops_fresh_actor_batch": ... (the 2:1 mix with a minibatch per actor update),
 //  "gemm_peak_gflops": ... (Eigen float GEMM at the update's own shapes, one per worker thread at
-//  once), "gemm_peak_gflops_per_core": ..., "efficiency": update_gflops / gemm_peak_gflops (median
-//  of the rounds' ratios), "efficiency_min": ..., "efficiency_max": ...,
-//  "efficiency_fresh_actor_batch": ..., "checkpoint_state_s": ... (the learner service's periodic
+//  once), "gemm_peak_gflops_per_core": ..., "kernel_peak_gflops": ... (the same products as
+//  Mlp<float> computes them, with the dense kernel of l2f/nn/dense_kernel.hpp),
+//  "kernel_peak_gflops_per_core": ..., "efficiency": update_gflops / the higher of the two peaks
+//  (median of the rounds' ratios), "efficiency_min": ..., "efficiency_max": ...,
+//  "efficiency_fresh_actor_batch": ..., "efficiency_eigen_peak": update_gflops / gemm_peak_gflops
+//  (the ratio the learner issue first measured), "checkpoint_state_s": ... (the learner service's periodic
 //  checkpoint of the full buffer: what its service thread spends taking the state, median of the
 //  rounds), "checkpoint_write_s": ... (what its background writer spends serializing and writing
 //  it, without fsync), "checkpoint_mb": ... (the file's size)}.
@@ -35,6 +38,7 @@
 #include "l2f/learner/checkpoint.hpp"
 #include "l2f/learner/replay_buffer.hpp"
 #include "l2f/learner/td3.hpp"
+#include "l2f/nn/dense_kernel.hpp"
 
 namespace {
 
@@ -72,13 +76,16 @@ void fill(l2f::learner::ReplayBuffer& replay, std::size_t steps, l2f::Rng& rng) 
   }
 }
 
-// The GEMM ceiling of the update: Eigen float products at the shapes a TD3 update multiplies
-// (batch 256; forward W x, backward delta x^T and W^T delta of the actor's and critics' layers),
-// timed in `threads` threads at once, each on matrices of its own. Returns GFLOP/s summed over
-// the threads. The product shapes and their weights are those of one critic-plus-actor round,
-// so the figure is the rate at which the update's own arithmetic could run if it were nothing
-// but GEMM.
-double gemm_peak_gflops(int threads, double seconds) {
+// The GEMM ceiling of the update: float products at the shapes a TD3 update multiplies (batch
+// 256; forward W x, backward delta x^T and W^T delta of the actor's and critics' layers), timed
+// in `threads` threads at once, each on matrices of its own. Returns GFLOP/s summed over the
+// threads. The product shapes and their weights are those of one critic-plus-actor round, so the
+// figure is the rate at which the update's own arithmetic could run if it were nothing but
+// products. `kernel`: the products as l2f::nn::Mlp<float> computes them (the dense kernel where
+// the result has at least dense::kMinimumRows rows, the weight gradients with their second
+// operand read transposed in place as Mlp reads it; Eigen elsewhere); otherwise Eigen's GEMM
+// for all (the ceiling the learner issue was measured against).
+double gemm_peak_gflops(int threads, double seconds, bool kernel) {
   struct Shape {
     int m, k, n;
   };
@@ -98,14 +105,27 @@ double gemm_peak_gflops(int threads, double seconds) {
       std::vector<Eigen::MatrixXf> a, x, y;
       for (const auto& s : shapes) {
         a.push_back(Eigen::MatrixXf::Random(s.m, s.k));
-        x.push_back(Eigen::MatrixXf::Random(s.k, s.n));
+        // A weight gradient's second operand is the layer input (n x b), read transposed.
+        const bool weight_gradient = s.k == b;
+        x.push_back(weight_gradient ? Eigen::MatrixXf::Random(s.n, s.k) : Eigen::MatrixXf::Random(s.k, s.n));
         y.push_back(Eigen::MatrixXf::Zero(s.m, s.n));
       }
       while (!go.load()) std::this_thread::yield();
       const auto start = Clock::now();
       long rounds = 0;
       while (seconds_since(start) < seconds) {
-        for (std::size_t i = 0; i < shapes.size(); ++i) y[i].noalias() = a[i] * x[i];
+        for (std::size_t i = 0; i < shapes.size(); ++i) {
+          const auto& s = shapes[i];
+          const bool weight_gradient = s.k == b;
+          if (kernel && l2f::nn::dense::kAvailable && s.m >= l2f::nn::dense::kMinimumRows) {
+            l2f::nn::dense::multiply(s.m, s.n, s.k, a[i].data(), s.m, x[i].data(), weight_gradient ? s.n : 1,
+                                     weight_gradient ? 1 : s.k, nullptr, y[i].data(), s.m);
+          } else if (weight_gradient) {
+            y[i].noalias() = a[i] * x[i].transpose();
+          } else {
+            y[i].noalias() = a[i] * x[i];
+          }
+        }
         ++rounds;
       }
       rates[static_cast<std::size_t>(t)] = double(rounds) * flop_per_round / seconds_since(start) * 1e-9 +
@@ -166,7 +186,8 @@ int main(int argc, char** argv) {
   const double cycle_flop = 2 * critic_flop + actor_flop;
 
   std::vector<double> sample_us, critic_rate, actor_rate, critic_cpu_us, actor_cpu_us, cycle_rate, peak, peak_one,
-      efficiency, efficiency_fresh, checkpoint_state_s, checkpoint_write_s;
+      efficiency, efficiency_fresh, checkpoint_state_s, checkpoint_write_s, kernel_peak, kernel_peak_one,
+      efficiency_eigen;
   double checkpoint_mb = 0;
   l2f::learner::Batch batch;
   double checksum = 0;
@@ -194,14 +215,24 @@ int main(int argc, char** argv) {
       checksum += agent.update_actor_on_critic_batch().loss;
     }
     cycle_rate.push_back(cycles / seconds_since(start));
-    const double one = gemm_seconds > 0 ? gemm_peak_gflops(1, gemm_seconds) : 0;
-    const double all = gemm_seconds > 0 ? (workers == 1 ? one : gemm_peak_gflops(workers, gemm_seconds)) : 0;
+    const auto ceiling = [&](int threads, bool kernel) {
+      return gemm_seconds > 0 ? gemm_peak_gflops(threads, gemm_seconds, kernel) : 0.0;
+    };
+    const double one = ceiling(1, false), all = workers == 1 ? one : ceiling(workers, false);
+    const double kernel_one = ceiling(1, true), kernel_all = workers == 1 ? kernel_one : ceiling(workers, true);
     peak_one.push_back(one);
     peak.push_back(all);
+    kernel_peak_one.push_back(kernel_one);
+    kernel_peak.push_back(kernel_all);
+    // The ceiling is the faster of the two ways to multiply: the update is measured against the
+    // best products this machine is known to run at its shapes.
+    const double best = std::max(all, kernel_all);
     // Two critic updates per actor update (FACTS section 4: every 10 and every 20 steps).
     const double fresh = cycle_flop / (2 / critic_rate.back() + 1 / actor_rate.back()) * 1e-9;
-    efficiency.push_back(all > 0 ? cycle_rate.back() * cycle_flop * 1e-9 / all : 0.0);
-    efficiency_fresh.push_back(all > 0 ? fresh / all : 0.0);
+    const double achieved = cycle_rate.back() * cycle_flop * 1e-9;
+    efficiency.push_back(best > 0 ? achieved / best : 0.0);
+    efficiency_eigen.push_back(all > 0 ? achieved / all : 0.0);
+    efficiency_fresh.push_back(best > 0 ? fresh / best : 0.0);
     if (checkpoint_rounds > round) {
       // What LearnerService does every checkpoint_interval_steps on its own thread (taking the
       // state), then what its background writer does (serializing and writing it; not durable
@@ -225,14 +256,17 @@ int main(int argc, char** argv) {
       "\"actor_updates_per_s\": %.1f, \"critic_gflops\": %.1f, \"actor_gflops\": %.1f, \"sample_batch_us\": %.1f, "
       "\"critic_update_cpu_us\": %.1f, \"actor_update_cpu_us\": %.1f, \"cycles_per_s\": %.1f, "
       "\"update_gflops\": %.1f, \"update_gflops_fresh_actor_batch\": %.1f, \"gemm_peak_gflops\": %.1f, "
-      "\"gemm_peak_gflops_per_core\": %.1f, \"efficiency\": %.3f, \"efficiency_min\": %.3f, "
-      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f, \"checkpoint_state_s\": %.3f, "
+      "\"gemm_peak_gflops_per_core\": %.1f, \"kernel_peak_gflops\": %.1f, \"kernel_peak_gflops_per_core\": %.1f, "
+      "\"efficiency\": %.3f, \"efficiency_min\": %.3f, "
+      "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f, \"efficiency_eigen_peak\": %.3f, "
+      "\"checkpoint_state_s\": %.3f, "
       "\"checkpoint_write_s\": %.3f, \"checkpoint_mb\": %.1f}\n",
       td3.batch_size(), workers, repeats, critic, actor, critic * critic_flop * 1e-9, actor * actor_flop * 1e-9,
       median(sample_us), median(critic_cpu_us), median(actor_cpu_us), cycle, cycle * cycle_flop * 1e-9,
-      cycle_flop / (2 / critic + 1 / actor) * 1e-9, median(peak), median(peak_one), median(efficiency),
-      *std::min_element(efficiency.begin(), efficiency.end()), *std::max_element(efficiency.begin(), efficiency.end()),
-      median(efficiency_fresh), checkpoint_state_s.empty() ? 0.0 : median(checkpoint_state_s),
+      cycle_flop / (2 / critic + 1 / actor) * 1e-9, median(peak), median(peak_one), median(kernel_peak),
+      median(kernel_peak_one), median(efficiency), *std::min_element(efficiency.begin(), efficiency.end()),
+      *std::max_element(efficiency.begin(), efficiency.end()), median(efficiency_fresh), median(efficiency_eigen),
+      checkpoint_state_s.empty() ? 0.0 : median(checkpoint_state_s),
       checkpoint_write_s.empty() ? 0.0 : median(checkpoint_write_s), checkpoint_mb);
   if (checksum == 1234.5678) std::printf("%f\n", checksum);
   return 0;

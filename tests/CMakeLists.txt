@@ -61,6 +61,7 @@ set(L2F_SANITIZE_QUICK_TESTS
   idl_conversion_test idl_transitions_test
   learner_replay_buffer_test learner_checkpoint_test learner_service_test learner_td3_test
   common_config_test common_policy_test common_quadrotor_test common_environment_test common_mlp_test
+  common_dense_kernel_test
   actor_policy_filter_test)
 # The suites deploy/test.sh --tsan runs under ThreadSanitizer: the threaded parts of l2f (the
 # update workers, the shutdown path, the learner's ingest and update loop) and the multi-process

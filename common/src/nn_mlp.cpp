@@ -5,9 +5,49 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 
+#include "l2f/nn/dense_kernel.hpp"
+
 namespace l2f::nn {
+namespace {
+
+// Whether a product with `rows` rows of the result goes through the dense kernel (float
+// networks on an AVX-512 build; narrow results stay with Eigen).
+template <typename T>
+constexpr bool use_dense_kernel(Eigen::Index rows) {
+  if constexpr (std::is_same_v<T, float> && dense::kAvailable) return rows >= dense::kMinimumRows;
+  return false;
+}
+
+// dense::multiply for the float networks; use_dense_kernel<T> is false wherever it is not.
+template <typename T>
+void dense_multiply(int m, int n, int k, const T* a, std::ptrdiff_t lda, const T* b, std::ptrdiff_t b_row_stride,
+                    std::ptrdiff_t b_column_stride, const T* bias, T* c, std::ptrdiff_t ldc) {
+  if constexpr (std::is_same_v<T, float> && dense::kAvailable)
+    dense::multiply(m, n, k, a, lda, b, b_row_stride, b_column_stride, bias, c, ldc);
+  else
+    throw std::logic_error("Mlp: the dense kernel serves float networks on AVX-512 builds only");
+}
+
+// out (rows x batch, leading dimension rows) = W.rightCols(rows)^T delta for W (outputs x
+// inputs) and delta (outputs x batch): the kernel's product with W's last `rows` columns
+// transposed into `scratch` first.
+template <typename T>
+void transposed_weights_times(const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>>& weights,
+                              Eigen::Index rows, const T* delta, Eigen::Index batch,
+                              Eigen::Matrix<T, Eigen::Dynamic, 1>& scratch, T* out) {
+  if constexpr (std::is_same_v<T, float> && dense::kAvailable) {
+    const Eigen::Index outputs = weights.rows();
+    Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>> transposed(scratch.data(), rows, outputs);
+    transposed = weights.rightCols(rows).transpose();
+    dense::multiply(static_cast<int>(rows), static_cast<int>(batch), static_cast<int>(outputs), transposed.data(),
+                    rows, delta, 1, outputs, nullptr, out, rows);
+  }
+}
+
+}  // namespace
 
 template <typename T>
 void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
@@ -28,6 +68,10 @@ void MlpWorkspace<T>::prepare(const Mlp<T>& network, Eigen::Index batch_size) {
     widest = std::max(widest, layer.output_size);
   }
   for (auto& buffer : backward_buffer) buffer.resize(widest, batch_size);
+  Eigen::Index largest = 0;
+  for (const auto& layer : network.layers())
+    largest = std::max(largest, Eigen::Index(layer.input_size) * layer.output_size);
+  if (transposed_weights.size() < largest) transposed_weights.resize(largest);
   batch = batch_size;
 }
 
@@ -106,11 +150,20 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
     // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z (a
     // column loop: Eigen's replicate() evaluates an integer division per coefficient).
     const auto b = biases(l);
-    for (Eigen::Index c = 0; c < batch; ++c) z.col(c) = b;
-    if (l == 0)
-      z.noalias() += weights(l) * input;
-    else
-      z.noalias() += weights(l) * ws.output[li - 1];
+    const auto& L = layers_[li];
+    if (use_dense_kernel<T>(L.output_size) && batch > 0) {
+      // z = b + W x, the bias as the start of each coefficient's chain.
+      const T* x = l == 0 ? input.data() : ws.output[li - 1].data();
+      const Eigen::Index x_stride = l == 0 ? input.outerStride() : Eigen::Index(L.input_size);
+      dense_multiply<T>(L.output_size, static_cast<int>(batch), L.input_size, weights(l).data(), L.output_size, x,
+                      1, x_stride, b.data(), z.data(), L.output_size);
+    } else {
+      for (Eigen::Index c = 0; c < batch; ++c) z.col(c) = b;
+      if (l == 0)
+        z.noalias() += weights(l) * input;
+      else
+        z.noalias() += weights(l) * ws.output[li - 1];
+    }
     // Without a kept z, y = f(z) overwrites z in output (identity: z is y already).
     auto y = ws.output[li].array();
     if (keep_z || layers_[li].activation != Activation::kIdentity)
@@ -175,7 +228,16 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
       Eigen::Index first = 0;
       for (const Eigen::Index columns : blocks) {
         const auto d = delta.middleCols(first, columns);
-        if (first == 0) {
+        if (use_dense_kernel<T>(L.output_size)) {
+          // dW (out x in) = d X^T over the block's columns: X's columns are the kernel's rows of B.
+          const bool add = accumulate || first > 0;
+          if (add && ws.gradient_block.size() < dW.size()) ws.gradient_block.resize(dW.size(), 1);
+          T* product = add ? ws.gradient_block.data() : dW.data();
+          dense_multiply<T>(L.output_size, L.input_size, static_cast<int>(columns), d.data(), L.output_size,
+                          layer_input.data() + first * layer_input.outerStride(), layer_input.outerStride(), 1,
+                          nullptr, product, L.output_size);
+          if (add) dW += MatrixMap(product, L.output_size, L.input_size);
+        } else if (first == 0) {
           if (accumulate)
             dW.noalias() += d * layer_input.middleCols(first, columns).transpose();
           else
@@ -197,12 +259,20 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
     }
     if (l > 0) {
       Eigen::Map<Matrix> dy_below(ws.backward_buffer[1 - current].data(), L.input_size, batch);
-      dy_below.noalias() = weights(l).transpose() * delta;
+      if (use_dense_kernel<T>(L.input_size))
+        transposed_weights_times<T>(weights(l), L.input_size, delta.data(), batch, ws.transposed_weights,
+                                    dy_below.data());
+      else
+        dy_below.noalias() = weights(l).transpose() * delta;
       current = 1 - current;
     } else if (input_gradient != nullptr) {
       const int rows = input_size_ - input_gradient_first_row;
       input_gradient->resize(rows, batch);
-      input_gradient->noalias() = weights(0).rightCols(rows).transpose() * delta;
+      if (use_dense_kernel<T>(rows))
+        transposed_weights_times<T>(weights(0), rows, delta.data(), batch, ws.transposed_weights,
+                                    input_gradient->data());
+      else
+        input_gradient->noalias() = weights(0).rightCols(rows).transpose() * delta;
     }
   }
 }

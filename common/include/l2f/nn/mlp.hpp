@@ -45,6 +45,9 @@ struct MlpWorkspace {
   // One layer's weight gradient of one column block after the first (backward()'s
   // parameter_gradient_blocks), sized for the largest layer on first use.
   Matrix gradient_block;
+  // A layer's W^T (input_size x output_size), for the dense kernel's input gradient (its left
+  // operand must be contiguous along the rows of the result); sized for the largest layer.
+  Eigen::Matrix<T, Eigen::Dynamic, 1> transposed_weights;
   Eigen::Index batch = 0;
 
   // Sizes every buffer for `network` at `batch` columns (no-op when already so sized).
