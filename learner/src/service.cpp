@@ -19,6 +19,10 @@ namespace l2f::learner {
 
 namespace {
 
+// Transition batches taken from the source in one round of the service loop at most, so that
+// updates and metrics stay live while a backlog is ingested.
+constexpr std::size_t kMaxBatchesPerTake = 16;
+
 // Heartbeats ("checkpointing") from a thread of its own while the service thread takes or writes
 // a checkpoint: the final one, with a full replay buffer, is seconds of serialization and fsync,
 // longer than the few heartbeat periods after which l2f-monitor (and deploy/train.sh's progress
@@ -536,11 +540,18 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
       finished = true;
       break;
     }
-    if (inserted_ < total_steps_ && limiter_.can_insert(inserted_, td3_->critic_updates())) {
+    const std::uint64_t headroom = limiter_.insert_headroom(inserted_, td3_->critic_updates());
+    if (inserted_ < total_steps_ && headroom > 0) {
+      // Only the batches the bound leaves room for (at least one, at most 16 a round): taking
+      // more would let the inserted steps, made by an older policy, run that many batches past
+      // max_ratio_error_steps.
+      const std::uint64_t batch_steps = std::max<std::uint64_t>(1, config_.service().transitions_per_batch());
+      const auto allowed = static_cast<std::size_t>(std::clamp<std::uint64_t>(
+          (headroom + batch_steps - 1) / batch_steps, 1, kMaxBatchesPerTake));
       // Held batches are checked again even when nothing new arrived: the last batches of a
       // writer taking a stream over may be all there is.
       const std::size_t held_before = held_.size();
-      if (source_.take(batches, 16) > 0 || held_before > 0) {
+      if (source_.take(batches, allowed) > 0 || held_before > 0) {
         const bool arrived = !batches.empty();
         ingest(batches);
         worked = arrived || held_.size() < held_before;

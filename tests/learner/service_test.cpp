@@ -38,6 +38,7 @@ class FakeSource final : public TransitionSource {
  public:
   std::deque<IncomingBatch> queue;
   std::size_t take(std::vector<IncomingBatch>& out, std::size_t max_batches) override {
+    if (on_take) on_take(max_batches);
     out.clear();
     while (!queue.empty() && out.size() < max_batches) {
       out.push_back(std::move(queue.front()));
@@ -52,6 +53,8 @@ class FakeSource final : public TransitionSource {
   int waits = 0;
   // Runs on the service's thread whenever it waits for data.
   std::function<void()> on_wait;
+  // Runs on the service's thread whenever it takes batches, with the most it asked for.
+  std::function<void(std::size_t)> on_take;
 };
 class FakePublisher final : public PolicyPublisher {
  public:
@@ -648,6 +651,35 @@ TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
     EXPECT_EQ(publisher.behaviour[i].training_step(), publisher.published[i].training_step());
   }
   EXPECT_NO_THROW(policy::verify_snapshot(publisher.behaviour.back()));
+}
+
+// The learner takes only the batches the ratio's error bound leaves room for: what it inserts
+// passes service.max_ratio_error_steps by less than one batch, however many are waiting.
+TEST(LearnerService, TakesOnlyTheBatchesTheRatioBoundLeavesRoomFor) {
+  const std::uint64_t max_error = 120, batch_steps = 50;
+  ServiceUnderTest t("test-run", 0, [&](config::RunConfig& c) {
+    c.mutable_service()->set_max_ratio_error_steps(max_error);
+    c.mutable_service()->set_transitions_per_batch(static_cast<std::uint32_t>(batch_steps));
+  });
+  t.queue("test-run", t.hash, 0, 4000, batch_steps);
+  const SampleToInsertLimiter limiter(IntervalSchedule({500, 10}), max_error);
+  std::int64_t worst_overshoot = -1'000'000;
+  int takes_past_warmup = 0;
+  t.source.on_take = [&](std::size_t max_batches) {
+    const std::uint64_t inserted = t.service->inserted_steps(), updates = t.service->td3().critic_updates();
+    const std::uint64_t headroom = limiter.insert_headroom(inserted, updates);
+    ASSERT_GT(headroom, 0u) << "took batches at " << inserted << " steps inserted, " << updates
+                            << " critic updates: past the bound";
+    if (inserted >= 500) ++takes_past_warmup;
+    // How far past the bound the inserted steps would be with every batch asked for taken.
+    worst_overshoot = std::max(worst_overshoot, static_cast<std::int64_t>(max_batches * batch_steps) -
+                                                    static_cast<std::int64_t>(headroom));
+  };
+  EXPECT_TRUE(t.run()) << "the step target was not reached";
+  EXPECT_EQ(t.service->inserted_steps(), 4000u);
+  EXPECT_GT(takes_past_warmup, 20) << "takes after the warm-up";
+  EXPECT_LT(worst_overshoot, static_cast<std::int64_t>(batch_steps))
+      << "steps past max_ratio_error_steps (" << max_error << ") the learner asked for";
 }
 
 TEST(LearnerService, DeploysTheActorTargetAndActsWithTheOnlineActor) {

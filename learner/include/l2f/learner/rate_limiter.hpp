@@ -27,8 +27,13 @@ class SampleToInsertLimiter {
   // steps the updates done so far cover. Before the warm-up ends nothing is due, so inserting
   // is always allowed there.
   bool can_insert(std::uint64_t inserted, std::uint64_t updates_done) const {
+    return insert_headroom(inserted, updates_done) > 0;
+  }
+  // How many more steps may be inserted before the bound is reached (0: none).
+  std::uint64_t insert_headroom(std::uint64_t inserted, std::uint64_t updates_done) const {
     const std::uint64_t covered = std::max(schedule_.steps_covering(updates_done), schedule_.warmup_steps());
-    return inserted < covered + max_error_steps_;
+    const std::uint64_t bound = covered + max_error_steps_;
+    return inserted < bound ? bound - inserted : 0;
   }
   // Due updates not yet done (what the learner owes the data).
   std::uint64_t backlog(std::uint64_t inserted, std::uint64_t updates_done) const {
