@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Where the single-process trainer's time goes (issue 16, "profile first"): records l2f-train on
 # a config with perf (linux-perf; user space, call graphs), then prints a table and one JSON line
-# of the share of CPU samples per category: GEMM kernel, GEMM operand packing, the layers'
-# element-wise work (bias and activation forward, activation derivative and bias gradient
-# backward), Adam and Polyak, replay sampling and gather, replay insertion, the worker hand-off
+# of the share of CPU samples per category: GEMM kernel (Eigen's and l2f::nn::dense's), GEMM
+# operand packing, the layers' element-wise work (bias and activation forward, activation
+# derivative and bias gradient backward), Adam and Polyak, replay sampling and gather, replay insertion, the worker hand-off
 # (the team's spin and yield), the simulator and actor, kernel page clearing, and the rest; and
 # the inclusive shares of the update's phases (target computation, critic update, actor update,
 # minibatch sampling). Also the wall time of the recorded run (perf's sampling adds a few %).
@@ -56,7 +56,7 @@ def read(path):
     return rows
 # First matching category wins; the patterns are symbol names of this build.
 categories = [
-    ("gemm_kernel", r"gebp_kernel|general_matrix_vector_product"),
+    ("gemm_kernel", r"gebp_kernel|general_matrix_vector_product|nn::dense::"),
     ("gemm_packing", r"gemm_pack_"),
     ("layer_elementwise_forward", r"l2f::nn::Mlp<float>::forward"),
     ("layer_elementwise_backward", r"l2f::nn::Mlp<float>::backward"),
