@@ -3,8 +3,9 @@
 # a config with perf (linux-perf; user space, call graphs), then prints a table and one JSON line
 # of the share of CPU samples per category: GEMM kernel (Eigen's and l2f::nn::dense's), GEMM
 # operand packing, the layers' element-wise work (bias and activation forward, activation
-# derivative and bias gradient backward), Adam and Polyak, replay sampling and gather, replay insertion, the worker hand-off
-# (the team's spin and yield), the simulator and actor, kernel page clearing, and the rest; and
+# derivative and bias gradient backward), Adam and Polyak, replay sampling and gather, replay
+# insertion, the worker hand-off (the team's spin and yield), the simulator and actor, kernel
+# page clearing, and the rest; and
 # the inclusive shares of the update's phases (target computation, critic update, actor update,
 # minibatch sampling). Also the wall time of the recorded run (perf's sampling adds a few %).
 #   bench/profile_learner.sh [--config F] [--steps S] [--workers W] [--seed N] [--frequency HZ]
