@@ -39,11 +39,14 @@ void transposed_weights_times(const Eigen::Map<const Eigen::Matrix<T, Eigen::Dyn
                               Eigen::Index rows, const T* delta, Eigen::Index batch,
                               Eigen::Matrix<T, Eigen::Dynamic, 1>& scratch, T* out) {
   if constexpr (std::is_same_v<T, float> && dense::kAvailable) {
+    if (batch == 0) return;
     const Eigen::Index outputs = weights.rows();
     Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>> transposed(scratch.data(), rows, outputs);
     transposed = weights.rightCols(rows).transpose();
     dense::multiply(static_cast<int>(rows), static_cast<int>(batch), static_cast<int>(outputs), transposed.data(),
                     rows, delta, 1, outputs, nullptr, out, rows);
+  } else {
+    throw std::logic_error("Mlp: the dense kernel serves float networks on AVX-512 builds only");
   }
 }
 
@@ -147,8 +150,6 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
     const auto li = static_cast<std::size_t>(l);
     const bool keep_z = needs_pre_activation(layers_[li].activation);
     Matrix& z = keep_z ? ws.pre_activation[li] : ws.output[li];
-    // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z (a
-    // column loop: Eigen's replicate() evaluates an integer division per coefficient).
     const auto b = biases(l);
     const auto& L = layers_[li];
     if (use_dense_kernel<T>(L.output_size) && batch > 0) {
@@ -156,8 +157,10 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
       const T* x = l == 0 ? input.data() : ws.output[li - 1].data();
       const Eigen::Index x_stride = l == 0 ? input.outerStride() : Eigen::Index(L.input_size);
       dense_multiply<T>(L.output_size, static_cast<int>(batch), L.input_size, weights(l).data(), L.output_size, x,
-                      1, x_stride, b.data(), z.data(), L.output_size);
+                        1, x_stride, b.data(), z.data(), L.output_size);
     } else {
+      // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z (a
+      // column loop: Eigen's replicate() evaluates an integer division per coefficient).
       for (Eigen::Index c = 0; c < batch; ++c) z.col(c) = b;
       if (l == 0)
         z.noalias() += weights(l) * input;
@@ -234,8 +237,8 @@ void Mlp<T>::backward(const Eigen::Ref<const Matrix>& input, MlpWorkspace<T>& ws
           if (add && ws.gradient_block.size() < dW.size()) ws.gradient_block.resize(dW.size(), 1);
           T* product = add ? ws.gradient_block.data() : dW.data();
           dense_multiply<T>(L.output_size, L.input_size, static_cast<int>(columns), d.data(), L.output_size,
-                          layer_input.data() + first * layer_input.outerStride(), layer_input.outerStride(), 1,
-                          nullptr, product, L.output_size);
+                            layer_input.data() + first * layer_input.outerStride(), layer_input.outerStride(), 1,
+                            nullptr, product, L.output_size);
           if (add) dW += MatrixMap(product, L.output_size, L.input_size);
         } else if (first == 0) {
           if (accumulate)
