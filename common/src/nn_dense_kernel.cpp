@@ -72,6 +72,11 @@ void panel(int n, int k, const float* a, std::ptrdiff_t lda, const float* b, std
   }
 }
 
+// The panel of 1-4 registers of rows.
+using Panel = void (*)(int, int, const float*, std::ptrdiff_t, const float*, std::ptrdiff_t, std::ptrdiff_t,
+                       const float*, float*, std::ptrdiff_t, __mmask16);
+constexpr Panel kPanels[] = {panel<1>, panel<2>, panel<3>, panel<4>};
+
 }  // namespace
 
 void multiply(int m, int n, int k, const float* a, std::ptrdiff_t lda, const float* b, std::ptrdiff_t b_row_stride,
@@ -86,12 +91,7 @@ void multiply(int m, int n, int k, const float* a, std::ptrdiff_t lda, const flo
     const float* a_panel = a + first;
     const float* bias_panel = bias != nullptr ? bias + first : nullptr;
     float* c_panel = c + first;
-    switch (registers) {
-      case 4: panel<4>(n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask); break;
-      case 3: panel<3>(n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask); break;
-      case 2: panel<2>(n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask); break;
-      default: panel<1>(n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask); break;
-    }
+    kPanels[registers - 1](n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask);
   }
 }
 

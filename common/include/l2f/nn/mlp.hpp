@@ -6,6 +6,8 @@
 // (out). Adam, Polyak averaging, gradient sums, checkpoints and snapshots all work on that
 // vector. Scalar type is a template parameter: float for training, double for the
 // finite-difference tests. Explicitly instantiated for float and double (common/src/nn_mlp.cpp).
+// The float networks' products with 16 or more rows of result run on the AVX-512 kernel of
+// l2f/nn/dense_kernel.hpp where the build has it, the others on Eigen's.
 #pragma once
 
 #include <Eigen/Core>
