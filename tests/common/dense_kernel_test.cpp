@@ -148,7 +148,9 @@ TEST(DenseKernel, AColumnHasItsBitsWhateverTheBatchAroundIt) {
   wide.initialize(rng);
   MlpWorkspace<float> batch, alone;
   const Eigen::MatrixXf y = wide.forward(x, batch);
+  // Eigen multiplies a single column another way (a matrix-vector product): kernel builds only.
   for (const Eigen::Index column : {0, 5, 6, 131, 255}) {
+    if (!dense::kAvailable) break;
     const Eigen::MatrixXf one = wide.forward(x.col(column), alone);
     EXPECT_EQ(one, y.col(column)) << "column " << column << " alone vs in the batch";
   }
