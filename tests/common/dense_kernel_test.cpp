@@ -11,6 +11,7 @@
 #include "l2f/nn/dense_kernel.hpp"
 #include "l2f/nn/mlp.hpp"
 #include "l2f/rng.hpp"
+#include "../support/random_matrix.hpp"
 
 namespace l2f::nn {
 namespace {
@@ -82,11 +83,7 @@ TEST(DenseKernel, RejectsEmptyOperandsAndShortLeadingDimensions) {
   EXPECT_THROW(dense::multiply(4, 1, 1, a.data(), 4, b.data(), 1, 1, nullptr, c.data(), 2), std::invalid_argument);
 }
 
-Eigen::MatrixXd random_matrix(Eigen::Index rows, Eigen::Index cols, Rng& rng) {
-  Eigen::MatrixXd m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = rng.uniform(-1, 1);
-  return m;
-}
+using test::random_matrix;
 
 // Largest |float - double| relative to the largest |double|.
 double relative_difference(const Eigen::MatrixXf& f, const Eigen::MatrixXd& d) {

@@ -11,6 +11,7 @@
 #include "l2f/nn/mlp.hpp"
 #include "l2f/nn/optimizer.hpp"
 #include "l2f/nn/parallel.hpp"
+#include "../support/random_matrix.hpp"
 
 namespace l2f::nn {
 namespace {
@@ -18,11 +19,7 @@ namespace {
 using MatrixD = Eigen::MatrixXd;
 using VectorD = Eigen::VectorXd;
 
-MatrixD random_matrix(Eigen::Index rows, Eigen::Index cols, Rng& rng, double scale) {
-  MatrixD m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = scale * rng.uniform(-1, 1);
-  return m;
-}
+using test::random_matrix;
 
 // L = sum(G .* f(x)) for a fixed random G: dL/d(output) = G.
 double loss(const Mlp<double>& net, const MatrixD& x, const MatrixD& g) {
