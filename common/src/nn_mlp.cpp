@@ -13,19 +13,22 @@
 namespace l2f::nn {
 namespace {
 
-// Whether a product with `rows` rows of the result goes through the dense kernel (float
-// networks on an AVX-512 build; narrow results stay with Eigen).
+// The dense kernel serves float networks on AVX-512 builds.
+template <typename T>
+constexpr bool kDenseKernelServes = std::is_same_v<T, float> && dense::kAvailable;
+
+// Whether a product with `rows` rows of the result goes through the dense kernel (narrow results
+// stay with Eigen).
 template <typename T>
 constexpr bool use_dense_kernel(Eigen::Index rows) {
-  if constexpr (std::is_same_v<T, float> && dense::kAvailable) return rows >= dense::kMinimumRows;
-  return false;
+  return kDenseKernelServes<T> && rows >= dense::kMinimumRows;
 }
 
 // dense::multiply for the float networks; use_dense_kernel<T> is false wherever it is not.
 template <typename T>
 void dense_multiply(int m, int n, int k, const T* a, std::ptrdiff_t lda, const T* b, std::ptrdiff_t b_row_stride,
                     std::ptrdiff_t b_column_stride, const T* bias, T* c, std::ptrdiff_t ldc) {
-  if constexpr (std::is_same_v<T, float> && dense::kAvailable)
+  if constexpr (kDenseKernelServes<T>)
     dense::multiply(m, n, k, a, lda, b, b_row_stride, b_column_stride, bias, c, ldc);
   else
     throw std::logic_error("Mlp: the dense kernel serves float networks on AVX-512 builds only");
@@ -38,7 +41,7 @@ template <typename T>
 void transposed_weights_times(const Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>>& weights,
                               Eigen::Index rows, const T* delta, Eigen::Index batch,
                               Eigen::Matrix<T, Eigen::Dynamic, 1>& scratch, T* out) {
-  if constexpr (std::is_same_v<T, float> && dense::kAvailable) {
+  if constexpr (kDenseKernelServes<T>) {
     if (batch == 0) return;
     const Eigen::Index outputs = weights.rows();
     Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>> transposed(scratch.data(), rows, outputs);
