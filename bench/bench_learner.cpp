@@ -86,10 +86,13 @@ void fill(l2f::learner::ReplayBuffer& replay, std::size_t steps, l2f::Rng& rng) 
 // operand read transposed in place as Mlp reads it; Eigen elsewhere); otherwise Eigen's GEMM
 // for all (the ceiling the learner issue was measured against).
 double gemm_peak_gflops(int threads, double seconds, bool kernel) {
+  constexpr int b = 256;
   struct Shape {
     int m, k, n;
+    // A weight gradient (the inner dimension is the batch): its second operand is the layer
+    // input (n x b), read transposed.
+    bool weight_gradient() const { return k == b; }
   };
-  const int b = 256;
   // Forward (out x in) * (in x b), weight gradients (out x b) * (b x in), input gradients
   // (in x out) * (out x b), for 146-64-64-4 and 34-64-64-1.
   const std::vector<Shape> shapes{{64, 146, b}, {64, 64, b}, {4, 64, b},  {64, b, 146}, {64, b, 64}, {4, b, 64},
@@ -105,9 +108,7 @@ double gemm_peak_gflops(int threads, double seconds, bool kernel) {
       std::vector<Eigen::MatrixXf> a, x, y;
       for (const auto& s : shapes) {
         a.push_back(Eigen::MatrixXf::Random(s.m, s.k));
-        // A weight gradient's second operand is the layer input (n x b), read transposed.
-        const bool weight_gradient = s.k == b;
-        x.push_back(weight_gradient ? Eigen::MatrixXf::Random(s.n, s.k) : Eigen::MatrixXf::Random(s.k, s.n));
+        x.push_back(s.weight_gradient() ? Eigen::MatrixXf::Random(s.n, s.k) : Eigen::MatrixXf::Random(s.k, s.n));
         y.push_back(Eigen::MatrixXf::Zero(s.m, s.n));
       }
       while (!go.load()) std::this_thread::yield();
@@ -116,7 +117,7 @@ double gemm_peak_gflops(int threads, double seconds, bool kernel) {
       while (seconds_since(start) < seconds) {
         for (std::size_t i = 0; i < shapes.size(); ++i) {
           const auto& s = shapes[i];
-          const bool weight_gradient = s.k == b;
+          const bool weight_gradient = s.weight_gradient();
           if (kernel && l2f::nn::dense::kAvailable && s.m >= l2f::nn::dense::kMinimumRows) {
             l2f::nn::dense::multiply(s.m, s.n, s.k, a[i].data(), s.m, x[i].data(), weight_gradient ? s.n : 1,
                                      weight_gradient ? 1 : s.k, nullptr, y[i].data(), s.m);
