@@ -88,6 +88,7 @@ ReplayBuffer::ReplayBuffer(std::size_t capacity, int action_history_length)
                                 " out of range [0, 65535]");
   states_.resize(capacity * kStateSize);
   slots_.resize(capacity);
+  actions_.resize(capacity * kAction);
   initial_history_actions_.resize(capacity);
   sampleable_position_.resize(capacity, kNone);
   sampleable_.reserve(capacity);
@@ -98,6 +99,7 @@ ReplayBuffer::ReplayBuffer(const ReplayBuffer& source, StoredSlotsOnly)
       history_length_(source.history_length_),
       states_(source.states_.begin(), source.states_.begin() + static_cast<std::ptrdiff_t>(source.size_ * kStateSize)),
       slots_(source.slots_.begin(), source.slots_.begin() + static_cast<std::ptrdiff_t>(source.size_)),
+      actions_(source.actions_.begin(), source.actions_.begin() + static_cast<std::ptrdiff_t>(source.size_ * kAction)),
       initial_history_actions_(source.initial_history_actions_.begin(),
                                source.initial_history_actions_.begin() + static_cast<std::ptrdiff_t>(source.size_)),
       sampleable_position_(source.sampleable_position_.begin(),
@@ -211,7 +213,7 @@ bool ReplayBuffer::add(const StepRecord& step) {
   std::memcpy(&states_[slot * kStateSize + kActorState], step.critic_observation.data(), sizeof(float) * kCritic);
   Slot& written = slots_[slot];
   written = Slot{};
-  written.action = step.action;
+  std::memcpy(&actions_[slot * kAction], step.action.data(), sizeof(float) * kAction);
   written.reward = step.reward;
   if (step.terminated) written.flags |= kTerminated;
   if (step.truncated) written.flags |= kTruncated;
@@ -341,6 +343,7 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
   };
   for (std::size_t k = 0; k < count; ++k) {
     __builtin_prefetch(&slots_[slots[k]]);
+    __builtin_prefetch(&actions_[slots[k] * kAction]);
     __builtin_prefetch(&initial_history_actions_[slots[k]]);
     prefetch_state(slots[k]);
   }
@@ -353,17 +356,25 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
     const std::size_t slot = slots[k], column = first_column + k;
     const Slot& step = slots_[slot];
     if (!(step.flags & (kTerminated | kTruncated))) prefetch_state(step.next);
-    // The first run of the history walk below: its slots are known now, so they arrive while the
-    // rest of the block is copied.
-    for (std::size_t i = 1, source = slot, n = std::min<std::size_t>(step.run, step.history_steps); i <= n; ++i) {
-      source = source >= step.back ? source - step.back : source + capacity_ - step.back;
+    // The first run of the history walk below: its actions (one prefetch per cache line) and the
+    // link where it ends are known now, so they arrive while the rest of the block is copied.
+    const std::size_t first_run = std::min<std::size_t>(step.run, step.history_steps);
+    if (first_run > 0) {
+      std::size_t source = slot;
+      std::uintptr_t previous_line = 0;
+      for (std::size_t i = 1; i <= first_run; ++i) {
+        source = source >= step.back ? source - step.back : source + capacity_ - step.back;
+        const auto line = reinterpret_cast<std::uintptr_t>(&actions_[source * kAction]) >> 6;
+        if (line != previous_line) __builtin_prefetch(&actions_[source * kAction]);
+        previous_line = line;
+      }
       __builtin_prefetch(&slots_[source]);
     }
     float* observation = out.actor_observation.data() + column * rows;
     const float* state = &states_[slot * kStateSize];
     std::memcpy(observation, state, sizeof(float) * kActorState);
     std::memcpy(out.critic_observation.data() + column * kCritic, state + kActorState, sizeof(float) * kCritic);
-    std::memcpy(out.action.data() + column * kAction, step.action.data(), sizeof(float) * kAction);
+    std::memcpy(out.action.data() + column * kAction, &actions_[slot * kAction], sizeof(float) * kAction);
     const auto c = static_cast<Eigen::Index>(column);
     out.reward[c] = step.reward;
     out.terminated[c] = (step.flags & kTerminated) ? 1.0f : 0.0f;
@@ -389,9 +400,16 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
       float* history = out.actor_observation.data() + (first_column + k) * rows + kActorState;
       const std::size_t back = current.back;
       std::size_t source = walk[k];
-      for (int i = 1; i <= n; ++i) {
-        source = source >= back ? source - back : source + capacity_ - back;
-        std::memcpy(history + (missing[k] - i) * kAction, slots_[source].action.data(), sizeof(float) * kAction);
+      const auto span = static_cast<std::size_t>(n);
+      if (back == 1 && source >= span) {
+        // Consecutive slots (a single stream): a_{t-n} .. a_{t-1} are one block of the array.
+        source -= span;
+        std::memcpy(history + (missing[k] - n) * kAction, &actions_[source * kAction], sizeof(float) * kAction * span);
+      } else {
+        for (int i = 1; i <= n; ++i) {
+          source = source >= back ? source - back : source + capacity_ - back;
+          std::memcpy(history + (missing[k] - i) * kAction, &actions_[source * kAction], sizeof(float) * kAction);
+        }
       }
       missing[k] -= n;
       needed[k] -= n;
@@ -422,7 +440,7 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
     if (H > 0) {
       float* next_history = next_observation + kActorState;
       std::memcpy(next_history, history + kAction, sizeof(float) * kAction * static_cast<std::size_t>(H - 1));
-      std::memcpy(next_history + (H - 1) * kAction, step.action.data(), sizeof(float) * kAction);
+      std::memcpy(next_history + (H - 1) * kAction, &actions_[slot * kAction], sizeof(float) * kAction);
     }
   }
 }
@@ -461,7 +479,7 @@ void ReplayBuffer::gather(std::span<const std::size_t> sampleable_positions, Bat
 
 std::size_t ReplayBuffer::memory_bytes() const {
   return sizeof(*this) + states_.capacity() * sizeof(float) + slots_.capacity() * sizeof(Slot) +
-         initial_history_actions_.capacity() * sizeof(float) +
+         (actions_.capacity() + initial_history_actions_.capacity()) * sizeof(float) +
          (sampleable_position_.capacity() + sampleable_.capacity()) * sizeof(std::uint32_t) +
          final_states_.size() * sizeof(FinalState) +
          streams_.size() * (sizeof(Stream) + sizeof(std::uint64_t) + 4 * sizeof(void*));
@@ -527,7 +545,7 @@ void ReplayBuffer::save(const std::function<void(std::string& record)>& write_re
                              states_.begin() + static_cast<std::ptrdiff_t>((first + n) * kStateSize));
     for (std::size_t k = first; k < first + n; ++k) {
       const Slot& slot = slots_[k];
-      for (float a : slot.action) c->add_actions(a);
+      for (std::size_t a = 0; a < kAction; ++a) c->add_actions(actions_[k * kAction + a]);
       c->add_rewards(slot.reward);
       c->add_flags(slot.flags);
       c->add_back(slot.back);
@@ -641,7 +659,7 @@ void ReplayBuffer::load_records(const std::function<std::optional<std::string_vi
     for (std::size_t i = 0; i < k; ++i) {
       Slot& slot = slots_[first + i];
       const auto j = static_cast<int>(i);
-      for (int a = 0; a < kAction; ++a) slot.action[static_cast<std::size_t>(a)] = c.actions(j * kAction + a);
+      for (int a = 0; a < kAction; ++a) actions_[(first + i) * kAction + static_cast<std::size_t>(a)] = c.actions(j * kAction + a);
       slot.reward = c.rewards(j);
       if (c.flags(j) > 0xFF || c.run(j) > 0xFF || c.history_steps(j) > 0xFFFF) corrupt("slot field out of range");
       slot.flags = static_cast<std::uint8_t>(c.flags(j));

@@ -201,10 +201,10 @@ class ReplayBuffer {
   std::size_t capacity_;
   int history_length_;
 
-  // Per-slot arrays, slot = sequence % capacity. What a history walk touches (links, action)
-  // sits in one 32-byte Slot; the states in their own array, 3 cache lines per step.
+  // Per-slot arrays, slot = sequence % capacity: the links of a history walk in one 16-byte
+  // Slot, the actions in an array of their own (the 32 actions of a single stream's history are
+  // 8 consecutive cache lines, read with one copy), the states in theirs, 3 cache lines per step.
   struct Slot {
-    std::array<float, layout::kActionSize> action{};
     // The episode's previous step is `back` slots before this one (modulo capacity); 0 if it is
     // not stored. `run`: the previous `run` steps are each `back` slots apart (capped at
     // min(H, 255)), so a history is read in one hop per run instead of one per step (a single
@@ -218,7 +218,7 @@ class ReplayBuffer {
     std::uint8_t run = 0;
     std::uint16_t history_steps = 0;  // min(t, H): the episode's previous steps obs_t's history holds
   };
-  static_assert(sizeof(Slot) == 32);
+  static_assert(sizeof(Slot) == 16);
   // Allocates in 2 MB aligned pages and asks for transparent huge pages: random sampling over
   // ~230 MB otherwise misses the TLB on nearly every access.
   template <typename T>
@@ -246,6 +246,7 @@ class ReplayBuffer {
 
   LargeVector<float> states_;  // (48 x capacity): 18 noisy actor-state values, 30 critic values
   LargeVector<Slot> slots_;    // (capacity)
+  LargeVector<float> actions_;  // (4 x capacity): a_t of each slot
   LargeVector<float> initial_history_actions_;            // (capacity)
   LargeVector<std::uint32_t> sampleable_position_;  // index into sampleable_, kNone if not sampleable
 
