@@ -17,6 +17,9 @@ namespace {
 template <typename T>
 constexpr bool kDenseKernelServes = std::is_same_v<T, float> && dense::kAvailable;
 
+// Floats per packet of Eigen's vectorized coefficient-wise functions on the kernel's builds.
+constexpr Eigen::Index kPacketFloats = 16;
+
 // Whether a product with `rows` rows of the result goes through the dense kernel (narrow results
 // stay with Eigen).
 template <typename T>
@@ -27,9 +30,10 @@ constexpr bool use_dense_kernel(Eigen::Index rows) {
 // dense::multiply for the float networks; use_dense_kernel<T> is false wherever it is not.
 template <typename T>
 void dense_multiply(int m, int n, int k, const T* a, std::ptrdiff_t lda, const T* b, std::ptrdiff_t b_row_stride,
-                    std::ptrdiff_t b_column_stride, const T* bias, T* c, std::ptrdiff_t ldc) {
+                    std::ptrdiff_t b_column_stride, const T* bias, T* c, std::ptrdiff_t ldc,
+                    dense::Epilogue epilogue = dense::Epilogue::kNone) {
   if constexpr (kDenseKernelServes<T>)
-    dense::multiply(m, n, k, a, lda, b, b_row_stride, b_column_stride, bias, c, ldc);
+    dense::multiply(m, n, k, a, lda, b, b_row_stride, b_column_stride, bias, c, ldc, epilogue);
   else
     throw std::logic_error("Mlp: the dense kernel serves float networks on AVX-512 builds only");
 }
@@ -155,12 +159,18 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
     Matrix& z = keep_z ? ws.pre_activation[li] : ws.output[li];
     const auto b = biases(l);
     const auto& L = layers_[li];
+    // The kernel applies tanh as it stores y = f(z) where Eigen's pass below would compute it on
+    // whole packets only (rows a multiple of 16, so no coefficient takes its scalar tail): the
+    // same bits, one pass over the layer's output fewer.
+    bool activated = false;
     if (use_dense_kernel<T>(L.output_size) && batch > 0) {
       // z = b + W x, the bias as the start of each coefficient's chain.
       const T* x = l == 0 ? input.data() : ws.output[li - 1].data();
       const Eigen::Index x_stride = l == 0 ? input.outerStride() : Eigen::Index(L.input_size);
+      activated = L.activation == Activation::kTanh && L.output_size % kPacketFloats == 0;
       dense_multiply<T>(L.output_size, static_cast<int>(batch), L.input_size, weights(l).data(), L.output_size, x,
-                        1, x_stride, b.data(), z.data(), L.output_size);
+                        1, x_stride, b.data(), z.data(), L.output_size,
+                        activated ? dense::Epilogue::kTanh : dense::Epilogue::kNone);
     } else {
       // Broadcasting b first and accumulating the product saves Eigen's zeroing pass over z (a
       // column loop: Eigen's replicate() evaluates an integer division per coefficient).
@@ -172,7 +182,7 @@ const typename Mlp<T>::Matrix& Mlp<T>::forward(const Eigen::Ref<const Matrix>& i
     }
     // Without a kept z, y = f(z) overwrites z in output (identity: z is y already).
     auto y = ws.output[li].array();
-    if (keep_z || layers_[li].activation != Activation::kIdentity)
+    if (!activated && (keep_z || layers_[li].activation != Activation::kIdentity))
       apply_activation<T>(layers_[li].activation, z.array(), y);
   }
   return ws.output.back();

@@ -5,6 +5,7 @@
 // Mlp<double> forward and backward at the paper's shapes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -72,6 +73,38 @@ TEST(DenseKernel, EveryCoefficientIsItsFusedMultiplyAddChain) {
         EXPECT_EQ(differing, 0) << s.m << " x " << s.n << " x " << s.k << ": coefficients off their chain";
       }
     }
+  }
+}
+
+TEST(DenseKernel, TanhEpilogueIsEigensTanhOfEachCoefficient) {
+  if (!dense::kAvailable) GTEST_SKIP() << "built without AVX-512: Mlp uses Eigen's products";
+  Rng rng(37);
+  // Rows with and without a masked register; operands scaled so that coefficients reach tanh's
+  // clamp (|z| near 8) and come near zero (its small-argument branch).
+  const std::vector<Shape> shapes{{64, 13, 34}, {17, 7, 5}, {70, 6, 146}, {128, 9, 64}};
+  for (const auto& s : shapes) {
+    auto a = random_values(static_cast<std::size_t>(s.m) * s.k, rng);
+    for (auto& x : a) x *= 12.0f;
+    const auto b = random_values(static_cast<std::size_t>(s.k) * s.n, rng);
+    const auto bias = random_values(static_cast<std::size_t>(s.m), rng);
+    std::vector<float> z(static_cast<std::size_t>(s.m) * s.n), y(z.size());
+    dense::multiply(s.m, s.n, s.k, a.data(), s.m, b.data(), 1, s.k, bias.data(), z.data(), s.m);
+    dense::multiply(s.m, s.n, s.k, a.data(), s.m, b.data(), 1, s.k, bias.data(), y.data(), s.m,
+                    dense::Epilogue::kTanh);
+    // Eigen's coefficient-wise tanh over whole packets: the coefficients padded to a multiple of 16.
+    Eigen::ArrayXf expected = Eigen::ArrayXf::Zero(static_cast<Eigen::Index>((z.size() + 15) / 16 * 16));
+    expected.head(static_cast<Eigen::Index>(z.size())) = Eigen::Map<const Eigen::ArrayXf>(z.data(), z.size());
+    expected = expected.tanh().eval();
+    int differing = 0;
+    float largest = 0;
+    for (std::size_t i = 0; i < z.size(); ++i) {
+      largest = std::max(largest, std::abs(z[i]));
+      if (y[i] != expected[static_cast<Eigen::Index>(i)] && differing++ < 3)
+        ADD_FAILURE() << "tanh of C(" << i % s.m << ", " << i / s.m << ") = tanh(" << z[i] << ") of " << s.m << " x "
+                      << s.n << " x " << s.k << ": kernel " << y[i] << " vs Eigen " << expected[static_cast<Eigen::Index>(i)];
+    }
+    EXPECT_EQ(differing, 0) << s.m << " x " << s.n << " x " << s.k << ": coefficients off Eigen's tanh";
+    EXPECT_GT(largest, 8.0f) << "no coefficient of " << s.m << " x " << s.n << " x " << s.k << " reached tanh's clamp";
   }
 }
 

@@ -27,13 +27,19 @@ inline constexpr bool kAvailable = false;
 // one output, the actor's four): Mlp keeps Eigen's product there.
 inline constexpr int kMinimumRows = 16;
 
+// What is applied to each coefficient before it is stored: nothing, or tanh as Eigen's
+// coefficient-wise tanh computes it over whole packets (the hidden layers' activation fused into
+// the product, which saves a pass over the layer's output).
+enum class Epilogue { kNone, kTanh };
+
 // C = init + A B, all column-major: C (m x n, leading dimension ldc), A (m x k, lda), and B
 // (k x n) whose element (i, j) is b[i * b_row_stride + j * b_column_stride]: (1, ldb) for a
 // column-major B, (ldb, 1) for the transpose of a column-major (n x k) matrix. init is bias[r]
 // in row r when `bias` is not null, else zero. Each C(r, j) is
-// fma(A(r, k-1), B(k-1, j), ... fma(A(r, 0), B(0, j), init)). Requires kAvailable, m, n, k >= 1.
+// fma(A(r, k-1), B(k-1, j), ... fma(A(r, 0), B(0, j), init)), then the epilogue's function of
+// it. Requires kAvailable, m, n, k >= 1.
 void multiply(int m, int n, int k, const float* a, std::ptrdiff_t lda, const float* b,
               std::ptrdiff_t b_row_stride, std::ptrdiff_t b_column_stride, const float* bias, float* c,
-              std::ptrdiff_t ldc);
+              std::ptrdiff_t ldc, Epilogue epilogue = Epilogue::kNone);
 
 }  // namespace l2f::nn::dense
