@@ -344,7 +344,6 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
   for (std::size_t k = 0; k < count; ++k) {
     __builtin_prefetch(&slots_[slots[k]]);
     __builtin_prefetch(&actions_[slots[k] * kAction]);
-    __builtin_prefetch(&initial_history_actions_[slots[k]]);
     prefetch_state(slots[k]);
   }
 
@@ -356,6 +355,8 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
     const std::size_t slot = slots[k], column = first_column + k;
     const Slot& step = slots_[slot];
     if (!(step.flags & (kTerminated | kTruncated))) prefetch_state(step.next);
+    // Only a step less than H into its episode has history slots before the episode's start.
+    if (step.history_steps < H) __builtin_prefetch(&initial_history_actions_[slot]);
     // The first run of the history walk below: its actions (one prefetch per cache line) and the
     // link where it ends are known now, so they arrive while the rest of the block is copied.
     const std::size_t first_run = std::min<std::size_t>(step.run, step.history_steps);
@@ -423,7 +424,7 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
     const Slot& step = slots_[slot];
     // Slots before the episode start hold its initial history action (FACTS section 2).
     float* history = out.actor_observation.data() + column * rows + kActorState;
-    std::fill(history, history + missing[k] * kAction, initial_history_actions_[slot]);
+    if (missing[k] > 0) std::fill(history, history + missing[k] * kAction, initial_history_actions_[slot]);
 
     // obs_{t+1}: the next state, and the history shifted by one with a_t as the newest slot.
     const float* next_state;
