@@ -70,8 +70,8 @@ void panel(int n, int k, const float* a, std::ptrdiff_t lda, const float* b, std
            std::ptrdiff_t b_column_stride, const float* bias, float* c, std::ptrdiff_t ldc, __mmask16 last_mask) {
   int j = 0;
   for (; j + kBlockColumns <= n; j += kBlockColumns)
-    block<Tanh, R, kBlockColumns>(k, a, lda, b + j * b_column_stride, b_row_stride, b_column_stride, bias, c + j * ldc, ldc,
-                            last_mask);
+    block<Tanh, R, kBlockColumns>(k, a, lda, b + j * b_column_stride, b_row_stride, b_column_stride, bias,
+                                  c + j * ldc, ldc, last_mask);
   const float* bj = b + j * b_column_stride;
   float* cj = c + j * ldc;
   switch (n - j) {
@@ -104,7 +104,8 @@ void multiply(int m, int n, int k, const float* a, std::ptrdiff_t lda, const flo
     const float* a_panel = a + first;
     const float* bias_panel = bias != nullptr ? bias + first : nullptr;
     float* c_panel = c + first;
-    kPanels[epilogue == Epilogue::kTanh ? 1 : 0][registers - 1](n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask);
+    const Panel run_panel = kPanels[epilogue == Epilogue::kTanh ? 1 : 0][registers - 1];
+    run_panel(n, k, a_panel, lda, b, b_row_stride, b_column_stride, bias_panel, c_panel, ldc, last_mask);
   }
 }
 

@@ -660,7 +660,8 @@ void ReplayBuffer::load_records(const std::function<std::optional<std::string_vi
     for (std::size_t i = 0; i < k; ++i) {
       Slot& slot = slots_[first + i];
       const auto j = static_cast<int>(i);
-      for (int a = 0; a < kAction; ++a) actions_[(first + i) * kAction + static_cast<std::size_t>(a)] = c.actions(j * kAction + a);
+      for (int a = 0; a < kAction; ++a)
+        actions_[(first + i) * kAction + static_cast<std::size_t>(a)] = c.actions(j * kAction + a);
       slot.reward = c.rewards(j);
       if (c.flags(j) > 0xFF || c.run(j) > 0xFF || c.history_steps(j) > 0xFFFF) corrupt("slot field out of range");
       slot.flags = static_cast<std::uint8_t>(c.flags(j));

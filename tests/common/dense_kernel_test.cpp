@@ -99,9 +99,10 @@ TEST(DenseKernel, TanhEpilogueIsEigensTanhOfEachCoefficient) {
     float largest = 0;
     for (std::size_t i = 0; i < z.size(); ++i) {
       largest = std::max(largest, std::abs(z[i]));
-      if (y[i] != expected[static_cast<Eigen::Index>(i)] && differing++ < 3)
+      const float eigen = expected[static_cast<Eigen::Index>(i)];
+      if (y[i] != eigen && differing++ < 3)
         ADD_FAILURE() << "tanh of C(" << i % s.m << ", " << i / s.m << ") = tanh(" << z[i] << ") of " << s.m << " x "
-                      << s.n << " x " << s.k << ": kernel " << y[i] << " vs Eigen " << expected[static_cast<Eigen::Index>(i)];
+                      << s.n << " x " << s.k << ": kernel " << y[i] << " vs Eigen " << eigen;
     }
     EXPECT_EQ(differing, 0) << s.m << " x " << s.n << " x " << s.k << ": coefficients off Eigen's tanh";
     EXPECT_GT(largest, 8.0f) << "no coefficient of " << s.m << " x " << s.n << " x " << s.k << " reached tanh's clamp";
