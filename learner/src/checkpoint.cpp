@@ -133,9 +133,10 @@ Eigen::VectorXf to_vector(const Repeated& values) {
 
 template <typename Repeated>
 void assign(Repeated* out, const Eigen::VectorXf& v) {
+  // One block copy (the service keeps its last good state this way at every policy it
+  // publishes: about 106,000 values each time).
   out->Clear();
-  out->Reserve(static_cast<int>(v.size()));
-  for (Eigen::Index i = 0; i < v.size(); ++i) out->Add(v[i]);
+  out->Add(v.data(), v.data() + v.size());
 }
 
 // The first non-finite value of `values` as "what[i] = value", or empty.
