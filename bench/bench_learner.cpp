@@ -17,8 +17,8 @@
 //  "efficiency_fresh_actor_batch": ..., "efficiency_eigen_peak": update_gflops / gemm_peak_gflops
 //  (the ratio the learner issue first measured), "checkpoint_state_s": ... (the learner
 //  service's periodic checkpoint of the full buffer: what its service thread spends taking the
-//  state, median of the rounds), "checkpoint_write_s": ... (what its background writer spends serializing and writing
-//  it, without fsync), "checkpoint_mb": ... (the file's size)}.
+//  state, median of the rounds), "checkpoint_write_s": ... (what its background writer spends
+//  serializing and writing it, without fsync), "checkpoint_mb": ... (the file's size)}.
 #include <CLI/CLI.hpp>
 
 #include <Eigen/Core>

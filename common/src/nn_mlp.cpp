@@ -17,8 +17,8 @@ namespace {
 template <typename T>
 constexpr bool kDenseKernelServes = std::is_same_v<T, float> && dense::kAvailable;
 
-// Floats per packet of Eigen's vectorized coefficient-wise functions on the kernel's builds.
-constexpr Eigen::Index kPacketFloats = 16;
+// Floats per packet of Eigen's vectorized coefficient-wise functions (16 on the kernel's builds).
+constexpr Eigen::Index kPacketFloats = Eigen::internal::packet_traits<float>::size;
 
 // Whether a product with `rows` rows of the result goes through the dense kernel (narrow results
 // stay with Eigen).

@@ -91,8 +91,10 @@ TEST(DenseKernel, TanhEpilogueIsEigensTanhOfEachCoefficient) {
     dense::multiply(s.m, s.n, s.k, a.data(), s.m, b.data(), 1, s.k, bias.data(), z.data(), s.m);
     dense::multiply(s.m, s.n, s.k, a.data(), s.m, b.data(), 1, s.k, bias.data(), y.data(), s.m,
                     dense::Epilogue::kTanh);
-    // Eigen's coefficient-wise tanh over whole packets: the coefficients padded to a multiple of 16.
-    Eigen::ArrayXf expected = Eigen::ArrayXf::Zero(static_cast<Eigen::Index>((z.size() + 15) / 16 * 16));
+    // Eigen's coefficient-wise tanh over whole packets: the coefficients padded to a whole packet.
+    const auto packet = static_cast<std::size_t>(Eigen::internal::packet_traits<float>::size);
+    const auto padded = static_cast<Eigen::Index>((z.size() + packet - 1) / packet * packet);
+    Eigen::ArrayXf expected = Eigen::ArrayXf::Zero(padded);
     expected.head(static_cast<Eigen::Index>(z.size())) = Eigen::Map<const Eigen::ArrayXf>(z.data(), z.size());
     expected = expected.tanh().eval();
     int differing = 0;
