@@ -50,6 +50,9 @@ std::string canonical_header(const PolicySnapshot& s, std::size_t float_count) {
 
 std::string layer_name(int l) { return "layer " + std::to_string(l); }
 
+using RowMajorMap = Eigen::Map<Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+using ConstRowMajorMap = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+
 }  // namespace
 
 std::uint32_t crc32(const void* data, std::size_t bytes, std::uint32_t crc) {
@@ -133,12 +136,15 @@ PolicySnapshot build_snapshot(const nn::Mlp<float>& actor, const SnapshotInfo& i
     layer->set_input_size(static_cast<std::uint32_t>(L.input_size));
     layer->set_output_size(static_cast<std::uint32_t>(L.output_size));
     layer->set_activation(static_cast<LayerActivation>(L.activation));
+    // Row-major on the wire (policy.proto), column-major in the network: one transposing
+    // block copy each way. Element by element through RepeatedField::Add it was about 70 us per
+    // snapshot, two snapshots every 10 actor updates on the learner's update thread.
     const auto W = actor.weights(l);
-    layer->mutable_weights()->Reserve(static_cast<int>(W.size()));
-    for (Eigen::Index r = 0; r < W.rows(); ++r)
-      for (Eigen::Index c = 0; c < W.cols(); ++c) layer->add_weights(W(r, c));
+    auto* weights = layer->mutable_weights();
+    weights->Resize(static_cast<int>(W.size()), 0.0f);
+    RowMajorMap(weights->mutable_data(), W.rows(), W.cols()) = W;
     const auto b = actor.biases(l);
-    for (Eigen::Index r = 0; r < b.size(); ++r) layer->add_biases(b[r]);
+    layer->mutable_biases()->Add(b.data(), b.data() + b.size());
   }
   s.set_observation_layout(info.action_history_length == layout::kDefaultHistoryLength
                                ? std::string(layout::kActorObservationLayoutName)
@@ -197,10 +203,8 @@ nn::Mlp<float> network_from_snapshot(const PolicySnapshot& s) {
   for (int l = 0; l < s.layers_size(); ++l) {
     const auto& layer = s.layers(l);
     auto W = net.weights(l);
-    for (Eigen::Index r = 0; r < W.rows(); ++r)
-      for (Eigen::Index c = 0; c < W.cols(); ++c) W(r, c) = layer.weights(static_cast<int>(r * W.cols() + c));
-    auto b = net.biases(l);
-    for (Eigen::Index r = 0; r < b.size(); ++r) b[r] = layer.biases(static_cast<int>(r));
+    W = ConstRowMajorMap(layer.weights().data(), W.rows(), W.cols());
+    net.biases(l) = Eigen::Map<const Eigen::VectorXf>(layer.biases().data(), layer.biases_size());
   }
   if (!net.parameters().allFinite()) throw SnapshotError("policy snapshot has non-finite weights");
   return net;
