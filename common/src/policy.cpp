@@ -8,6 +8,10 @@
 #include <cstdio>
 #include <cstring>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include "l2f/file_io.hpp"
 #include "l2f/environment.hpp"
 #include "l2f/quadrotor.hpp"
@@ -28,6 +32,86 @@ constexpr std::array<std::array<std::uint32_t, 256>, 8> make_crc_tables() {
   return t;
 }
 constexpr auto kCrcTables = make_crc_tables();
+
+#if defined(__x86_64__)
+// CRC-32 by folding with carry-less multiplication, after V. Gopal, E. Ozturk, J. Guilford et al., "Fast CRC
+// Computation for Generic Polynomials Using PCLMULQDQ Instruction" (Intel white paper, 2009). The table above
+// does 8 bytes per step through one dependency chain; this keeps four independent 128-bit remainders and
+// folds each 64 bytes further on with two multiplications, about 5x the table's throughput.
+//
+// The bit-reflected convention throughout: bit i of a w-bit lane is the coefficient of x^(w-1-i), so byte 0's
+// bit 0 is the message's highest power. A 33-bit constant k = reflect32(x^n mod P) << 1 in the low bits of a
+// 64-bit operand stands for (x^n mod P) * x^31, and a reflected 64 x 64 product carries one more factor x, so
+// clmul(a, k) of a 64-bit lane a is congruent to a * x^(n+32). The constants are the paper's for P = 0x104C11DB7.
+constexpr long long kFold512Low = 0x154442bd4;   // k1 = x^(512+32) mod P, for the low (higher-degree) half
+constexpr long long kFold512High = 0x1c6e41596;  // k2 = x^(512-32) mod P, for the high half
+constexpr long long kFold128Low = 0x1751997d0;   // k3 = x^(128+32) mod P
+constexpr long long kFold128High = 0x0ccaa009e;  // k4 = x^(128-32) = x^96 mod P, also the 128 -> 96 step
+constexpr long long kFold64 = 0x163cd6124;       // k5 = x^64 mod P, the 96 -> 64 step
+constexpr long long kPolynomial = 0x1db710641;   // P' = P itself, reflected over 33 bits
+constexpr long long kBarrettMu = 0x1f7011641;    // mu = floor(x^64 / P), reflected over 33 bits
+
+// `x` times x^N (N = 512 or 128 by the pair `k`) as a 128-bit value congruent modulo P, plus the 16 bytes
+// N bits further on, whose coefficients are at the same powers of x.
+__attribute__((target("pclmul,sse4.1"))) inline __m128i fold(__m128i x, __m128i k, __m128i next) {
+  return _mm_xor_si128(_mm_xor_si128(_mm_clmulepi64_si128(x, k, 0x00), _mm_clmulepi64_si128(x, k, 0x11)), next);
+}
+
+__attribute__((target("pclmul,sse4.1"))) inline __m128i load16(const unsigned char* p) {
+  return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+}
+
+// The running CRC register (before the final inversion) after `c` and `bytes` more bytes at `p`; `bytes` is at
+// least 64 and a multiple of 16, the caller's table does the rest.
+__attribute__((target("pclmul,sse4.1"))) std::uint32_t crc32_folded(const unsigned char* p, std::size_t bytes,
+                                                                    std::uint32_t c) {
+  // A CRC register continuing from c is the plain remainder of the message whose first 32 bits have c xored in.
+  __m128i x0 = _mm_xor_si128(load16(p), _mm_cvtsi32_si128(static_cast<int>(c)));
+  __m128i x1 = load16(p + 16);
+  __m128i x2 = load16(p + 32);
+  __m128i x3 = load16(p + 48);
+  p += 64;
+  bytes -= 64;
+  const __m128i k512 = _mm_set_epi64x(kFold512High, kFold512Low);
+  for (; bytes >= 64; p += 64, bytes -= 64) {
+    x0 = fold(x0, k512, load16(p));
+    x1 = fold(x1, k512, load16(p + 16));
+    x2 = fold(x2, k512, load16(p + 32));
+    x3 = fold(x3, k512, load16(p + 48));
+  }
+  const __m128i k128 = _mm_set_epi64x(kFold128High, kFold128Low);
+  x1 = fold(x0, k128, x1);
+  x2 = fold(x1, k128, x2);
+  x3 = fold(x2, k128, x3);
+  for (; bytes >= 16; p += 16, bytes -= 16) x3 = fold(x3, k128, load16(p));
+
+  // The remainder R of x3 * x^32 is the CRC. Each step below keeps a value congruent to x3 * x^s for a growing
+  // s, which multiplication by x^-s undoes at the end since x is invertible modulo P.
+  const __m128i low32 = _mm_set_epi32(0, 0, 0, -1);
+  // 128 -> 96 bits: the low half's powers x^127..x^64 brought down by x^96 mod P, the high half moved up by
+  // x^64 with the byte shift; the sum is congruent to x3 * x^64.
+  __m128i v = _mm_xor_si128(_mm_clmulepi64_si128(x3, k128, 0x10), _mm_srli_si128(x3, 8));
+  // 96 -> 64 bits: the top 32 coefficients brought down by x^64 mod P, the rest moved up by x^32; now v is
+  // congruent to x3 * x^96 and is W * x^64 for a 64-bit W, so R = W mod P.
+  v = _mm_xor_si128(_mm_clmulepi64_si128(_mm_and_si128(v, low32), _mm_cvtsi64_si128(kFold64), 0x00),
+                    _mm_srli_si128(v, 4));
+  // Barrett: the quotient q of W / P is the top 32 coefficients of (W's top 32) * mu, and W - q * P is R,
+  // which lands in bits 32..63.
+  const __m128i barrett = _mm_set_epi64x(kBarrettMu, kPolynomial);
+  const __m128i q = _mm_and_si128(_mm_clmulepi64_si128(_mm_and_si128(v, low32), barrett, 0x10), low32);
+  v = _mm_xor_si128(v, _mm_clmulepi64_si128(q, barrett, 0x00));
+  return static_cast<std::uint32_t>(_mm_extract_epi32(v, 1));
+}
+
+// Whether this CPU has PCLMULQDQ (and SSE4.1, for the extract): the build need not be -march=native.
+bool cpu_has_pclmul() {
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("pclmul") && __builtin_cpu_supports("sse4.1");
+  }();
+  return has;
+}
+#endif
 
 void put_u32(std::string& out, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xFF));
@@ -58,6 +142,15 @@ using ConstRowMajorMap = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, E
 std::uint32_t crc32(const void* data, std::size_t bytes, std::uint32_t crc) {
   const auto* p = static_cast<const unsigned char*>(data);
   std::uint32_t c = ~crc;
+#if defined(__x86_64__)
+  // Under one 64-byte block the table is about as fast; it also does the 0..15 bytes past the last 16-byte one.
+  if (bytes >= 64 && cpu_has_pclmul()) {
+    const std::size_t folded = bytes & ~std::size_t{15};
+    c = crc32_folded(p, folded, c);
+    p += folded;
+    bytes -= folded;
+  }
+#endif
   while (bytes >= 8) {
     const std::uint32_t lo = c ^ (std::uint32_t(p[0]) | std::uint32_t(p[1]) << 8 | std::uint32_t(p[2]) << 16 |
                                   std::uint32_t(p[3]) << 24);

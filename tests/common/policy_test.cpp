@@ -1,6 +1,7 @@
-// Policy snapshots (common/include/l2f/policy.hpp): CRC-32 against the standard check value,
-// the canonical bytes, build / verify / save / load round trip, the inference helper, and
-// rejection of corrupt and truncated snapshots with a clear error.
+// Policy snapshots (common/include/l2f/policy.hpp): CRC-32 against the standard check value and a
+// bit-at-a-time reference at every short length, alignment and split, the canonical bytes, build /
+// verify / save / load round trip, the inference helper, and rejection of corrupt and truncated
+// snapshots with a clear error.
 #include "../support/error_of.hpp"
 #include "../support/file_bytes.hpp"
 #include "../support/scratch_directory.hpp"
@@ -8,12 +9,15 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <unistd.h>
+#include <vector>
 
 #include "l2f/environment.hpp"
 
@@ -69,6 +73,108 @@ TEST(Crc32, StandardCheckValueAndContinuation) {
     for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
   }
   EXPECT_EQ(crc32(data.data(), data.size()), ~c) << "slicing-by-8 vs bit-at-a-time";
+}
+
+// CRC-32 by its definition, one bit at a time, continuing from `crc` like crc32().
+std::uint32_t bitwise_crc32(const unsigned char* p, std::size_t bytes, std::uint32_t crc = 0) {
+  std::uint32_t c = ~crc;
+  for (std::size_t i = 0; i < bytes; ++i) {
+    c ^= p[i];
+    for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+  }
+  return ~c;
+}
+
+// `bytes` of xorshift noise: no period a wrong fold constant could hide in.
+std::vector<unsigned char> noise(std::size_t bytes, std::uint64_t seed) {
+  std::vector<unsigned char> out(bytes);
+  for (auto& b : out) {
+    seed ^= seed << 13;
+    seed ^= seed >> 7;
+    seed ^= seed << 17;
+    b = static_cast<unsigned char>(seed >> 56);
+  }
+  return out;
+}
+
+std::string hex(std::uint32_t v) {
+  char text[16];
+  std::snprintf(text, sizeof text, "0x%08x", v);
+  return text;
+}
+
+// `data` copied to `offset` bytes past a 64-byte boundary, so that every misalignment of the 16-byte loads of
+// the carry-less fold is tried, whatever alignment the allocator gives.
+class Placed {
+ public:
+  Placed(const std::vector<unsigned char>& data, std::size_t offset) : storage_(data.size() + 64 + offset) {
+    const auto address = reinterpret_cast<std::uintptr_t>(storage_.data());
+    start_ = storage_.data() + ((64 - address % 64) % 64) + offset;
+    if (!data.empty()) std::memcpy(start_, data.data(), data.size());
+  }
+  const unsigned char* data() const { return start_; }
+
+ private:
+  std::vector<unsigned char> storage_;
+  unsigned char* start_;
+};
+
+// From 64 bytes on, crc32() folds 64-byte blocks, then 16-byte ones, with PCLMULQDQ where the CPU has it (every
+// x86-64 test machine here) and leaves the last 0..15 bytes to the table; shorter buffers are all table.
+TEST(Crc32, FoldedMatchesBitwiseAtEveryShortLengthAndOffset) {
+  constexpr std::size_t kMaxLength = 300;
+  const std::vector<unsigned char> data = noise(kMaxLength, 0x9E3779B97F4A7C15ULL);
+  std::vector<std::uint32_t> expected(kMaxLength + 1, 0);
+  for (std::size_t n = 1; n <= kMaxLength; ++n) expected[n] = bitwise_crc32(&data[n - 1], 1, expected[n - 1]);
+  for (std::size_t offset = 0; offset < 16; ++offset) {
+    const Placed placed(data, offset);
+    for (std::size_t n = 0; n <= kMaxLength; ++n) {
+      const std::uint32_t got = crc32(placed.data(), n);
+      ASSERT_EQ(got, expected[n]) << "length " << n << " at offset " << offset << ": crc32 " << hex(got)
+                                  << ", bitwise " << hex(expected[n]);
+    }
+  }
+}
+
+TEST(Crc32, FoldedMatchesBitwiseOnLargeBuffersAtEveryOffset) {
+  for (const std::size_t n : {std::size_t{1023}, std::size_t{4096}, std::size_t{65536 + 13}, std::size_t{55'349},
+                              std::size_t{(1 << 20) + 7}}) {
+    const std::vector<unsigned char> data = noise(n, n);
+    const std::uint32_t expected = bitwise_crc32(data.data(), n);
+    for (std::size_t offset = 0; offset < 16; ++offset) {
+      const std::uint32_t got = crc32(Placed(data, offset).data(), n);
+      ASSERT_EQ(got, expected) << "length " << n << " at offset " << offset << ": crc32 " << hex(got) << ", bitwise "
+                               << hex(expected);
+    }
+  }
+}
+
+TEST(Crc32, ContinuationAcrossEverySplitOfTheBlocks) {
+  // Every split point of 700 bytes: parts that end inside, on and just past a 64-byte or 16-byte block, and
+  // parts of 0..63 bytes that the table does alone, each continuing the other's register.
+  const std::vector<unsigned char> data = noise(700, 42);
+  const std::uint32_t whole = bitwise_crc32(data.data(), data.size());
+  for (std::size_t offset : {std::size_t{0}, std::size_t{5}}) {
+    const Placed placed(data, offset);
+    for (std::size_t split = 0; split <= data.size(); ++split) {
+      const std::uint32_t first = crc32(placed.data(), split);
+      const std::uint32_t got = crc32(placed.data() + split, data.size() - split, first);
+      ASSERT_EQ(got, whole) << "700 bytes at offset " << offset << " split after " << split << ": crc32 "
+                            << hex(got) << ", bitwise " << hex(whole);
+    }
+  }
+  // Three parts of a large buffer, the middle one long enough for the 64-byte loop.
+  const std::vector<unsigned char> large = noise((1 << 20) + 7, 7);
+  const std::uint32_t large_whole = bitwise_crc32(large.data(), large.size());
+  for (const auto& [a, b] : {std::pair<std::size_t, std::size_t>{1, 65}, std::pair<std::size_t, std::size_t>{63, 4096},
+                             std::pair<std::size_t, std::size_t>{100, 65536 + 13},
+                             std::pair<std::size_t, std::size_t>{4095, (1 << 20) - 3}}) {
+    std::uint32_t got = crc32(large.data(), a);
+    got = crc32(large.data() + a, b - a, got);
+    got = crc32(large.data() + b, large.size() - b, got);
+    ASSERT_EQ(got, large_whole) << large.size() << " bytes split after " << a << " and " << b << ": crc32 "
+                                << hex(got) << ", bitwise " << hex(large_whole);
+  }
 }
 
 TEST(Snapshot, CanonicalBytesFollowTheProtoComment) {
