@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <limits>
 #include <utility>
+#include <vector>
 
 #include "l2f/dds/config.hpp"
 
@@ -158,6 +159,65 @@ ArrivalFlag::~ArrivalFlag() { dds_set_listener(reader_, nullptr); }
 
 void ArrivalFlag::on_data_available(dds_entity_t, void* self) {
   static_cast<ArrivalFlag*>(self)->raised_.store(true, std::memory_order_release);
+}
+
+MatchedWriterGuids::MatchedWriterGuids(const Reader& reader, std::size_t capacity)
+    : reader_(reader), capacity_(std::max<std::size_t>(capacity, 1)) {
+  dds_listener_t* listener = dds_create_listener(this);
+  if (listener == nullptr) throw DdsError("dds_create_listener", DDS_RETCODE_OUT_OF_RESOURCES);
+  dds_lset_subscription_matched(listener, &MatchedWriterGuids::on_subscription_matched);
+  const dds_return_t set = dds_set_listener(reader_.get(), listener);
+  dds_delete_listener(listener);
+  check(set, "dds_set_listener");
+  // Writers matched before the listener was set.
+  const std::lock_guard<std::mutex> lock(mutex_);
+  record_matched_locked();
+}
+
+MatchedWriterGuids::~MatchedWriterGuids() { dds_set_listener(reader_.get(), nullptr); }
+
+void MatchedWriterGuids::on_subscription_matched(dds_entity_t, dds_subscription_matched_status_t status,
+                                                 void* self) {
+  if (status.current_count_change <= 0) return;
+  auto* guids = static_cast<MatchedWriterGuids*>(self);
+  const std::lock_guard<std::mutex> lock(guids->mutex_);
+  guids->record_matched_locked();
+}
+
+void MatchedWriterGuids::record_matched_locked() {
+  std::vector<dds_instance_handle_t> handles(64);
+  for (;;) {
+    const dds_return_t n = dds_get_matched_publications(reader_.get(), handles.data(), handles.size());
+    if (n < 0) return;  // the reader is being deleted
+    if (static_cast<std::size_t>(n) <= handles.size()) {
+      handles.resize(static_cast<std::size_t>(n));
+      break;
+    }
+    handles.resize(static_cast<std::size_t>(n));
+  }
+  for (const auto publication : handles) {
+    if (guids_.count(publication) > 0) continue;
+    // Unmatched again in between: nothing to record (its samples, if any, stay unnamed).
+    if (const auto guid = reader_.writer_guid(publication)) remember_locked(publication, *guid);
+  }
+}
+
+void MatchedWriterGuids::remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid) {
+  guids_.emplace(publication, guid);
+  order_.push_back(publication);
+  while (order_.size() > capacity_) {
+    guids_.erase(order_.front());
+    order_.pop_front();
+  }
+}
+
+std::optional<Reader::WriterGuid> MatchedWriterGuids::find(dds_instance_handle_t publication) {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  if (const auto known = guids_.find(publication); known != guids_.end()) return known->second;
+  // Matched, and its listener call still to come.
+  const auto guid = reader_.writer_guid(publication);
+  if (guid) remember_locked(publication, *guid);
+  return guid;
 }
 
 GuardCondition::GuardCondition(const Participant& participant)

@@ -15,7 +15,8 @@ DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant, st
     : topic_(idl::transitions_topic(participant)),
       reader_(participant, topic_, idl::transitions_qos(steps_per_batch, steps_in_flight)),
       ready_(reader_),
-      waitset_(participant) {
+      waitset_(participant),
+      writers_(reader_) {
   waitset_.attach(ready_, 1);
 }
 
@@ -50,17 +51,16 @@ std::size_t DdsTransitionSource::take(std::vector<IncomingBatch>& out, std::size
 std::uint64_t DdsTransitionSource::writer_identity(dds_instance_handle_t publication) {
   // A writer's publication handle is that of its proxy on this side, and a writer rediscovered
   // after its participant's lease expired (a cut link) gets a new one: the stream rules must
-  // see the same writer, so it is named by its GUID (FNV-1a of the 16 bytes; 0 stays "unknown").
-  if (const auto known = writer_guids_.find(publication); known != writer_guids_.end()) return known->second;
-  const auto guid = reader_.writer_guid(publication);
-  if (!guid) return publication;
+  // see the same writer, so it is named by its GUID, recorded when it matched (a batch taken
+  // after its writer is gone is named too). A writer never seen matched keeps its handle.
+  const auto guid = writers_.find(publication);
+  return guid ? identity_of_guid(guid->writer) : publication;
+}
+
+std::uint64_t DdsTransitionSource::identity_of_guid(const std::array<unsigned char, 16>& writer_guid) {
   std::uint64_t hash = 14695981039346656037ull;
-  for (unsigned char byte : guid->writer) hash = (hash ^ byte) * 1099511628211ull;
-  if (hash == 0) hash = 1;
-  // Bounded: publications come and go with actor processes; a fresh lookup is cheap.
-  if (writer_guids_.size() >= 4096) writer_guids_.clear();
-  writer_guids_.emplace(publication, hash);
-  return hash;
+  for (unsigned char byte : writer_guid) hash = (hash ^ byte) * 1099511628211ull;
+  return hash == 0 ? 1 : hash;
 }
 
 std::map<std::string, std::uint64_t> DdsTransitionSource::wire_rejections() const {

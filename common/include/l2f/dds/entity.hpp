@@ -10,9 +10,12 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <deque>
+#include <mutex>
 #include <span>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <utility>
 
 #include "l2f/dds/error.hpp"
@@ -142,6 +145,36 @@ class ArrivalFlag {
   static void on_data_available(dds_entity_t reader, void* self);
   dds_entity_t reader_;
   std::atomic<bool> raised_{true};
+};
+
+// The GUIDs of the writers `reader` matched, recorded as they match (a SUBSCRIPTION_MATCHED
+// listener), so that a sample is named by its writer's GUID also when it is taken after the
+// writer is gone: Reader::writer_guid knows only the writers matched now, and an actor's last
+// batch is often taken after the actor waited for its acknowledgement and exited (a
+// rediscovered writer's first batch too, after a cut link). Writers no longer matched are
+// remembered, the oldest forgotten first beyond `capacity`. It replaces the reader's listener
+// (no other on l2f's transition reader); destroy it before its reader (declare it after).
+class MatchedWriterGuids {
+ public:
+  explicit MatchedWriterGuids(const Reader& reader, std::size_t capacity = 4096);
+  ~MatchedWriterGuids();
+  MatchedWriterGuids(const MatchedWriterGuids&) = delete;
+  MatchedWriterGuids& operator=(const MatchedWriterGuids&) = delete;
+  // The GUIDs of writer `publication` (a sample's dds_sample_info_t::publication_handle):
+  // recorded, or matched now; nullopt for a writer never seen matched.
+  std::optional<Reader::WriterGuid> find(dds_instance_handle_t publication);
+
+ private:
+  static void on_subscription_matched(dds_entity_t reader, dds_subscription_matched_status_t status, void* self);
+  // Records every writer matched now that is not recorded yet (caller holds mutex_).
+  void record_matched_locked();
+  void remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid);
+
+  const Reader& reader_;
+  const std::size_t capacity_;
+  std::mutex mutex_;
+  std::unordered_map<dds_instance_handle_t, Reader::WriterGuid> guids_;
+  std::deque<dds_instance_handle_t> order_;  // recording order, for forgetting the oldest
 };
 
 // Triggers while the reader holds samples in the given states (default: any unread data).

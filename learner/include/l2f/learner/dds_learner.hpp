@@ -2,6 +2,7 @@
 // and metrics. LearnerService sees only the interfaces of l2f/learner/service.hpp.
 #pragma once
 
+#include <array>
 #include <map>
 #include <unordered_map>
 #include <string>
@@ -34,9 +35,12 @@ class DdsTransitionSource final : public TransitionSource {
   // scripts). Cyclone DDS 0.10.2 can hang deleting a full KEEP_ALL reader that writers keep
   // sending to, so the reader is deleted only once this holds.
   bool drain();
+  // IncomingBatch::writer of a sample whose writer has GUID `writer_guid`: the GUID hashed
+  // (FNV-1a of its 16 bytes), never 0 ("unknown").
+  static std::uint64_t identity_of_guid(const std::array<unsigned char, 16>& writer_guid);
 
  private:
-  // The identity of the writer of a sample (IncomingBatch::writer): its GUID, hashed.
+  // The identity of the writer of a sample (IncomingBatch::writer): identity_of_guid.
   std::uint64_t writer_identity(dds_instance_handle_t publication);
   dds::Topic topic_;
   dds::Reader reader_;
@@ -45,7 +49,7 @@ class DdsTransitionSource final : public TransitionSource {
   std::map<std::string, std::uint64_t> rejections_;
   RateLimitedLog log_;
   std::vector<IncomingBatch> spare_;
-  std::unordered_map<dds_instance_handle_t, std::uint64_t> writer_guids_;
+  dds::MatchedWriterGuids writers_;  // after reader_: destroyed before it
 };
 
 // The deployed policy on idl::kPolicyTopic, the behaviour policy on idl::kBehaviourPolicyTopic.
