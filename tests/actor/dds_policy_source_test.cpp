@@ -11,6 +11,7 @@
 #include <chrono>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 
 #include "../support/dds_policy_writer.hpp"
@@ -25,6 +26,8 @@ namespace {
 using namespace std::chrono_literals;
 // This test's own DDS domain (every test has one, so ctest -j runs never meet).
 constexpr int kDomain = 131;
+// The final-policy test's: a domain of its own too.
+constexpr int kFinalPolicyDomain = 189;
 
 // The run configuration `participant` receives within 20 s, as an actor waits for it.
 auto run_configuration_within_20s(const dds::Participant& participant) {
@@ -125,6 +128,45 @@ TEST(DdsPolicySource, TheActorsGetTheBehaviourPolicyAndTheEvaluatorTheDeployedOn
   EXPECT_EQ(evaluator.latest_snapshot()->layers(0).weights(0), deployed.layers(0).weights(0))
       << "the evaluator's reader took the behaviour policy";
   EXPECT_EQ(actors.latest_snapshot()->policy_version(), evaluator.latest_snapshot()->policy_version());
+}
+
+// The learner publishes its final policy, waits for the acknowledgements and leaves: a reader that
+// takes the snapshot only then (a flight stack between two control ticks, an actor at the end of
+// a run) must still see it as the learner's, although Cyclone DDS no longer knows its writer.
+TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
+  const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
+  const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
+  const dds::Participant follower(kFinalPolicyDomain);
+  std::optional<actor::DdsPolicySource> source;
+  {
+    const dds::Participant learner(kFinalPolicyDomain);
+    const learner::RunConfigPublisher run_config(learner, "run-f", config);
+    learner::DdsPolicyPublisher publisher(learner);
+    const auto run = run_configuration_within_20s(follower);
+    ASSERT_TRUE(run) << "no run configuration within 20 s";
+    source.emplace(follower, observation_size, idl::PolicyStream::kDeployed);
+    source->follow_run(*run);
+    publisher.publish(test::small_snapshot(config, "run-f", 1, 100, 0, 3),
+                      test::small_snapshot(config, "run-f", 1, 100, 0, 4));
+    const auto limit = std::chrono::steady_clock::now() + 20s;
+    while (source->accepted() == 0 && std::chrono::steady_clock::now() < limit) {
+      (void)source->latest();
+      source->wait(50ms);
+    }
+    ASSERT_EQ(source->accepted(), 1u) << ::testing::PrintToString(source->rejections());
+    // The final policy: acknowledged, not yet taken when the learner leaves.
+    publisher.publish(test::small_snapshot(config, "run-f", 2, 200, 0, 3),
+                      test::small_snapshot(config, "run-f", 2, 200, 0, 4));
+    ASSERT_TRUE(publisher.flush(20s)) << "the final policy was not acknowledged";
+  }
+  const auto limit = std::chrono::steady_clock::now() + 20s;
+  while (source->accepted() < 2 && source->rejected() == 0 && std::chrono::steady_clock::now() < limit) {
+    (void)source->latest();
+    source->wait(50ms);
+  }
+  EXPECT_EQ(source->accepted(), 2u) << "policies taken; rejections " << ::testing::PrintToString(source->rejections());
+  ASSERT_TRUE(source->latest_snapshot());
+  EXPECT_EQ(source->latest_snapshot()->policy_version(), 2u) << "the version flown after the learner left";
 }
 
 }  // namespace
