@@ -170,40 +170,37 @@ MatchedWriterGuids::MatchedWriterGuids(const Reader& reader, std::size_t capacit
   dds_delete_listener(listener);
   check(set, "dds_set_listener");
   // Writers matched before the listener was set.
-  const std::lock_guard<std::mutex> lock(mutex_);
-  record_matched_locked();
+  record_matched();
 }
 
 MatchedWriterGuids::~MatchedWriterGuids() { dds_set_listener(reader_.get(), nullptr); }
 
 void MatchedWriterGuids::on_subscription_matched(dds_entity_t, dds_subscription_matched_status_t status,
                                                  void* self) {
-  if (status.current_count_change <= 0) return;
-  auto* guids = static_cast<MatchedWriterGuids*>(self);
-  const std::lock_guard<std::mutex> lock(guids->mutex_);
-  guids->record_matched_locked();
+  if (status.current_count_change > 0) static_cast<MatchedWriterGuids*>(self)->record_matched();
 }
 
-void MatchedWriterGuids::record_matched_locked() {
+// DDS is asked outside mutex_ (here and in find()): this runs on Cyclone's thread, and no lock
+// of ours is ever held across a call into Cyclone.
+void MatchedWriterGuids::record_matched() {
   std::vector<dds_instance_handle_t> handles(64);
   for (;;) {
     const dds_return_t n = dds_get_matched_publications(reader_.get(), handles.data(), handles.size());
     if (n < 0) return;  // the reader is being deleted
-    if (static_cast<std::size_t>(n) <= handles.size()) {
-      handles.resize(static_cast<std::size_t>(n));
-      break;
-    }
+    const bool complete = static_cast<std::size_t>(n) <= handles.size();
     handles.resize(static_cast<std::size_t>(n));
+    if (complete) break;
   }
-  for (const auto publication : handles) {
-    if (guids_.count(publication) > 0) continue;
-    // Unmatched again in between: nothing to record (its samples, if any, stay unnamed).
-    if (const auto guid = reader_.writer_guid(publication)) remember_locked(publication, *guid);
-  }
+  std::vector<std::pair<dds_instance_handle_t, Reader::WriterGuid>> found;
+  for (const auto publication : handles)
+    // Unmatched again in between: nothing to record (its samples, if any, keep their handle).
+    if (const auto guid = reader_.writer_guid(publication)) found.emplace_back(publication, *guid);
+  const std::lock_guard<std::mutex> lock(mutex_);
+  for (const auto& [publication, guid] : found) remember_locked(publication, guid);
 }
 
 void MatchedWriterGuids::remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid) {
-  guids_.emplace(publication, guid);
+  if (!guids_.emplace(publication, guid).second) return;
   order_.push_back(publication);
   while (order_.size() > capacity_) {
     guids_.erase(order_.front());
@@ -212,11 +209,16 @@ void MatchedWriterGuids::remember_locked(dds_instance_handle_t publication, cons
 }
 
 std::optional<Reader::WriterGuid> MatchedWriterGuids::find(dds_instance_handle_t publication) {
-  const std::lock_guard<std::mutex> lock(mutex_);
-  if (const auto known = guids_.find(publication); known != guids_.end()) return known->second;
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (const auto known = guids_.find(publication); known != guids_.end()) return known->second;
+  }
   // Matched, and its listener call still to come.
   const auto guid = reader_.writer_guid(publication);
-  if (guid) remember_locked(publication, *guid);
+  if (guid) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    remember_locked(publication, *guid);
+  }
   return guid;
 }
 

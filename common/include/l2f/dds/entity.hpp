@@ -166,8 +166,9 @@ class MatchedWriterGuids {
 
  private:
   static void on_subscription_matched(dds_entity_t reader, dds_subscription_matched_status_t status, void* self);
-  // Records every writer matched now that is not recorded yet (caller holds mutex_).
-  void record_matched_locked();
+  // Records every writer matched now that is not recorded yet.
+  void record_matched();
+  // Caller holds mutex_.
   void remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid);
 
   const Reader& reader_;
