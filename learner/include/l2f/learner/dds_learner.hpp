@@ -4,7 +4,6 @@
 
 #include <array>
 #include <map>
-#include <unordered_map>
 #include <string>
 
 #include "l2f/dds/entity.hpp"
