@@ -108,8 +108,8 @@ DdsPolicySource::DdsPolicySource(const dds::Participant& participant, int observ
       run_config_reader_(participant, run_config_topic_, idl::run_config_qos()),
       ready_(reader_),
       waitset_(participant),
-      policy_arrivals_(reader_),
-      run_config_arrivals_(run_config_reader_) {
+      policy_listener_(reader_, {}),
+      run_config_listener_(run_config_reader_, {}) {
   waitset_.attach(ready_, 1);
 }
 
@@ -123,15 +123,6 @@ void DdsPolicySource::follow_run(const idl::RunConfiguration& run) {
 void DdsPolicySource::reject(const std::string& reason, const std::string& detail) {
   ++rejections_[reason];
   log_.warn(reason, "policy sample rejected (" + reason + "): " + detail);
-}
-
-std::string DdsPolicySource::participant_of(dds_instance_handle_t publication) {
-  if (const auto it = participants_.find(publication); it != participants_.end()) return it->second;
-  std::string participant = reader_.writer_participant(publication);
-  // Bounded: a flood of short-lived writers cannot grow the cache without limit.
-  if (participants_.size() >= 256) participants_.clear();
-  if (!participant.empty()) participants_[publication] = participant;
-  return participant;
 }
 
 void DdsPolicySource::install(policy::PolicySnapshot snapshot, std::shared_ptr<policy::PolicyRunner> runner) {
@@ -149,16 +140,16 @@ void DdsPolicySource::poll() {
   // Each flag is lowered right before its take, which empties the reader (a sample arriving
   // meanwhile raises it again). The run-configuration flag stays raised until a run is pinned:
   // lowered without a take, it would leave a configuration that came first unread.
-  const bool policy_arrived = policy_arrivals_.lower();
+  const bool policy_arrived = policy_listener_.lower();
   // A learner of the pinned run that was restarted announces itself with a new configuration.
-  if (!run_id_.empty() && run_config_arrivals_.lower()) {
+  if (!run_id_.empty() && run_config_listener_.lower()) {
     run_config_reader_.take_all<l2f_wire_RunConfiguration>([&](const l2f_wire_RunConfiguration& wire,
                                                                const dds_sample_info_t& info) {
       idl::RunConfiguration configuration;
       if (idl::from_wire(wire, configuration) || configuration.run_id != run_id_ ||
           configuration.environment_hash != environment_hash_)
         return;
-      configuration.publisher_participant = run_config_reader_.writer_participant(info.publication_handle);
+      configuration.publisher_participant = run_config_listener_.writer_participant(info.publication_handle);
       if (!configuration.publisher_participant.empty() && configuration.publisher_participant != filter_.learner()) {
         spdlog::info("run {}: the learner is now participant {}", run_id_, configuration.publisher_participant);
         if (auto pending = filter_.set_learner(configuration.publisher_participant)) install(*pending);
@@ -180,7 +171,7 @@ void DdsPolicySource::poll() {
     } catch (const policy::SnapshotError& e) {
       return reject("verification", e.what());
     }
-    if (const auto rejection = filter_.admit(snapshot, participant_of(info.publication_handle)))
+    if (const auto rejection = filter_.admit(snapshot, policy_listener_.writer_participant(info.publication_handle)))
       return reject(rejection->reason, rejection->detail);
     install(std::move(snapshot), std::move(runner));
   });
@@ -226,6 +217,8 @@ std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Parti
                                                                 const std::function<void()>& tick) {
   const auto topic = idl::run_config_topic(participant);
   const dds::Reader reader(participant, topic, idl::run_config_qos());
+  // The learner is named also when it left before the take (a late evaluator).
+  dds::ReaderListener writers(reader, {.arrivals = false, .writer_guids = true});
   const dds::ReadCondition ready(reader);
   const dds::WaitSet waitset(participant);
   waitset.attach(ready, 1);
@@ -238,7 +231,7 @@ std::optional<idl::RunConfiguration> wait_for_run_configuration(const dds::Parti
         spdlog::warn("run configuration rejected ({}): {}", rejection->reason, rejection->detail);
         return;
       }
-      configuration.publisher_participant = reader.writer_participant(info.publication_handle);
+      configuration.publisher_participant = writers.writer_participant(info.publication_handle);
       result = std::move(configuration);
     });
     if (!result) waitset.wait(200ms);

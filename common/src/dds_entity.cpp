@@ -146,43 +146,32 @@ void Reader::return_loan(void** samples, std::int32_t count) const noexcept {
 ReadCondition::ReadCondition(const Reader& reader, std::uint32_t mask)
     : Entity(check(dds_create_readcondition(reader.get(), mask), "dds_create_readcondition")) {}
 
-ArrivalFlag::ArrivalFlag(const Reader& reader) : reader_(reader.get()) {
+ReaderListener::ReaderListener(const Reader& reader, Uses uses)
+    : reader_(reader), uses_{uses.arrivals, uses.writer_guids, std::max<std::size_t>(uses.remembered_writers, 1)} {
   dds_listener_t* listener = dds_create_listener(this);
   if (listener == nullptr) throw DdsError("dds_create_listener", DDS_RETCODE_OUT_OF_RESOURCES);
-  dds_lset_data_available(listener, &ArrivalFlag::on_data_available);
-  const dds_return_t set = dds_set_listener(reader_, listener);
-  dds_delete_listener(listener);
-  check(set, "dds_set_listener");
-}
-
-ArrivalFlag::~ArrivalFlag() { dds_set_listener(reader_, nullptr); }
-
-void ArrivalFlag::on_data_available(dds_entity_t, void* self) {
-  static_cast<ArrivalFlag*>(self)->raised_.store(true, std::memory_order_release);
-}
-
-MatchedWriterGuids::MatchedWriterGuids(const Reader& reader, std::size_t capacity)
-    : reader_(reader), capacity_(std::max<std::size_t>(capacity, 1)) {
-  dds_listener_t* listener = dds_create_listener(this);
-  if (listener == nullptr) throw DdsError("dds_create_listener", DDS_RETCODE_OUT_OF_RESOURCES);
-  dds_lset_subscription_matched(listener, &MatchedWriterGuids::on_subscription_matched);
+  if (uses_.arrivals) dds_lset_data_available(listener, &ReaderListener::on_data_available);
+  if (uses_.writer_guids) dds_lset_subscription_matched(listener, &ReaderListener::on_subscription_matched);
   const dds_return_t set = dds_set_listener(reader_.get(), listener);
   dds_delete_listener(listener);
   check(set, "dds_set_listener");
   // Writers matched before the listener was set.
-  record_matched();
+  if (uses_.writer_guids) record_matched();
 }
 
-MatchedWriterGuids::~MatchedWriterGuids() { dds_set_listener(reader_.get(), nullptr); }
+ReaderListener::~ReaderListener() { dds_set_listener(reader_.get(), nullptr); }
 
-void MatchedWriterGuids::on_subscription_matched(dds_entity_t, dds_subscription_matched_status_t status,
-                                                 void* self) {
-  if (status.current_count_change > 0) static_cast<MatchedWriterGuids*>(self)->record_matched();
+void ReaderListener::on_data_available(dds_entity_t, void* self) {
+  static_cast<ReaderListener*>(self)->raised_.store(true, std::memory_order_release);
 }
 
-// DDS is asked outside mutex_ (here and in find()): this runs on Cyclone's thread, and no lock
-// of ours is ever held across a call into Cyclone.
-void MatchedWriterGuids::record_matched() {
+void ReaderListener::on_subscription_matched(dds_entity_t, dds_subscription_matched_status_t status, void* self) {
+  if (status.current_count_change > 0) static_cast<ReaderListener*>(self)->record_matched();
+}
+
+// DDS is asked outside mutex_ (here and in writer_guid()): this runs on Cyclone's thread, and no
+// lock of ours is ever held across a call into Cyclone.
+void ReaderListener::record_matched() {
   std::vector<dds_instance_handle_t> handles(64);
   for (;;) {
     const dds_return_t n = dds_get_matched_publications(reader_.get(), handles.data(), handles.size());
@@ -199,16 +188,17 @@ void MatchedWriterGuids::record_matched() {
   for (const auto& [publication, guid] : found) remember_locked(publication, guid);
 }
 
-void MatchedWriterGuids::remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid) {
+void ReaderListener::remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid) {
   if (!guids_.emplace(publication, guid).second) return;
   order_.push_back(publication);
-  while (order_.size() > capacity_) {
+  while (order_.size() > uses_.remembered_writers) {
     guids_.erase(order_.front());
     order_.pop_front();
   }
 }
 
-std::optional<Reader::WriterGuid> MatchedWriterGuids::find(dds_instance_handle_t publication) {
+std::optional<Reader::WriterGuid> ReaderListener::writer_guid(dds_instance_handle_t publication) {
+  if (!uses_.writer_guids) return reader_.writer_guid(publication);
   {
     const std::lock_guard<std::mutex> lock(mutex_);
     if (const auto known = guids_.find(publication); known != guids_.end()) return known->second;
@@ -220,6 +210,11 @@ std::optional<Reader::WriterGuid> MatchedWriterGuids::find(dds_instance_handle_t
     remember_locked(publication, *guid);
   }
   return guid;
+}
+
+std::string ReaderListener::writer_participant(dds_instance_handle_t publication) {
+  const auto guid = writer_guid(publication);
+  return guid ? guid->participant_hex() : std::string();
 }
 
 GuardCondition::GuardCondition(const Participant& participant)

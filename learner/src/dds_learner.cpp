@@ -16,7 +16,7 @@ DdsTransitionSource::DdsTransitionSource(const dds::Participant& participant, st
       reader_(participant, topic_, idl::transitions_qos(steps_per_batch, steps_in_flight)),
       ready_(reader_),
       waitset_(participant),
-      writers_(reader_) {
+      writers_(reader_, {.arrivals = false, .writer_guids = true}) {
   waitset_.attach(ready_, 1);
 }
 
@@ -53,7 +53,7 @@ std::uint64_t DdsTransitionSource::writer_identity(dds_instance_handle_t publica
   // after its participant's lease expired (a cut link) gets a new one: the stream rules must
   // see the same writer, so it is named by its GUID, recorded when it matched (a batch taken
   // after its writer is gone is named too). A writer never seen matched keeps its handle.
-  const auto guid = writers_.find(publication);
+  const auto guid = writers_.writer_guid(publication);
   return guid ? identity_of_guid(guid->writer) : publication;
 }
 
@@ -100,6 +100,10 @@ bool DdsPolicyPublisher::flush(std::chrono::nanoseconds timeout) const {
   const auto left =
       std::max<std::chrono::nanoseconds>(deadline - std::chrono::steady_clock::now(), std::chrono::nanoseconds(0));
   return behaviour_writer_.wait_for_acknowledgments(left);
+}
+
+bool DdsPolicyPublisher::wait_for_deployed_readers(std::uint32_t count, std::chrono::nanoseconds timeout) const {
+  return deployed_writer_.wait_for_readers(count, timeout);
 }
 
 bool drain_until_actors_left(DdsTransitionSource& source, const DdsPolicyPublisher& publisher,

@@ -28,6 +28,8 @@ using namespace std::chrono_literals;
 constexpr int kDomain = 131;
 // The final-policy test's: a domain of its own too.
 constexpr int kFinalPolicyDomain = 189;
+// The test of a learner gone before its first policy is taken: its own domain too.
+constexpr int kGoneBeforeFirstTakeDomain = 191;
 
 // The run configuration `participant` receives within 20 s, as an actor waits for it.
 auto run_configuration_within_20s(const dds::Participant& participant) {
@@ -167,6 +169,38 @@ TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
   EXPECT_EQ(source->accepted(), 2u) << "policies taken; rejections " << ::testing::PrintToString(source->rejections());
   ASSERT_TRUE(source->latest_snapshot());
   EXPECT_EQ(source->latest_snapshot()->policy_version(), 2u) << "the version flown after the learner left";
+}
+
+// A follower that first takes the learner's policy after the learner left (a late evaluator on
+// a run whose learner wrote its final policy and exited): the learner is still known as the run's
+// learner, by the writer GUIDs recorded when its writers matched, so its policy is taken, not
+// refused as a stranger's.
+TEST(DdsPolicySource, TakesAPolicyWhoseLearnerLeftBeforeTheFirstTake) {
+  const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
+  const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
+  const dds::Participant follower(kGoneBeforeFirstTakeDomain);
+  std::optional<actor::DdsPolicySource> source;
+  {
+    const dds::Participant learner(kGoneBeforeFirstTakeDomain);
+    const learner::RunConfigPublisher run_config(learner, "run-g", config);
+    learner::DdsPolicyPublisher publisher(learner);
+    const auto run = run_configuration_within_20s(follower);
+    ASSERT_TRUE(run) << "no run configuration within 20 s";
+    source.emplace(follower, observation_size, idl::PolicyStream::kDeployed);
+    source->follow_run(*run);
+    ASSERT_TRUE(publisher.wait_for_deployed_readers(1, 20s)) << "the follower's policy reader did not match";
+    publisher.publish(test::small_snapshot(config, "run-g", 5, 500, 0, 3),
+                      test::small_snapshot(config, "run-g", 5, 500, 0, 4));
+    ASSERT_TRUE(publisher.flush(20s)) << "the policy was not acknowledged";
+  }
+  const auto limit = std::chrono::steady_clock::now() + 20s;
+  while (source->accepted() == 0 && source->rejected() == 0 && std::chrono::steady_clock::now() < limit) {
+    (void)source->latest();
+    source->wait(50ms);
+  }
+  EXPECT_EQ(source->accepted(), 1u) << "policies taken; rejections " << ::testing::PrintToString(source->rejections());
+  ASSERT_TRUE(source->latest_snapshot());
+  EXPECT_EQ(source->latest_snapshot()->policy_version(), 5u) << "the version flown";
 }
 
 }  // namespace

@@ -258,7 +258,7 @@ TEST(DdsEntities, ErrorsNameTheCallAndGuardConditionsWakeWaitsets) {
 // The flag an actor checks every step instead of taking from an empty reader: raised when it is
 // made (samples may predate the listener), raised again by each arriving sample, lowered once
 // per raise; and a sample arriving after lower() is not missed.
-TEST(DdsEntities, ArrivalFlagRisesWithEachArrivingSample) {
+TEST(DdsEntities, ReaderListenersArrivalFlagRisesWithEachArrivingSample) {
   constexpr dds_domainid_t kDomain = 104;
   Participant participant(kDomain);
   const Topic topic = idl::policy_topic(participant);
@@ -267,7 +267,7 @@ TEST(DdsEntities, ArrivalFlagRisesWithEachArrivingSample) {
   const ReadCondition data(reader);
   WaitSet waitset(participant);
   waitset.attach(data, 1);
-  ArrivalFlag arrivals(reader);
+  ReaderListener arrivals(reader, {.arrivals = true, .writer_guids = false});
   EXPECT_TRUE(arrivals.lower()) << "a new flag is raised";
   EXPECT_FALSE(arrivals.lower()) << "lowered, with nothing arrived";
   ASSERT_TRUE(writer.wait_for_readers(1, 10s)) << "the reader did not match";

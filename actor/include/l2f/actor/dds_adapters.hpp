@@ -113,7 +113,6 @@ class DdsPolicySource final : public VariableSource {
   // `runner` is the snapshot's, verified; null: verified here.
   void install(policy::PolicySnapshot snapshot, std::shared_ptr<policy::PolicyRunner> runner = nullptr);
   void reject(const std::string& reason, const std::string& detail);
-  std::string participant_of(dds_instance_handle_t publication);
   int observation_size_;
   PolicyFilter filter_;
   std::string run_id_;
@@ -124,10 +123,10 @@ class DdsPolicySource final : public VariableSource {
   dds::Reader run_config_reader_;
   dds::ReadCondition ready_;
   dds::WaitSet waitset_;
-  // poll() runs every actor step; it takes only what may have arrived.
-  dds::ArrivalFlag policy_arrivals_;
-  dds::ArrivalFlag run_config_arrivals_;
-  std::map<dds_instance_handle_t, std::string> participants_;
+  // poll() runs every actor step; it takes only what may have arrived. A sample's writer is
+  // known by the GUID recorded when it matched (also when the learner left before the take).
+  dds::ReaderListener policy_listener_;
+  dds::ReaderListener run_config_listener_;
   std::shared_ptr<const VersionedPolicy> current_;
   std::shared_ptr<const policy::PolicySnapshot> current_snapshot_;
   std::map<std::string, std::uint64_t> rejections_;

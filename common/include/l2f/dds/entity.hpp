@@ -122,49 +122,47 @@ class Reader : public Entity {
   void return_loan(void** samples, std::int32_t count) const noexcept;
 };
 
-// Raised by Cyclone's delivery thread whenever a sample reaches `reader` (a DATA_AVAILABLE
-// listener), so that a loop polling the reader can skip dds_take while nothing came: a take of
-// an empty reader costs several locks (about a fifth of an actor's CPU time when it polled its
-// policy and run-configuration readers every step: perf of a paper run, README's performance
-// section). Raised at first: samples may have arrived before the listener was installed. It
-// replaces the reader's listener (l2f's readers have none). Read conditions and waitsets on the
-// reader work as before (they follow sample states, not the status the listener consumes).
-// Destroy it before its reader (declare it after): removing the listener waits for a call in
-// progress.
-class ArrivalFlag {
+// The listener of a reader (Cyclone holds one per entity, so both of its uses share it; l2f's
+// readers have no other). Destroy it before its reader (declare it after): removing the listener
+// waits for a call in progress. Read conditions and waitsets on the reader work as before (they
+// follow sample states, not the statuses the listener consumes).
+// - Arrivals (DATA_AVAILABLE): a flag raised by Cyclone's delivery thread whenever a sample
+//   reaches the reader, so that a loop polling the reader can skip dds_take while nothing came:
+//   a take of an empty reader costs several locks (about a fifth of an actor's CPU time when it
+//   polled its policy and run-configuration readers every step: perf of a paper run, README's
+//   performance section). Raised at first: samples may have arrived before the listener was set.
+// - Writer GUIDs (SUBSCRIPTION_MATCHED): each writer's GUIDs recorded as it matches, so that a
+//   sample is named by its writer also when it is taken after the writer is gone:
+//   Reader::writer_guid knows only the writers matched now, and an actor's last batch is often
+//   taken after the actor waited for its acknowledgement and exited (a rediscovered writer's
+//   first batch too, after a cut link), a learner's final policy after the learner exited (a
+//   late evaluator's first take). Writers no longer matched are remembered, the oldest
+//   forgotten first beyond `remembered_writers`.
+class ReaderListener {
  public:
-  explicit ArrivalFlag(const Reader& reader);
-  ~ArrivalFlag();
-  ArrivalFlag(const ArrivalFlag&) = delete;
-  ArrivalFlag& operator=(const ArrivalFlag&) = delete;
+  struct Uses {
+    bool arrivals = true;
+    bool writer_guids = true;
+    std::size_t remembered_writers = 4096;
+  };
+  ReaderListener(const Reader& reader, Uses uses);
+  ~ReaderListener();
+  ReaderListener(const ReaderListener&) = delete;
+  ReaderListener& operator=(const ReaderListener&) = delete;
+
   // Whether a sample may have arrived since the last call; lowers the flag. Lower it before
-  // taking, so that a sample arriving during the take raises it again.
-  bool lower() noexcept { return raised_.exchange(false, std::memory_order_acq_rel); }
+  // taking, so that a sample arriving during the take raises it again. Always true without
+  // Uses::arrivals.
+  bool lower() noexcept { return !uses_.arrivals || raised_.exchange(false, std::memory_order_acq_rel); }
+  // The GUIDs of writer `publication` (a sample's dds_sample_info_t::publication_handle):
+  // recorded, or matched now; nullopt for a writer never seen matched (without
+  // Uses::writer_guids: Reader::writer_guid, the writers matched now).
+  std::optional<Reader::WriterGuid> writer_guid(dds_instance_handle_t publication);
+  // writer_guid's participant as 32 hex digits; empty for a writer never seen matched.
+  std::string writer_participant(dds_instance_handle_t publication);
 
  private:
   static void on_data_available(dds_entity_t reader, void* self);
-  dds_entity_t reader_;
-  std::atomic<bool> raised_{true};
-};
-
-// The GUIDs of the writers `reader` matched, recorded as they match (a SUBSCRIPTION_MATCHED
-// listener), so that a sample is named by its writer's GUID also when it is taken after the
-// writer is gone: Reader::writer_guid knows only the writers matched now, and an actor's last
-// batch is often taken after the actor waited for its acknowledgement and exited (a
-// rediscovered writer's first batch too, after a cut link). Writers no longer matched are
-// remembered, the oldest forgotten first beyond `capacity`. It replaces the reader's listener
-// (no other on l2f's transition reader); destroy it before its reader (declare it after).
-class MatchedWriterGuids {
- public:
-  explicit MatchedWriterGuids(const Reader& reader, std::size_t capacity = 4096);
-  ~MatchedWriterGuids();
-  MatchedWriterGuids(const MatchedWriterGuids&) = delete;
-  MatchedWriterGuids& operator=(const MatchedWriterGuids&) = delete;
-  // The GUIDs of writer `publication` (a sample's dds_sample_info_t::publication_handle):
-  // recorded, or matched now; nullopt for a writer never seen matched.
-  std::optional<Reader::WriterGuid> find(dds_instance_handle_t publication);
-
- private:
   static void on_subscription_matched(dds_entity_t reader, dds_subscription_matched_status_t status, void* self);
   // Records every writer matched now that is not recorded yet.
   void record_matched();
@@ -172,7 +170,8 @@ class MatchedWriterGuids {
   void remember_locked(dds_instance_handle_t publication, const Reader::WriterGuid& guid);
 
   const Reader& reader_;
-  const std::size_t capacity_;
+  const Uses uses_;
+  std::atomic<bool> raised_{true};
   std::mutex mutex_;
   std::unordered_map<dds_instance_handle_t, Reader::WriterGuid> guids_;
   std::deque<dds_instance_handle_t> order_;  // recording order, for forgetting the oldest

@@ -48,7 +48,7 @@ class DdsTransitionSource final : public TransitionSource {
   std::map<std::string, std::uint64_t> rejections_;
   RateLimitedLog log_;
   std::vector<IncomingBatch> spare_;
-  dds::MatchedWriterGuids writers_;  // after reader_: destroyed before it
+  dds::ReaderListener writers_;  // after reader_: destroyed before it
 };
 
 // The deployed policy on idl::kPolicyTopic, the behaviour policy on idl::kBehaviourPolicyTopic.
@@ -59,6 +59,9 @@ class DdsPolicyPublisher final : public PolicyPublisher {
   // Waits until every matched reader of both topics acknowledged what was published; false on
   // timeout.
   bool flush(std::chrono::nanoseconds timeout) const;
+  // Blocks until at least `count` readers of the deployed stream matched or the timeout passes;
+  // returns whether they matched.
+  bool wait_for_deployed_readers(std::uint32_t count, std::chrono::nanoseconds timeout) const;
 
  private:
   dds::Topic deployed_topic_, behaviour_topic_;
