@@ -247,6 +247,8 @@ void validate(const RunConfig& config) {
   Checker sc{"service"};
   if (s.domain_id() > 232) sc.fail("domain_id", s.domain_id(), "in [0, 232]");
   if (s.policy_publish_interval_actor_updates() < 1) sc.fail("policy_publish_interval_actor_updates", 0, ">= 1");
+  if (s.deployed_policy_publish_interval_actor_updates() < 1)
+    sc.fail("deployed_policy_publish_interval_actor_updates", 0, ">= 1");
   sc.positive("metrics_interval_s", s.metrics_interval_s());
   if (s.checkpoints_kept() < 1) sc.fail("checkpoints_kept", 0, ">= 1");
   if (s.transitions_per_batch() < 1 || s.transitions_per_batch() > 4096)

@@ -87,9 +87,11 @@ DdsPolicyPublisher::DdsPolicyPublisher(const dds::Participant& participant)
       behaviour_writer_(participant, behaviour_topic_, idl::policy_qos()),
       sample_(l2f_msg_dds__PolicySnapshot__desc) {}
 
-void DdsPolicyPublisher::publish(const policy::PolicySnapshot& deployed, const policy::PolicySnapshot& behaviour) {
-  idl::to_wire(deployed, *sample_);
-  deployed_writer_.write(sample_.get());
+void DdsPolicyPublisher::publish(const policy::PolicySnapshot* deployed, const policy::PolicySnapshot& behaviour) {
+  if (deployed != nullptr) {
+    idl::to_wire(*deployed, *sample_);
+    deployed_writer_.write(sample_.get());
+  }
   idl::to_wire(behaviour, *sample_);
   behaviour_writer_.write(sample_.get());
 }

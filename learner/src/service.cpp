@@ -250,7 +250,7 @@ LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const
        validator_.restore(streams, s.sequence_gaps(), config_.service().max_actors(), wall_clock_ns()))
     spdlog::warn("checkpoint stream of {} is implausible: not restored (the actor's next batch starts afresh)",
                  dropped);
-  actor_updates_at_last_publish_ = td3_->actor_updates();
+  actor_updates_at_last_publish_ = actor_updates_at_last_deployed_ = td3_->actor_updates();
   const std::uint64_t interval = config_.service().checkpoint_interval_steps();
   next_checkpoint_step_ = interval ? (inserted_ / interval + 1) * interval : 0;
   resumed_ = true;
@@ -306,7 +306,7 @@ void LearnerService::roll_back(const std::string& why) {
   ++divergences_;
   ++rollbacks_since_good_;
   restore_td3(last_good_, *td3_);
-  actor_updates_at_last_publish_ = td3_->actor_updates();
+  actor_updates_at_last_publish_ = actor_updates_at_last_deployed_ = td3_->actor_updates();
   if (rollbacks_since_good_ > kMaxRollbacks) {
     halted_ = true;
     spdlog::error("diverged ({}) {} times without a good policy in between: updates stop; the last published policy "
@@ -319,7 +319,9 @@ void LearnerService::roll_back(const std::string& why) {
   reporter_.heartbeat("diverged", policy_version_, inserted_);
 }
 
-policy::PolicySnapshot LearnerService::publish_policy() {
+policy::PolicySnapshot LearnerService::publish_policy() { return publish(true); }
+
+policy::PolicySnapshot LearnerService::publish(bool with_deployed) {
   if (!networks_finite()) {
     roll_back("non-finite network parameters before publishing");
     policy::PolicySnapshot nothing;
@@ -345,10 +347,16 @@ policy::PolicySnapshot LearnerService::publish_policy() {
   // carry the online actor's late-training oscillations. The actors act with the online actor,
   // as TD3 does (Fujimoto et al. 2018, Algorithm 1) and as l2f-train's actor does: acting with
   // the lagging target lost precision and seeds (README, "Why seeds fail").
-  auto snapshot = policy::build_snapshot(td3_->actor_target(), info);
-  publisher_.publish(snapshot, policy::build_snapshot(td3_->actor(), info));
+  auto behaviour = policy::build_snapshot(td3_->actor(), info);
   actor_updates_at_last_publish_ = td3_->actor_updates();
-  return snapshot;
+  if (!with_deployed) {
+    publisher_.publish(nullptr, behaviour);
+    return behaviour;
+  }
+  auto deployed = policy::build_snapshot(td3_->actor_target(), info);
+  publisher_.publish(&deployed, behaviour);
+  actor_updates_at_last_deployed_ = td3_->actor_updates();
+  return deployed;
 }
 
 void LearnerService::ingest(std::vector<IncomingBatch>& batches) {
@@ -498,6 +506,7 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
   // section 4: warm-up data comes from it), a resumed learner republishes its current one.
   publish_policy();
   const std::uint64_t publish_interval = config_.service().policy_publish_interval_actor_updates();
+  const std::uint64_t deployed_interval = config_.service().deployed_policy_publish_interval_actor_updates();
   std::vector<IncomingBatch> batches;
   bool finished = false;
   using Clock = std::chrono::steady_clock;
@@ -530,7 +539,8 @@ bool LearnerService::run(const std::atomic<bool>& stop) {
         }
         actor_loss_sum_ += round.actor_stats.loss;
         ++actor_loss_count_;
-        if (td3_->actor_updates() - actor_updates_at_last_publish_ >= publish_interval) publish_policy();
+        if (td3_->actor_updates() - actor_updates_at_last_publish_ >= publish_interval)
+          publish(td3_->actor_updates() - actor_updates_at_last_deployed_ >= deployed_interval);
       }
       if (!round.any()) break;
       worked = true;

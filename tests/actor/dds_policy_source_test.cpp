@@ -116,7 +116,7 @@ TEST(DdsPolicySource, TheActorsGetTheBehaviourPolicyAndTheEvaluatorTheDeployedOn
   const auto deployed = test::small_snapshot(config, "run-s", 1, 100, 0, 3);
   const auto behaviour = test::small_snapshot(config, "run-s", 1, 100, 0, 4);
   ASSERT_NE(deployed.layers(0).weights(0), behaviour.layers(0).weights(0));
-  publisher.publish(deployed, behaviour);
+  publisher.publish(&deployed, behaviour);
   const auto limit = std::chrono::steady_clock::now() + 20s;
   while ((actors.accepted() == 0 || evaluator.accepted() == 0) && std::chrono::steady_clock::now() < limit) {
     (void)actors.latest();
@@ -148,8 +148,8 @@ TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
     ASSERT_TRUE(run) << "no run configuration within 20 s";
     source.emplace(follower, observation_size, idl::PolicyStream::kDeployed);
     source->follow_run(*run);
-    publisher.publish(test::small_snapshot(config, "run-f", 1, 100, 0, 3),
-                      test::small_snapshot(config, "run-f", 1, 100, 0, 4));
+    const auto deployed_1 = test::small_snapshot(config, "run-f", 1, 100, 0, 3);
+    publisher.publish(&deployed_1, test::small_snapshot(config, "run-f", 1, 100, 0, 4));
     const auto limit = std::chrono::steady_clock::now() + 20s;
     while (source->accepted() == 0 && std::chrono::steady_clock::now() < limit) {
       (void)source->latest();
@@ -157,8 +157,8 @@ TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
     }
     ASSERT_EQ(source->accepted(), 1u) << ::testing::PrintToString(source->rejections());
     // The final policy: acknowledged, not yet taken when the learner leaves.
-    publisher.publish(test::small_snapshot(config, "run-f", 2, 200, 0, 3),
-                      test::small_snapshot(config, "run-f", 2, 200, 0, 4));
+    const auto deployed_2 = test::small_snapshot(config, "run-f", 2, 200, 0, 3);
+    publisher.publish(&deployed_2, test::small_snapshot(config, "run-f", 2, 200, 0, 4));
     ASSERT_TRUE(publisher.flush(20s)) << "the final policy was not acknowledged";
   }
   const auto limit = std::chrono::steady_clock::now() + 20s;
@@ -189,8 +189,8 @@ TEST(DdsPolicySource, TakesAPolicyWhoseLearnerLeftBeforeTheFirstTake) {
     source.emplace(follower, observation_size, idl::PolicyStream::kDeployed);
     source->follow_run(*run);
     ASSERT_TRUE(publisher.wait_for_deployed_readers(1, 20s)) << "the follower's policy reader did not match";
-    publisher.publish(test::small_snapshot(config, "run-g", 5, 500, 0, 3),
-                      test::small_snapshot(config, "run-g", 5, 500, 0, 4));
+    const auto deployed_5 = test::small_snapshot(config, "run-g", 5, 500, 0, 3);
+    publisher.publish(&deployed_5, test::small_snapshot(config, "run-g", 5, 500, 0, 4));
     ASSERT_TRUE(publisher.flush(20s)) << "the policy was not acknowledged";
   }
   const auto limit = std::chrono::steady_clock::now() + 20s;

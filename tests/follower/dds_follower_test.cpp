@@ -29,7 +29,8 @@ using namespace std::chrono_literals;
 // (weights from `seed`), which followers fly, and a behaviour policy with other weights.
 void publish_both(learner::DdsPolicyPublisher& learner, std::uint64_t seed, std::uint64_t version,
                   const std::string& run) {
-  learner.publish(testing::paper_snapshot(seed, version, run), testing::paper_snapshot(seed + 1000, version, run));
+  const auto deployed = testing::paper_snapshot(seed, version, run);
+  learner.publish(&deployed, testing::paper_snapshot(seed + 1000, version, run));
 }
 
 // Polls until `done` or 10 s pass.
@@ -67,7 +68,7 @@ TEST(DdsFollower, LateJoinerGetsThePolicyAndAdversarialSamplesAreRejectedByReaso
   learner::DdsPolicyPublisher adversary(adversary_participant);
   auto expect_rejected = [&](const policy::PolicySnapshot& bad, const std::string& reason) {
     const auto before = receiver.rejections()[reason];
-    adversary.publish(bad, bad);
+    adversary.publish(&bad, bad);
     ASSERT_TRUE(poll_until(receiver, [&] { return receiver.rejections()[reason] > before; }))
         << "no '" << reason << "' rejection counted (rejected " << receiver.rejected() << " in all)";
     EXPECT_EQ(follower.flying_version(), 7u) << "flying version after a '" << reason << "' sample";

@@ -38,7 +38,7 @@ class NoTransitions final : public learner::TransitionSource {
 };
 class NoPolicies final : public learner::PolicyPublisher {
  public:
-  void publish(const policy::PolicySnapshot&, const policy::PolicySnapshot&) override {}
+  void publish(const policy::PolicySnapshot*, const policy::PolicySnapshot&) override {}
 };
 class NoReports final : public learner::LearnerReporter {
  public:

@@ -59,8 +59,8 @@ class FakeSource final : public TransitionSource {
 class FakePublisher final : public PolicyPublisher {
  public:
   std::vector<policy::PolicySnapshot> published, behaviour;  // deployed, and the actors' policies
-  void publish(const policy::PolicySnapshot& d, const policy::PolicySnapshot& b) override {
-    published.push_back(d);
+  void publish(const policy::PolicySnapshot* d, const policy::PolicySnapshot& b) override {
+    if (d != nullptr) published.push_back(*d);
     behaviour.push_back(b);
   }
 };
@@ -637,20 +637,26 @@ TEST(LearnerService, KeepsTheRatioAndPublishesRisingVersions) {
   EXPECT_EQ(service.td3().critic_updates(), IntervalSchedule({500, 10}).due(4000));
   EXPECT_EQ(service.td3().actor_updates(), IntervalSchedule({1000, 20}).due(4000));
   EXPECT_EQ(service.validator().sequence_gaps(), 0u);
-  ASSERT_GE(publisher.published.size(), 2u);
-  for (std::size_t i = 1; i < publisher.published.size(); ++i)
-    EXPECT_EQ(publisher.published[i].policy_version(), publisher.published[i - 1].policy_version() + 1);
-  // One snapshot at the start, then one every 10 actor updates.
-  EXPECT_EQ(publisher.published.size(), 1 + service.td3().actor_updates() / 10);
-  EXPECT_NO_THROW(policy::verify_snapshot(publisher.published.back()));
-  EXPECT_EQ(publisher.published.back().run_id(), "test-run");
-  // With each version the actors' behaviour policy, of the same version and step.
-  ASSERT_EQ(publisher.behaviour.size(), publisher.published.size());
-  for (std::size_t i = 0; i < publisher.published.size(); ++i) {
-    EXPECT_EQ(publisher.behaviour[i].policy_version(), publisher.published[i].policy_version());
-    EXPECT_EQ(publisher.behaviour[i].training_step(), publisher.published[i].training_step());
-  }
+  // The actors' behaviour policy: at the start, then every 10 actor updates, versions rising by one.
+  ASSERT_GE(publisher.behaviour.size(), 2u);
+  for (std::size_t i = 1; i < publisher.behaviour.size(); ++i)
+    EXPECT_EQ(publisher.behaviour[i].policy_version(), publisher.behaviour[i - 1].policy_version() + 1);
+  EXPECT_EQ(publisher.behaviour.size(), 1 + service.td3().actor_updates() / 10);
   EXPECT_NO_THROW(policy::verify_snapshot(publisher.behaviour.back()));
+  EXPECT_EQ(publisher.behaviour.back().run_id(), "test-run");
+  // The deployed policy goes with the first publication, then with every publication 50 or more
+  // actor updates after the last one it went with (every fifth here): that version and step.
+  ASSERT_GE(service.td3().actor_updates(), 100u) << "too few actor updates to see the deployed interval";
+  ASSERT_EQ(publisher.published.size(), 1 + service.td3().actor_updates() / 50);
+  for (std::size_t i = 0; i < publisher.published.size(); ++i) {
+    EXPECT_EQ(publisher.published[i].policy_version(), publisher.behaviour[5 * i].policy_version()) << "deployed " << i;
+    EXPECT_EQ(publisher.published[i].training_step(), publisher.behaviour[5 * i].training_step()) << "deployed " << i;
+    EXPECT_NO_THROW(policy::verify_snapshot(publisher.published[i]));
+  }
+  // Published on request (and at the end of the run): on both streams, one version.
+  const auto deployed = t.service->publish_policy();
+  EXPECT_EQ(deployed.policy_version(), publisher.behaviour.back().policy_version());
+  EXPECT_EQ(publisher.published.back().policy_version(), deployed.policy_version());
 }
 
 // The learner takes only the batches the ratio's error bound leaves room for: what it inserts

@@ -106,7 +106,7 @@ class OneStepSource final : public TransitionSource {
 };
 class NoPublisher final : public PolicyPublisher {
  public:
-  void publish(const policy::PolicySnapshot&, const policy::PolicySnapshot&) override {}
+  void publish(const policy::PolicySnapshot*, const policy::PolicySnapshot&) override {}
 };
 class NoReporter final : public LearnerReporter {
  public:

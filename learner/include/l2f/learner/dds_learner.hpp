@@ -55,7 +55,7 @@ class DdsTransitionSource final : public TransitionSource {
 class DdsPolicyPublisher final : public PolicyPublisher {
  public:
   explicit DdsPolicyPublisher(const dds::Participant& participant);
-  void publish(const policy::PolicySnapshot& deployed, const policy::PolicySnapshot& behaviour) override;
+  void publish(const policy::PolicySnapshot* deployed, const policy::PolicySnapshot& behaviour) override;
   // Waits until every matched reader of both topics acknowledged what was published; false on
   // timeout.
   bool flush(std::chrono::nanoseconds timeout) const;

@@ -56,7 +56,9 @@ class TransitionSource {
 class PolicyPublisher {
  public:
   virtual ~PolicyPublisher() = default;
-  virtual void publish(const policy::PolicySnapshot& deployed, const policy::PolicySnapshot& behaviour) = 0;
+  // One publication: the actors' behaviour policy, and the deployed one (evaluator, flight
+  // stacks) when `deployed` is not null (service.deployed_policy_publish_interval_actor_updates).
+  virtual void publish(const policy::PolicySnapshot* deployed, const policy::PolicySnapshot& behaviour) = 0;
 };
 
 class LearnerReporter {
@@ -202,9 +204,10 @@ class LearnerService {
   // Ingests and trains until the step target is reached and its updates are done, or `stop`.
   // Returns true when the target was reached.
   bool run(const std::atomic<bool>& stop);
-  // Publishes the current actor under the next policy version and returns it. A learner whose
-  // networks are not finite publishes nothing: it rolls back (see diverged()) and returns the
-  // snapshot it would have replaced, unpublished, with policy_version 0.
+  // Publishes the current actor under the next policy version, on both streams, and returns the
+  // deployed snapshot. A learner whose networks are not finite publishes nothing: it rolls back
+  // (see diverged()) and returns the snapshot it would have replaced, unpublished, with
+  // policy_version 0.
   policy::PolicySnapshot publish_policy();
 
   checkpoint::CheckpointHeader checkpoint_header() const;
@@ -271,6 +274,9 @@ class LearnerService {
   std::size_t held_steps_ = 0;
   void roll_back(const std::string& why);
   void keep_last_good();
+  // publish_policy(), the deployed snapshot included when `with_deployed`; returns the snapshot
+  // that went out on the deployed stream, or the behaviour one when none did.
+  policy::PolicySnapshot publish(bool with_deployed);
   void report(bool force);
   bool updates_done() const;
 
@@ -298,6 +304,7 @@ class LearnerService {
   std::uint64_t surplus_steps_ = 0;
   std::uint64_t policy_version_ = 0;
   std::uint64_t actor_updates_at_last_publish_ = 0;
+  std::uint64_t actor_updates_at_last_deployed_ = 0;
   std::uint64_t next_checkpoint_step_ = 0;
   // Periodic checkpoints are serialized here and written by this writer's thread while
   // training goes on; the final checkpoint waits for it.
