@@ -132,43 +132,53 @@ TEST(DdsPolicySource, TheActorsGetTheBehaviourPolicyAndTheEvaluatorTheDeployedOn
   EXPECT_EQ(actors.latest_snapshot()->policy_version(), evaluator.latest_snapshot()->policy_version());
 }
 
-// The learner publishes its final policy, waits for the acknowledgements and leaves: a reader that
-// takes the snapshot only then (a flight stack between two control ticks, an actor at the end of
-// a run) must still see it as the learner's, although Cyclone DDS no longer knows its writer.
-TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
+// A learner of run `run_id` on `domain` publishes policy versions 1 .. `versions`; the follower's
+// deployed-stream reader takes the first `taken_before_leaving` of them while the learner is
+// there, then the learner waits until the rest is acknowledged and leaves, and the reader takes
+// it only then. Every version must be taken as the learner's, the last one flown.
+void expect_every_version_of_a_learner_that_left(int domain, const std::string& run_id, std::uint64_t versions,
+                                                 std::uint64_t taken_before_leaving) {
   const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
   const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
-  const dds::Participant follower(kFinalPolicyDomain);
+  const dds::Participant follower(domain);
   std::optional<actor::DdsPolicySource> source;
+  auto take_until = [&](std::uint64_t accepted) {
+    const auto limit = std::chrono::steady_clock::now() + 20s;
+    while (source->accepted() < accepted && source->rejected() == 0 && std::chrono::steady_clock::now() < limit) {
+      (void)source->latest();
+      source->wait(50ms);
+    }
+  };
   {
-    const dds::Participant learner(kFinalPolicyDomain);
-    const learner::RunConfigPublisher run_config(learner, "run-f", config);
+    const dds::Participant learner(domain);
+    const learner::RunConfigPublisher run_config(learner, run_id, config);
     learner::DdsPolicyPublisher publisher(learner);
     const auto run = run_configuration_within_20s(follower);
     ASSERT_TRUE(run) << "no run configuration within 20 s";
     source.emplace(follower, observation_size, idl::PolicyStream::kDeployed);
     source->follow_run(*run);
-    const auto deployed_1 = test::small_snapshot(config, "run-f", 1, 100, 0, 3);
-    publisher.publish(&deployed_1, test::small_snapshot(config, "run-f", 1, 100, 0, 4));
-    const auto limit = std::chrono::steady_clock::now() + 20s;
-    while (source->accepted() == 0 && std::chrono::steady_clock::now() < limit) {
-      (void)source->latest();
-      source->wait(50ms);
+    ASSERT_TRUE(publisher.wait_for_deployed_readers(1, 20s)) << "the follower's policy reader did not match";
+    for (std::uint64_t version = 1; version <= versions; ++version) {
+      const auto deployed = test::small_snapshot(config, run_id, version, 100 * version, 0, 3);
+      publisher.publish(&deployed, test::small_snapshot(config, run_id, version, 100 * version, 0, 4));
+      if (version > taken_before_leaving) continue;
+      take_until(version);
+      ASSERT_EQ(source->accepted(), version) << ::testing::PrintToString(source->rejections());
     }
-    ASSERT_EQ(source->accepted(), 1u) << ::testing::PrintToString(source->rejections());
-    // The final policy: acknowledged, not yet taken when the learner leaves.
-    const auto deployed_2 = test::small_snapshot(config, "run-f", 2, 200, 0, 3);
-    publisher.publish(&deployed_2, test::small_snapshot(config, "run-f", 2, 200, 0, 4));
-    ASSERT_TRUE(publisher.flush(20s)) << "the final policy was not acknowledged";
+    ASSERT_TRUE(publisher.flush(20s)) << "the policies were not acknowledged";
   }
-  const auto limit = std::chrono::steady_clock::now() + 20s;
-  while (source->accepted() < 2 && source->rejected() == 0 && std::chrono::steady_clock::now() < limit) {
-    (void)source->latest();
-    source->wait(50ms);
-  }
-  EXPECT_EQ(source->accepted(), 2u) << "policies taken; rejections " << ::testing::PrintToString(source->rejections());
+  take_until(versions);
+  EXPECT_EQ(source->accepted(), versions) << "policies taken; rejections "
+                                          << ::testing::PrintToString(source->rejections());
   ASSERT_TRUE(source->latest_snapshot());
-  EXPECT_EQ(source->latest_snapshot()->policy_version(), 2u) << "the version flown after the learner left";
+  EXPECT_EQ(source->latest_snapshot()->policy_version(), versions) << "the version flown after the learner left";
+}
+
+// The learner publishes its final policy, waits for the acknowledgements and leaves: a reader that
+// takes the snapshot only then (a flight stack between two control ticks, an actor at the end of
+// a run) must still see it as the learner's, although Cyclone DDS no longer knows its writer.
+TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
+  expect_every_version_of_a_learner_that_left(kFinalPolicyDomain, "run-f", 2, 1);
 }
 
 // A follower that first takes the learner's policy after the learner left (a late evaluator on
@@ -176,31 +186,7 @@ TEST(DdsPolicySource, TakesTheFinalPolicyOfALearnerThatHasLeft) {
 // learner, by the writer GUIDs recorded when its writers matched, so its policy is taken, not
 // refused as a stranger's.
 TEST(DdsPolicySource, TakesAPolicyWhoseLearnerLeftBeforeTheFirstTake) {
-  const auto config = config::load_file(std::string(L2F_TEST_DATA_DIR) + "/configs/small.textproto");
-  const int observation_size = environment_parameters<float>(config.environment()).actor_observation_size();
-  const dds::Participant follower(kGoneBeforeFirstTakeDomain);
-  std::optional<actor::DdsPolicySource> source;
-  {
-    const dds::Participant learner(kGoneBeforeFirstTakeDomain);
-    const learner::RunConfigPublisher run_config(learner, "run-g", config);
-    learner::DdsPolicyPublisher publisher(learner);
-    const auto run = run_configuration_within_20s(follower);
-    ASSERT_TRUE(run) << "no run configuration within 20 s";
-    source.emplace(follower, observation_size, idl::PolicyStream::kDeployed);
-    source->follow_run(*run);
-    ASSERT_TRUE(publisher.wait_for_deployed_readers(1, 20s)) << "the follower's policy reader did not match";
-    const auto deployed_5 = test::small_snapshot(config, "run-g", 5, 500, 0, 3);
-    publisher.publish(&deployed_5, test::small_snapshot(config, "run-g", 5, 500, 0, 4));
-    ASSERT_TRUE(publisher.flush(20s)) << "the policy was not acknowledged";
-  }
-  const auto limit = std::chrono::steady_clock::now() + 20s;
-  while (source->accepted() == 0 && source->rejected() == 0 && std::chrono::steady_clock::now() < limit) {
-    (void)source->latest();
-    source->wait(50ms);
-  }
-  EXPECT_EQ(source->accepted(), 1u) << "policies taken; rejections " << ::testing::PrintToString(source->rejections());
-  ASSERT_TRUE(source->latest_snapshot());
-  EXPECT_EQ(source->latest_snapshot()->policy_version(), 5u) << "the version flown";
+  expect_every_version_of_a_learner_that_left(kGoneBeforeFirstTakeDomain, "run-g", 1, 0);
 }
 
 }  // namespace
