@@ -9,10 +9,13 @@
 #include <gtest/gtest.h>
 #include <google/protobuf/util/message_differencer.h>
 
+#include <array>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -288,6 +291,57 @@ TEST(DdsEntities, ReaderListenersArrivalFlagRisesWithEachArrivingSample) {
     });
     EXPECT_EQ(taken_version, version) << "taken after the flag";
   }
+}
+
+// The listener's other use: each writer's GUIDs, recorded when it matches, still name its samples
+// after it is gone (Reader::writer_guid then knows nothing), and only the newest
+// `remembered_writers` writers are kept: a flood of short-lived writers cannot grow the record.
+TEST(DdsEntities, ReaderListenerRemembersTheNewestWritersGuidsAfterTheyLeft) {
+  constexpr dds_domainid_t kDomain = 192;
+  const Participant subscriber(kDomain), publisher(kDomain);
+  const Topic reader_topic = idl::policy_topic(subscriber), writer_topic = idl::policy_topic(publisher);
+  const Reader reader(subscriber, reader_topic, idl::policy_qos());
+  ReaderListener listener(reader, {.arrivals = false, .writer_guids = true, .remembered_writers = 2});
+  const ReadCondition data(reader);
+  WaitSet waitset(subscriber);
+  waitset.attach(data, 1);
+  OwnedSample<l2f_msg_dds__PolicySnapshot_> sample(l2f_msg_dds__PolicySnapshot__desc);
+  std::vector<dds_instance_handle_t> handles;
+  std::vector<std::array<unsigned char, 16>> guids;
+  for (std::uint64_t version = 1; version <= 3; ++version) {
+    std::optional<Writer> writer;
+    writer.emplace(publisher, writer_topic, idl::policy_qos());
+    dds_guid_t guid{};
+    ASSERT_EQ(dds_get_guid(writer->get(), &guid), DDS_RETCODE_OK);
+    guids.emplace_back();
+    std::copy(std::begin(guid.v), std::end(guid.v), guids.back().begin());
+    ASSERT_TRUE(writer->wait_for_readers(1, 10s)) << "writer " << version << " did not match";
+    idl::to_wire(actor_snapshot(version), *sample);
+    writer->write(sample.get());
+    ASSERT_EQ(waitset.wait(10s), 1u) << "version " << version << " never arrived";
+    dds_instance_handle_t handle = 0;
+    reader.take_each<l2f_msg_dds__PolicySnapshot_>(
+        [&](const l2f_msg_dds__PolicySnapshot_&, const dds_sample_info_t& info) { handle = info.publication_handle; });
+    ASSERT_NE(handle, 0u) << "version " << version << " not taken";
+    handles.push_back(handle);
+    writer.reset();
+    const auto deadline = std::chrono::steady_clock::now() + 10s;
+    while (reader.matched_writers() > 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(1ms);
+    ASSERT_EQ(reader.matched_writers(), 0u) << "writer " << version << " still matched after its deletion";
+    EXPECT_FALSE(reader.writer_guid(handle)) << "the reader itself still knows writer " << version;
+    const auto recorded = listener.writer_guid(handle);
+    ASSERT_TRUE(recorded) << "writer " << version << " forgotten as soon as it left";
+    EXPECT_EQ(recorded->writer, guids.back()) << "writer " << version << "'s recorded GUID";
+  }
+  EXPECT_FALSE(listener.writer_guid(handles[0])) << "the oldest of 3 writers is still remembered (at most 2)";
+  for (std::size_t i = 1; i < 3; ++i) {
+    const auto recorded = listener.writer_guid(handles[i]);
+    ASSERT_TRUE(recorded) << "writer " << i + 1 << " of the newest 2 forgotten";
+    EXPECT_EQ(recorded->writer, guids[i]) << "writer " << i + 1 << "'s recorded GUID";
+  }
+  EXPECT_TRUE(listener.writer_participant(handles[0]).empty()) << "a forgotten writer's participant";
+  EXPECT_EQ(listener.writer_participant(handles[2]).size(), 32u) << "participant GUID as hex";
 }
 
 }  // namespace
