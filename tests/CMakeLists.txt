@@ -65,8 +65,8 @@ set(L2F_SANITIZE_QUICK_TESTS
   actor_policy_filter_test)
 # The suites deploy/test.sh --tsan runs under ThreadSanitizer: the threaded parts of l2f (the
 # update workers, the shutdown path, the learner's ingest and update loop, the readers'
-# listeners: arrivals and writer GUIDs recorded on Cyclone's thread) and the multi-process service tests (the service, a learner restart,
-# the adversary), whose processes run their DDS listener threads beside l2f's. Debian's libddsc
+# listeners: arrivals and writer GUIDs recorded on Cyclone's thread) and the multi-process
+# service tests (the service, a learner restart, the adversary), whose processes run their DDS listener threads beside l2f's. Debian's libddsc
 # is not instrumented, so TSan sees its threads only through the pthread calls it intercepts;
 # deploy/tsan.supp says which reports inside it are left out. Not in CI: the build takes about
 # 20 minutes on two cores.

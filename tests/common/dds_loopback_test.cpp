@@ -10,7 +10,6 @@
 #include <google/protobuf/util/message_differencer.h>
 
 #include <array>
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "../support/dds_writers.hpp"
 #include "l2f/dds/config.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/sample.hpp"
@@ -311,10 +311,7 @@ TEST(DdsEntities, ReaderListenerRemembersTheNewestWritersGuidsAfterTheyLeft) {
   for (std::uint64_t version = 1; version <= 3; ++version) {
     std::optional<Writer> writer;
     writer.emplace(publisher, writer_topic, idl::policy_qos());
-    dds_guid_t guid{};
-    ASSERT_EQ(dds_get_guid(writer->get(), &guid), DDS_RETCODE_OK);
-    guids.emplace_back();
-    std::copy(std::begin(guid.v), std::end(guid.v), guids.back().begin());
+    guids.push_back(test::guid_of(*writer));
     ASSERT_TRUE(writer->wait_for_readers(1, 10s)) << "writer " << version << " did not match";
     idl::to_wire(actor_snapshot(version), *sample);
     writer->write(sample.get());
@@ -325,10 +322,8 @@ TEST(DdsEntities, ReaderListenerRemembersTheNewestWritersGuidsAfterTheyLeft) {
     ASSERT_NE(handle, 0u) << "version " << version << " not taken";
     handles.push_back(handle);
     writer.reset();
-    const auto deadline = std::chrono::steady_clock::now() + 10s;
-    while (reader.matched_writers() > 0 && std::chrono::steady_clock::now() < deadline)
-      std::this_thread::sleep_for(1ms);
-    ASSERT_EQ(reader.matched_writers(), 0u) << "writer " << version << " still matched after its deletion";
+    ASSERT_TRUE(test::wait_until_matched_writers_at_most(reader, 0, 10s))
+        << "writer " << version << " still matched after its deletion";
     EXPECT_FALSE(reader.writer_guid(handle)) << "the reader itself still knows writer " << version;
     const auto recorded = listener.writer_guid(handle);
     ASSERT_TRUE(recorded) << "writer " << version << " forgotten as soon as it left";

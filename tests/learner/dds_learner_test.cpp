@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "../support/dds_writers.hpp"
 #include "l2f/dds/entity.hpp"
 #include "l2f/dds/sample.hpp"
 #include "l2f/idl/topics.hpp"
@@ -24,14 +25,6 @@ using namespace std::chrono_literals;
 // This test's own DDS domain (every test has one, so ctest -j runs never meet).
 constexpr int kDomain = 190;
 constexpr std::uint32_t kStepsPerBatch = 16;
-
-std::array<unsigned char, 16> guid_of(const dds::Writer& writer) {
-  dds_guid_t guid{};
-  if (dds_get_guid(writer.get(), &guid) != DDS_RETCODE_OK) ADD_FAILURE() << "dds_get_guid failed";
-  std::array<unsigned char, 16> bytes{};
-  for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = guid.v[i];
-  return bytes;
-}
 
 void write_batch(const dds::Writer& writer, std::uint64_t sequence) {
   dds::OwnedSample<l2f_wire_TransitionBatch> sample(l2f_wire_TransitionBatch_desc);
@@ -68,7 +61,7 @@ TEST(DdsTransitionSource, NamesABatchByItsWritersGuidAlsoWhenTheWriterIsGoneBefo
   write_batch(present, 0);
   const auto first = next_batch(source);
   ASSERT_TRUE(first) << "no batch from the writer that stays";
-  EXPECT_EQ(first->writer, DdsTransitionSource::identity_of_guid(guid_of(present)))
+  EXPECT_EQ(first->writer, DdsTransitionSource::identity_of_guid(test::guid_of(present)))
       << "IncomingBatch::writer of a batch whose writer is matched";
 
   // A writer that is gone, acknowledged, before its only batch is taken.
@@ -76,14 +69,12 @@ TEST(DdsTransitionSource, NamesABatchByItsWritersGuidAlsoWhenTheWriterIsGoneBefo
   {
     const dds::Writer gone(actor, topic, qos);
     ASSERT_TRUE(gone.wait_for_readers(1, 20s)) << "the learner's reader did not match the second writer";
-    gone_guid = guid_of(gone);
+    gone_guid = test::guid_of(gone);
     write_batch(gone, 1);
     ASSERT_TRUE(gone.wait_for_acknowledgments(20s)) << "the learner did not acknowledge the batch";
   }
   // Until the learner's reader has seen the writer go.
-  const auto unmatched_by = std::chrono::steady_clock::now() + 20s;
-  while (source.reader().matched_writers() > 1 && std::chrono::steady_clock::now() < unmatched_by)
-    std::this_thread::sleep_for(5ms);
+  (void)test::wait_until_matched_writers_at_most(source.reader(), 1, 20s);
   ASSERT_EQ(source.reader().matched_writers(), 1u) << "writers matched after the second one was deleted";
   const auto last = next_batch(source);
   ASSERT_TRUE(last) << "no batch from the writer that is gone";
