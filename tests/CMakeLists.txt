@@ -66,10 +66,10 @@ set(L2F_SANITIZE_QUICK_TESTS
 # The suites deploy/test.sh --tsan runs under ThreadSanitizer: the threaded parts of l2f (the
 # update workers, the shutdown path, the learner's ingest and update loop, the readers'
 # listeners: arrivals and writer GUIDs recorded on Cyclone's thread) and the multi-process
-# service tests (the service, a learner restart, the adversary), whose processes run their DDS listener threads beside l2f's. Debian's libddsc
-# is not instrumented, so TSan sees its threads only through the pthread calls it intercepts;
-# deploy/tsan.supp says which reports inside it are left out. Not in CI: the build takes about
-# 20 minutes on two cores.
+# service tests (the service, a learner restart, the adversary), whose processes run their DDS
+# listener threads beside l2f's. Debian's libddsc is not instrumented, so TSan sees its threads
+# only through the pthread calls it intercepts; deploy/tsan.supp says which reports inside it are
+# left out. Not in CI: the build takes about 20 minutes on two cores.
 set(L2F_TSAN_TESTS common_mlp_test common_shutdown_test learner_td3_test learner_service_test
   learner_service_multiprocess_test learner_learner_restart_test learner_adversary_multiprocess_test
   follower_swap_test learner_dds_learner_test actor_dds_policy_source_test common_dds_loopback_test)

@@ -92,7 +92,8 @@ class Reader : public Entity {
   template <typename T, typename OnSample>
   std::size_t take_each(OnSample&& on_sample) const;
   // As take_each, repeated until a take finds fewer than kMaxBatch samples: the reader is then
-  // empty (what lowering a ReaderListener's arrival flag must be followed by). Returns the valid samples passed on.
+  // empty (what lowering a ReaderListener's arrival flag must be followed by). Returns the valid
+  // samples passed on.
   template <typename T, typename OnSample>
   std::size_t take_all(OnSample&& on_sample) const;
 
