@@ -30,11 +30,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     auto config = header.config();
     l2f::config::validate(config);
     if (config.td3().actor().hidden_width() > 64 || config.td3().critic().hidden_width() > 64 ||
-        config.td3().actor().hidden_layers() > 3 || config.td3().critic().hidden_layers() > 3)
+        config.td3().actor().hidden_layers() > 3 || config.td3().critic().hidden_layers() > 3 ||
+        config.td3().update_shares() > 64)
       return 0;
     const auto parameters = l2f::environment_parameters<float>(config.environment());
-    l2f::learner::Td3 td3(config.td3(), parameters.actor_observation_size(), l2f::layout::kCriticObservationSize, 0,
-                          header.td3().worker_rngs_size() == 2 ? 2 : 1);
+    // One thread: the stored share RNGs must match the config's td3.update_shares.
+    l2f::learner::Td3 td3(config.td3(), parameters.actor_observation_size(), l2f::layout::kCriticObservationSize, 0, 1);
     l2f::learner::restore_td3(header.td3(), td3);
   } catch (const l2f::learner::CheckpointError&) {
   } catch (const l2f::ConfigError&) {

@@ -234,6 +234,8 @@ void validate(const RunConfig& config) {
   if (!(t.adam_beta2() >= 0 && t.adam_beta2() < 1)) c.fail("adam_beta2", t.adam_beta2(), "in [0, 1)");
   c.positive("adam_epsilon", t.adam_epsilon());
   if (t.batch_size() < 1) c.fail("batch_size", t.batch_size(), ">= 1");
+  if (t.update_shares() < 1 || t.update_shares() > t.batch_size())
+    c.fail("update_shares", t.update_shares(), "in [1, td3.batch_size]");
   if (!(t.discount() > 0 && t.discount() <= 1)) c.fail("discount", t.discount(), "in (0, 1]");
   c.in_closed("polyak", t.polyak(), 0, 1, "in [0, 1]");
   if (t.critic_update_interval_steps() < 1) c.fail("critic_update_interval_steps", 0, ">= 1");

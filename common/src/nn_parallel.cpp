@@ -41,11 +41,11 @@ void wait_until(Done done, Sleep sleep) {
 
 }  // namespace
 
-WorkerTeam::WorkerTeam(int shares) : shares_(shares) {
-  if (shares < 1) throw std::invalid_argument("WorkerTeam: shares < 1");
-  // Nothing to claim until the first run().
-  next_share_.store(shares_);
-  for (int w = 1; w < shares; ++w) threads_.emplace_back([this] { helper_loop(); });
+WorkerTeam::WorkerTeam(int threads) : threads_count_(threads) {
+  if (threads < 1) throw std::invalid_argument("WorkerTeam: threads < 1");
+  // A round of no shares: nothing to claim until the first run().
+  next_share_.store(0);
+  for (int t = 1; t < threads; ++t) threads_.emplace_back([this] { helper_loop(); });
 }
 
 WorkerTeam::~WorkerTeam() {
@@ -57,8 +57,11 @@ WorkerTeam::~WorkerTeam() {
 
 void WorkerTeam::run_shares() {
   for (;;) {
-    const int w = next_share_.fetch_add(1, std::memory_order_acq_rel);
-    if (w >= shares_) return;
+    // The round's share count travels with the index, so a claim that lands after the round
+    // ended (a helper late from its last share) compares against the round it belongs to.
+    const std::uint64_t claim = next_share_.fetch_add(1, std::memory_order_acq_rel);
+    const int w = static_cast<int>(claim & 0xffffffffu), shares = static_cast<int>(claim >> 32);
+    if (w >= shares) return;
     const auto* task = task_.load(std::memory_order_acquire);
     try {
       (*task)(w);
@@ -66,24 +69,25 @@ void WorkerTeam::run_shares() {
       const std::lock_guard<std::mutex> lock(error_mutex_);
       if (!error_) error_ = std::current_exception();
     }
-    if (done_shares_.fetch_add(1, std::memory_order_acq_rel) + 1 == shares_) done_shares_.notify_all();
+    if (done_shares_.fetch_add(1, std::memory_order_acq_rel) + 1 == shares) done_shares_.notify_all();
   }
 }
 
-void WorkerTeam::run(const std::function<void(int)>& task) {
+void WorkerTeam::run(const std::function<void(int)>& task, int shares) {
+  if (shares < 0) throw std::invalid_argument("WorkerTeam::run: shares < 0");
   task_.store(&task, std::memory_order_release);
   done_shares_.store(0, std::memory_order_release);
   // Opening the shares last publishes the task to every thread that claims one.
-  next_share_.store(0, std::memory_order_release);
+  next_share_.store(static_cast<std::uint64_t>(shares) << 32, std::memory_order_release);
   if (!threads_.empty()) {
     generation_.fetch_add(1, std::memory_order_acq_rel);
     generation_.notify_all();
   }
   run_shares();
-  wait_until([this] { return done_shares_.load(std::memory_order_acquire) == shares_; },
-             [this] {
+  wait_until([this, shares] { return done_shares_.load(std::memory_order_acquire) == shares; },
+             [this, shares] {
                const int now = done_shares_.load(std::memory_order_acquire);
-               if (now != shares_) done_shares_.wait(now, std::memory_order_acquire);
+               if (now != shares) done_shares_.wait(now, std::memory_order_acquire);
              });
   std::exception_ptr error;
   {

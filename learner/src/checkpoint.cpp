@@ -237,7 +237,7 @@ void save_td3(const Td3& td3, checkpoint::Td3State* out) {
     save_adam(td3.critic_optimizer(i), out->add_critic_optimizers());
   }
   save_adam(td3.actor_optimizer(), out->mutable_actor_optimizer());
-  for (int w = 0; w < td3.workers(); ++w) save_rng(td3.worker_rng(w), out->add_worker_rngs());
+  for (int s = 0; s < td3.shares(); ++s) save_rng(td3.share_rng(s), out->add_worker_rngs());
   out->set_critic_updates(td3.critic_updates());
   out->set_actor_updates(td3.actor_updates());
 }
@@ -245,10 +245,10 @@ void save_td3(const Td3& td3, checkpoint::Td3State* out) {
 void restore_td3(const checkpoint::Td3State& stored, Td3& td3) {
   if (stored.critics_size() != 2 || stored.critic_targets_size() != 2 || stored.critic_optimizers_size() != 2)
     throw CheckpointError("checkpoint TD3 state does not hold two critics, targets and optimizers");
-  if (stored.worker_rngs_size() != td3.workers())
+  if (stored.worker_rngs_size() != td3.shares())
     throw CheckpointError("checkpoint was written with " + std::to_string(stored.worker_rngs_size()) +
-                          " update workers, this learner has " + std::to_string(td3.workers()) +
-                          " (the update is exact only with the same count)");
+                          " minibatch shares, this learner has " + std::to_string(td3.shares()) +
+                          " (td3.update_shares and the worker count; the update is exact only with the same count)");
   restore_network(stored.actor(), td3.actor(), "actor");
   restore_network(stored.actor_target(), td3.actor_target(), "actor target");
   for (int i = 0; i < 2; ++i) {
@@ -257,7 +257,7 @@ void restore_td3(const checkpoint::Td3State& stored, Td3& td3) {
     restore_adam(stored.critic_optimizers(i), td3.critic_optimizer(i), "critic " + std::to_string(i + 1));
   }
   restore_adam(stored.actor_optimizer(), td3.actor_optimizer(), "actor");
-  for (int w = 0; w < td3.workers(); ++w) td3.worker_rng(w).set_state(restore_rng(stored.worker_rngs(w)));
+  for (int s = 0; s < td3.shares(); ++s) td3.share_rng(s).set_state(restore_rng(stored.worker_rngs(s)));
   td3.set_update_counts(stored.critic_updates(), stored.actor_updates());
 }
 

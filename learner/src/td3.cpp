@@ -70,8 +70,8 @@ nn::Mlp<float> make_critic(const config::Td3Config& td3, int critic_observation_
   return nn::Mlp<float>(critic_observation_size + layout::kActionSize, layers);
 }
 
-// Everything one worker needs for its share of an update, sized on first use.
-struct Td3::Worker {
+// Everything one minibatch share needs for its part of an update, sized on first use.
+struct Td3::Share {
   Rng rng;
   Batch batch;
   nn::MlpWorkspace<float> actor_workspace, target_actor_workspace;
@@ -97,10 +97,11 @@ Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_ob
       critic_observation_size_(critic_observation_size),
       actor_(make_actor(td3, actor_observation_size)),
       critics_{make_critic(td3, critic_observation_size), make_critic(td3, critic_observation_size)},
-      team_(workers) {
-  if (td3.batch_size() < static_cast<std::uint32_t>(workers))
-    throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the worker count " +
-                                std::to_string(workers));
+      team_(workers),
+      share_count_(std::max(static_cast<int>(td3.update_shares()), workers)) {
+  if (td3.batch_size() < static_cast<std::uint32_t>(share_count_))
+    throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the share count " +
+                                std::to_string(share_count_) + " (td3.update_shares and the worker count)");
   Rng init = Rng::derived(seed, 0);
   actor_.initialize(init);
   critics_[0].initialize(init);
@@ -110,17 +111,17 @@ Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_ob
   const nn::AdamParameters adam{td3.learning_rate(), td3.adam_beta1(), td3.adam_beta2(), td3.adam_epsilon()};
   actor_optimizer_ = nn::Adam<float>(actor_.parameter_count(), adam);
   for (int i = 0; i < 2; ++i) critic_optimizers_[static_cast<std::size_t>(i)] = nn::Adam<float>(critics_[0].parameter_count(), adam);
-  for (int w = 0; w < workers; ++w) {
-    workers_.push_back(std::make_unique<Worker>());
-    workers_.back()->rng = Rng::derived(seed, 1 + static_cast<std::uint64_t>(w));
-    share_columns_.push_back(share(w));
+  for (int s = 0; s < share_count_; ++s) {
+    shares_.push_back(std::make_unique<Share>());
+    shares_.back()->rng = Rng::derived(seed, 1 + static_cast<std::uint64_t>(s));
+    share_columns_.push_back(share(s));
   }
 }
 
 Td3::~Td3() = default;
 
-Rng& Td3::worker_rng(int w) { return workers_.at(static_cast<std::size_t>(w))->rng; }
-const Rng& Td3::worker_rng(int w) const { return workers_.at(static_cast<std::size_t>(w))->rng; }
+Rng& Td3::share_rng(int s) { return shares_.at(static_cast<std::size_t>(s))->rng; }
+const Rng& Td3::share_rng(int s) const { return shares_.at(static_cast<std::size_t>(s))->rng; }
 
 void Td3::set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_updates) {
   critic_updates_ = critic_updates;
@@ -128,7 +129,7 @@ void Td3::set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_up
 }
 
 Eigen::Index Td3::share(int w) const {
-  const Eigen::Index batch = config_.batch_size(), n = team_.size();
+  const Eigen::Index batch = config_.batch_size(), n = share_count_;
   return batch / n + (w < batch % n ? 1 : 0);
 }
 
@@ -145,7 +146,7 @@ std::pair<Eigen::Index, Eigen::Index> Td3::parameter_range(Eigen::Index paramete
   return {begin, std::min(parameters, begin + chunk) - begin};
 }
 
-void Td3::compute_targets(Worker& k, const Batch& batch) {
+void Td3::compute_targets(Share& k, const Batch& batch) {
   const Eigen::Index b = batch.reward.cols();
   const float clip = static_cast<float>(config_.target_policy_noise_clip());
   const int obs = critic_observation_size_;
@@ -165,7 +166,7 @@ void Td3::compute_targets(Worker& k, const Batch& batch) {
 void Td3::critic_targets(const Batch& batch, const Matrix& noise, RowVector& targets) {
   if (noise.rows() != layout::kActionSize || noise.cols() != batch.reward.cols())
     throw std::invalid_argument("Td3::critic_targets: noise is not 4 x batch");
-  Worker& k = *workers_[0];
+  Share& k = *shares_[0];
   k.noise = noise;
   compute_targets(k, batch);
   targets = k.targets;
@@ -183,7 +184,7 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   ++critic_updates_;
   const float total = static_cast<float>(config_.batch_size());
   CriticUpdateStats stats;
-  for (const auto& k : workers_) {
+  for (const auto& k : shares_) {
     stats.loss[0] += k->critic_loss_sum[0] / total;
     stats.loss[1] += k->critic_loss_sum[1] / total;
     stats.mean_target += k->target_sum / total;
@@ -192,7 +193,7 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   return stats;
 }
 
-void Td3::sample_with_targets(Worker& k, const ReplayBuffer& replay, Eigen::Index share_columns) {
+void Td3::sample_with_targets(Share& k, const ReplayBuffer& replay, Eigen::Index share_columns) {
   replay.sample(static_cast<std::size_t>(share_columns), k.rng, k.batch);
   k.noise.resize(layout::kActionSize, share_columns);
   k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
@@ -214,7 +215,7 @@ void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
   }
   // The shares: minibatch, target-policy noise and targets y, into their columns of the whole.
   team_.run([&](int w) {
-    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    Share& k = *shares_[static_cast<std::size_t>(w)];
     const Eigen::Index b = share(w), first = share_offset(w);
     k.target_sum = 0;
     for (std::size_t m = 0; m < minibatches; ++m) {
@@ -225,32 +226,30 @@ void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
       whole_targets_[m].segment(first, b) = k.targets;
     }
     if (minibatch_per_critic) k.target_sum /= 2;
-  });
-  // The critics: critic i on worker i % workers, over the whole minibatch; its gradient summed
-  // share by share, then its Adam and Polyak steps.
+  }, share_count_);
+  // The critics, one task each, over the whole minibatch: its gradient summed share by share,
+  // then its Adam and Polyak steps.
   const float polyak = static_cast<float>(config_.polyak());
-  team_.run([&](int w) {
-    for (std::size_t i = 0; i < 2; ++i) {
-      if (static_cast<int>(i) % team_.size() != w) continue;
-      const std::size_t m = minibatch_per_critic ? i : 0;
-      const Matrix& q = critics_[i].forward(whole_critic_input_[m], whole_critic_workspace_[i]);
-      RowVector& value_gradient = whole_value_gradient_[i];
-      value_gradient = q.row(0) - whole_targets_[m];
-      // Each share's squared TD error as the data-parallel update sums it: over a vector of its
-      // own (a reused buffer, so the hot path does not allocate).
-      RowVector& share_error = whole_share_error_[i];
-      for (std::size_t v = 0, first = 0; v < workers_.size(); first += share_columns_[v], ++v) {
-        share_error = value_gradient.segment(static_cast<Eigen::Index>(first), share_columns_[v]);
-        workers_[v]->critic_loss_sum[i] = share_error.squaredNorm();
-      }
-      // d/dQ of the mean over the whole minibatch of (Q - y)^2.
-      value_gradient *= 2.0f / total;
-      critics_[i].backward(whole_critic_input_[m], whole_critic_workspace_[i], value_gradient,
-                           &whole_critic_gradient_[i], false, nullptr, 0, share_columns_);
-      critic_optimizers_[i].step(critics_[i].parameters(), whole_critic_gradient_[i]);
-      nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
+  team_.run([&](int critic) {
+    const auto i = static_cast<std::size_t>(critic);
+    const std::size_t m = minibatch_per_critic ? i : 0;
+    const Matrix& q = critics_[i].forward(whole_critic_input_[m], whole_critic_workspace_[i]);
+    RowVector& value_gradient = whole_value_gradient_[i];
+    value_gradient = q.row(0) - whole_targets_[m];
+    // Each share's squared TD error as the data-parallel update sums it: over a vector of its
+    // own (a reused buffer, so the hot path does not allocate).
+    RowVector& share_error = whole_share_error_[i];
+    for (std::size_t v = 0, first = 0; v < shares_.size(); first += share_columns_[v], ++v) {
+      share_error = value_gradient.segment(static_cast<Eigen::Index>(first), share_columns_[v]);
+      shares_[v]->critic_loss_sum[i] = share_error.squaredNorm();
     }
-  });
+    // d/dQ of the mean over the whole minibatch of (Q - y)^2.
+    value_gradient *= 2.0f / total;
+    critics_[i].backward(whole_critic_input_[m], whole_critic_workspace_[i], value_gradient,
+                         &whole_critic_gradient_[i], false, nullptr, 0, share_columns_);
+    critic_optimizers_[i].step(critics_[i].parameters(), whole_critic_gradient_[i]);
+    nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
+  }, 2);
 }
 
 void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
@@ -258,7 +257,7 @@ void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
   const int obs = critic_observation_size_;
   const bool minibatch_per_critic = config_.independent_minibatches();
   team_.run([&](int w) {
-    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    Share& k = *shares_[static_cast<std::size_t>(w)];
     const Eigen::Index b = share(w);
     k.target_sum = 0;
     for (std::size_t i = 0; i < 2; ++i) {
@@ -281,18 +280,16 @@ void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
     }
     // The mean target over the minibatches drawn.
     if (minibatch_per_critic) k.target_sum /= 2;
-  });
-  // Sum the shares in worker order, then step each critic (critic i on worker i % workers).
+  }, share_count_);
+  // Sum the shares in share order, then step each critic (a task per critic).
   const float polyak = static_cast<float>(config_.polyak());
-  team_.run([&](int w) {
-    for (std::size_t i = 0; i < 2; ++i) {
-      if (static_cast<int>(i) % team_.size() != w) continue;
-      Eigen::VectorXf& gradient = workers_[0]->critic_gradient[i];
-      for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->critic_gradient[i];
-      critic_optimizers_[i].step(critics_[i].parameters(), gradient);
-      nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
-    }
-  });
+  team_.run([&](int critic) {
+    const auto i = static_cast<std::size_t>(critic);
+    Eigen::VectorXf& gradient = shares_[0]->critic_gradient[i];
+    for (std::size_t v = 1; v < shares_.size(); ++v) gradient += shares_[v]->critic_gradient[i];
+    critic_optimizers_[i].step(critics_[i].parameters(), gradient);
+    nn::polyak_update<float>(critic_targets_[i].parameters(), critics_[i].parameters(), polyak);
+  }, 2);
 }
 
 ActorUpdateStats Td3::update_actor(const ReplayBuffer& replay) { return actor_step(&replay); }
@@ -306,7 +303,7 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   const float total = static_cast<float>(config_.batch_size());
   const int obs = critic_observation_size_;
   team_.run([&](int w) {
-    Worker& k = *workers_[static_cast<std::size_t>(w)];
+    Share& k = *shares_[static_cast<std::size_t>(w)];
     const Eigen::Index b = share(w);
     if (replay != nullptr) replay->sample(static_cast<std::size_t>(b), k.rng, k.batch);
     const Matrix& action = actor_.forward(k.batch.actor_observation, k.actor_workspace);
@@ -334,8 +331,8 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
     }
     actor_.backward(k.batch.actor_observation, k.actor_workspace, k.action_gradient, &k.actor_gradient, false,
                     nullptr);
-  });
-  // Sum the shares in worker order, then Adam and Polyak: each worker takes one range of the
+  }, share_count_);
+  // Sum the shares in share order, then Adam and Polyak: each thread takes one range of the
   // parameters (element-wise, so the same bits as one thread over all of them).
   actor_optimizer_.set_learning_rate(
       scheduled_learning_rate(config_, schedule_.actor_update_step(actor_updates_)));
@@ -343,15 +340,15 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   const float polyak = static_cast<float>(config_.polyak());
   team_.run([&](int w) {
     const auto [begin, count] = parameter_range(actor_.parameter_count(), w);
-    auto gradient = workers_[0]->actor_gradient.segment(begin, count);
-    for (std::size_t v = 1; v < workers_.size(); ++v) gradient += workers_[v]->actor_gradient.segment(begin, count);
-    actor_optimizer_.update(coefficients, actor_.parameters(), workers_[0]->actor_gradient, begin, count);
+    auto gradient = shares_[0]->actor_gradient.segment(begin, count);
+    for (std::size_t v = 1; v < shares_.size(); ++v) gradient += shares_[v]->actor_gradient.segment(begin, count);
+    actor_optimizer_.update(coefficients, actor_.parameters(), shares_[0]->actor_gradient, begin, count);
     nn::polyak_update<float>(actor_target_.parameters().segment(begin, count),
                              actor_.parameters().segment(begin, count), polyak);
   });
   ++actor_updates_;
   ActorUpdateStats stats;
-  for (const auto& k : workers_) stats.loss += k->actor_loss_sum / total;
+  for (const auto& k : shares_) stats.loss += k->actor_loss_sum / total;
   last_actor_stats_ = stats;
   return stats;
 }

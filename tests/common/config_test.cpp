@@ -75,6 +75,10 @@ TEST(Config, OutOfRangeValuesNameTheField) {
     const std::string e = error_of(std::string("environment { termination { error_integral_grace_s: ") + grace + " } }");
     EXPECT_NE(e.find("termination.error_integral_grace_s"), std::string::npos) << "grace " << grace << ": " << e;
   }
+  for (const char* shares : {"update_shares: 0", "batch_size: 8 update_shares: 9"}) {
+    const std::string e = error_of(std::string("td3 { ") + shares + " }");
+    EXPECT_NE(e.find("td3.update_shares"), std::string::npos) << shares << ": " << e;
+  }
   for (const char* window : {"0", "1048577"}) {
     const std::string e = error_of(std::string("service { transition_steps_in_flight: ") + window + " }");
     EXPECT_NE(e.find("service.transition_steps_in_flight"), std::string::npos) << "window " << window << ": " << e;

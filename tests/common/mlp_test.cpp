@@ -337,5 +337,30 @@ TEST(WorkerTeam, RunsEveryWorkerAndPropagatesErrors) {
   EXPECT_EQ(after.load(), 2) << "the team keeps working after an error";
 }
 
+// Rounds of more shares than threads follow rounds of fewer: a helper late from one round must
+// not run a share of the next one twice or count it in the wrong round.
+TEST(WorkerTeam, RunsRoundsOfAnyShareCountExactlyOnceEach) {
+  WorkerTeam team(2);
+  std::vector<int> hits(9, 0);
+  std::vector<int> expected(9, 0);
+  for (int round = 0; round < 3000; ++round) {
+    const int shares = round % 3 == 0 ? 9 : (round % 3 == 1 ? 1 : 2);
+    std::atomic<int> ran{0};
+    team.run(
+        [&](int w) {
+          hits[static_cast<std::size_t>(w)] += 1;
+          ran.fetch_add(1);
+        },
+        shares);
+    ASSERT_EQ(ran.load(), shares) << "shares run in round " << round;
+    for (int w = 0; w < shares; ++w) expected[static_cast<std::size_t>(w)] += 1;
+  }
+  for (std::size_t w = 0; w < hits.size(); ++w) EXPECT_EQ(hits[w], expected[w]) << "runs of share " << w;
+  int none = 0;
+  team.run([&](int) { ++none; }, 0);
+  EXPECT_EQ(none, 0) << "a round of no shares runs nothing";
+  EXPECT_THROW(team.run([](int) {}, -1), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace l2f::nn

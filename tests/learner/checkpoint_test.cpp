@@ -93,8 +93,26 @@ TEST(Checkpoint, Td3StateRoundTripContinuesIdentically) {
   EXPECT_EQ(a.actor().parameters(), b.actor().parameters()) << "actor after 3 more updates";
   EXPECT_EQ(a.critic_target(1).parameters(), b.critic_target(1).parameters());
   EXPECT_EQ(a.critic_optimizer(0).second_moment(), b.critic_optimizer(0).second_moment());
-  Td3 one_worker(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 2, 1);
-  EXPECT_NE(error_of([&] { restore_td3(stored, one_worker); }).find("workers"), std::string::npos);
+  // The bits depend on the share count, not the threads: a 2-worker checkpoint resumes with one
+  // worker exactly, and one of 3 shares is refused by a learner of 2.
+  Td3 one_worker(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 99, 1);
+  restore_td3(stored, one_worker);
+  Td3 reference(small_config(), layout::kActorObservationSize, layout::kCriticObservationSize, 99, 2);
+  restore_td3(stored, reference);
+  for (int i = 0; i < 3; ++i) {
+    one_worker.update_critic(replay);
+    reference.update_critic(replay);
+    one_worker.update_actor(replay);
+    reference.update_actor(replay);
+  }
+  EXPECT_EQ(one_worker.actor().parameters(), reference.actor().parameters())
+      << "actor resumed with 1 worker from a 2-worker checkpoint, after 3 more updates";
+  config::Td3Config three_shares = small_config();
+  three_shares.set_update_shares(3);
+  Td3 three(three_shares, layout::kActorObservationSize, layout::kCriticObservationSize, 2, 1);
+  EXPECT_NE(error_of([&] { restore_td3(stored, three); }).find("2 minibatch shares, this learner has 3"),
+            std::string::npos)
+      << error_of([&] { restore_td3(stored, three); });
   config::Td3Config wider = small_config();
   wider.mutable_actor()->set_hidden_width(17);
   Td3 other(wider, layout::kActorObservationSize, layout::kCriticObservationSize, 2, 2);

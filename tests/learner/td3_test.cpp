@@ -350,6 +350,61 @@ TEST(Td3Update, SameSeedAndWorkersGiveTheSameNetworksBitForBit) {
   EXPECT_NE(other_seed.actor().parameters(), a.actor().parameters());
 }
 
+// The bits depend on the minibatch shares, not on the threads that run them: with the default 2
+// shares one worker and two train the same networks, with either minibatch scheme; 3 shares
+// need 3 threads or fewer to match, and 2 and 3 shares differ.
+TEST(Td3Update, OneAndTwoWorkersTrainTheSameNetworksBitForBit) {
+  Rng rng(17);
+  const ReplayBuffer replay = synthetic_replay(2000, rng);
+  for (const bool independent : {false, true}) {
+    config::Td3Config td3;
+    td3.set_independent_minibatches(independent);
+    Td3 one(td3, kActorObs, kCriticObs, 9, 1), two(td3, kActorObs, kCriticObs, 9, 2);
+    EXPECT_EQ(one.shares(), 2);
+    EXPECT_EQ(two.shares(), 2);
+    const std::string run = std::string("independent minibatches ") + (independent ? "on" : "off");
+    for (int i = 0; i < 10; ++i) {
+      const CriticUpdateStats a = one.update_critic(replay), b = two.update_critic(replay);
+      EXPECT_EQ(a.loss[0], b.loss[0]) << run << ", update " << i << ": critic 0 loss";
+      EXPECT_EQ(a.mean_target, b.mean_target) << run << ", update " << i << ": mean target";
+      if (i % 2) {
+        EXPECT_EQ(one.update_actor(replay).loss, two.update_actor(replay).loss) << run << ", update " << i;
+      } else if (!independent) {
+        EXPECT_EQ(one.update_actor_on_critic_batch().loss, two.update_actor_on_critic_batch().loss)
+            << run << ", update " << i;
+      }
+    }
+    for (int c = 0; c < 2; ++c) {
+      EXPECT_EQ(one.critic(c).parameters(), two.critic(c).parameters()) << run << ": critic " << c;
+      EXPECT_EQ(one.critic_target(c).parameters(), two.critic_target(c).parameters()) << run << ": target " << c;
+    }
+    EXPECT_EQ(one.actor().parameters(), two.actor().parameters()) << run << ": actor";
+    EXPECT_EQ(one.actor_target().parameters(), two.actor_target().parameters()) << run << ": actor target";
+  }
+  config::Td3Config three_shares;
+  three_shares.set_update_shares(3);
+  Td3 three_on_one(three_shares, kActorObs, kCriticObs, 9, 1), three_on_three(three_shares, kActorObs, kCriticObs, 9, 3),
+      two_shares(config::Td3Config{}, kActorObs, kCriticObs, 9, 1), three_workers(config::Td3Config{}, kActorObs,
+                                                                                   kCriticObs, 9, 3);
+  EXPECT_EQ(three_workers.shares(), 3) << "more workers than td3.update_shares raise the share count";
+  for (int i = 0; i < 6; ++i) {
+    three_on_one.update_critic(replay);
+    three_on_three.update_critic(replay);
+    two_shares.update_critic(replay);
+    three_workers.update_critic(replay);
+  }
+  EXPECT_EQ(three_on_one.critic(1).parameters(), three_on_three.critic(1).parameters())
+      << "3 shares on 1 thread and on 3 (the data-parallel critic update)";
+  EXPECT_EQ(three_on_one.critic(1).parameters(), three_workers.critic(1).parameters())
+      << "3 shares from td3.update_shares and from 3 workers";
+  EXPECT_NE(three_on_one.critic(1).parameters(), two_shares.critic(1).parameters()) << "2 and 3 shares";
+  config::Td3Config too_many;
+  too_many.set_batch_size(4);
+  too_many.set_update_shares(4);
+  EXPECT_THROW(Td3(too_many, kActorObs, kCriticObs, 9, 5), std::invalid_argument)
+      << "5 workers raise 4 shares above a minibatch of 4";
+}
+
 // One or two workers split the critic update by critic (each trains one critic on the whole
 // minibatch); the data-parallel update is the reference it must match bit for bit, statistics
 // included, with one minibatch for both critics and with one each.

@@ -3,14 +3,15 @@
 // action. Clipped double-Q targets with target-policy smoothing, a delayed actor, Polyak
 // target networks. Pure: no I/O, every random number from explicit, checkpointable RNGs.
 //
-// Updates are data parallel over a WorkerTeam of `workers` shares: share w samples its part of
-// the minibatch from the replay buffer with its own RNG and computes that part's gradients; the
-// parts are summed in share order, so the result depends on the share count but never on which
-// thread ran a share or when (a resumed run continues bit for bit with the same count). With one
-// or two workers the critic update splits its work by critic instead: the shares sample and
-// compute the targets, then each worker trains one critic on the whole minibatch (products twice
-// as wide, no gradients handed between cores), summing its gradient share by share, so the bits
-// are those of the data-parallel update with the same count.
+// Updates are data parallel over minibatch shares (td3.update_shares, at least one per worker
+// thread): share s samples its part of the minibatch from the replay buffer with its own RNG and
+// computes that part's gradients; the parts are summed in share order, so the result depends on
+// the share count but never on how many threads ran the shares, which thread ran one, or when:
+// one and two workers give the same bits by default, and a run resumes bit for bit with any
+// worker count up to the share count. With one or two workers the critic update splits its work
+// by critic instead: the shares sample and compute the targets, then each critic trains on the
+// whole minibatch as one task (products twice as wide, no gradients handed between cores),
+// summing its gradient share by share, so the bits are those of the data-parallel update.
 #pragma once
 
 #include <Eigen/Core>
@@ -50,15 +51,16 @@ class Td3 {
 
   // Actor actor_observation_size -> hidden -> 4 (tanh output), critics critic_observation_size
   // + 4 -> hidden -> 1 (linear output), sizes and activations from `td3`; networks initialized
-  // from `seed` (targets are copies), share RNGs derived from it. workers >= 1 shares, one thread
-  // each (the caller is one of them).
+  // from `seed` (targets are copies), share RNGs derived from it. workers >= 1 threads (the
+  // caller is one of them) run max(td3.update_shares, workers) shares; throws
+  // std::invalid_argument when that is more than td3.batch_size.
   Td3(const config::Td3Config& td3, int actor_observation_size, int critic_observation_size, std::uint64_t seed,
       int workers = 2);
   ~Td3();
   Td3(const Td3&) = delete;
   Td3& operator=(const Td3&) = delete;
 
-  // One critic update: each worker samples its share of batch_size transitions, then both
+  // One critic update: each share samples its part of batch_size transitions, then both
   // critics take an Adam step on the clipped double-Q loss and their targets a Polyak step.
   CriticUpdateStats update_critic(const ReplayBuffer& replay);
   // One actor update on a fresh minibatch: Adam step on -Q1(s, actor(s)) (or on the critics'
@@ -74,7 +76,7 @@ class Td3 {
   // The TD targets y = r + gamma (1 - terminated) min(Q1', Q2')(s', a') of a batch, with
   // a' = clamp(actor_target(s') + clip(noise, +-noise_clip), -1, 1) and `noise` the raw
   // (4 x batch) target-policy noise (FACTS section 4). A terminated row bootstraps nothing; a
-  // truncated row bootstraps like any other. Exposed for tests; uses worker 0's buffers.
+  // truncated row bootstraps like any other. Exposed for tests; uses share 0's buffers.
   void critic_targets(const Batch& batch, const Matrix& noise, RowVector& targets);
 
   // Deterministic action of the actor for one observation (no exploration noise).
@@ -86,7 +88,10 @@ class Td3 {
   const config::Td3Config& config() const { return config_; }
   int actor_observation_size() const { return actor_.input_size(); }
   int critic_observation_size() const { return critic_observation_size_; }
+  // Update threads, the caller included.
   int workers() const { return team_.size(); }
+  // Minibatch shares (what the bits depend on).
+  int shares() const { return share_count_; }
 
   nn::Mlp<float>& actor() { return actor_; }
   nn::Mlp<float>& actor_target() { return actor_target_; }
@@ -100,9 +105,9 @@ class Td3 {
   nn::Adam<float>& critic_optimizer(int i) { return critic_optimizers_[static_cast<std::size_t>(i)]; }
   const nn::Adam<float>& actor_optimizer() const { return actor_optimizer_; }
   const nn::Adam<float>& critic_optimizer(int i) const { return critic_optimizers_[static_cast<std::size_t>(i)]; }
-  // Worker w's RNG: minibatch sampling and target-policy noise of its share.
-  Rng& worker_rng(int w);
-  const Rng& worker_rng(int w) const;
+  // Share s's RNG: minibatch sampling and target-policy noise of its part.
+  Rng& share_rng(int s);
+  const Rng& share_rng(int s) const;
 
   // Runs the critic update data parallel whatever the worker count (tests compare it with the
   // split by critic, which one or two workers use by default; the bits are the same).
@@ -117,24 +122,24 @@ class Td3 {
   void set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_updates);
 
  private:
-  struct Worker;
-  // Minibatch columns of worker w (batch_size split as evenly as possible).
-  Eigen::Index share(int w) const;
-  // Worker w's range {begin, count} of a parameter vector, for the element-wise optimizer steps.
-  std::pair<Eigen::Index, Eigen::Index> parameter_range(Eigen::Index parameters, int w) const;
-  // Worker w: targets of its batch into worker.targets (noise already in worker.noise).
-  void compute_targets(Worker& worker, const Batch& batch);
-  // Worker's share of a critic minibatch: sample, target-policy noise, targets y; adds their
-  // sum to worker.target_sum.
-  void sample_with_targets(Worker& worker, const ReplayBuffer& replay, Eigen::Index share_columns);
-  // Actor gradient of worker w's share on its current batch, then the Adam and Polyak steps.
+  struct Share;
+  // Minibatch columns of share s (batch_size split as evenly as possible).
+  Eigen::Index share(int s) const;
+  // Thread t's range {begin, count} of a parameter vector, for the element-wise optimizer steps.
+  std::pair<Eigen::Index, Eigen::Index> parameter_range(Eigen::Index parameters, int t) const;
+  // Share s: targets of its batch into share.targets (noise already in share.noise).
+  void compute_targets(Share& share, const Batch& batch);
+  // A share's part of a critic minibatch: sample, target-policy noise, targets y; adds their
+  // sum to share.target_sum.
+  void sample_with_targets(Share& share, const ReplayBuffer& replay, Eigen::Index share_columns);
+  // Actor gradient of every share on its current batch, then the Adam and Polyak steps.
   ActorUpdateStats actor_step(const ReplayBuffer* replay);
-  // The critic update for one or two workers (one critic per worker) and for more (data
-  // parallel), the same arithmetic; update_critic() picks one and keeps the statistics.
+  // The critic update for one or two workers (a task per critic) and for more (data parallel),
+  // the same arithmetic; update_critic() picks one and keeps the statistics.
   void critic_step_by_critic(const ReplayBuffer& replay);
   void critic_step_data_parallel(const ReplayBuffer& replay);
-  // First minibatch column of worker w's share.
-  Eigen::Index share_offset(int w) const;
+  // First minibatch column of share s.
+  Eigen::Index share_offset(int s) const;
 
   config::Td3Config config_;
   // The environment step each update falls due at, for the learning-rate schedule.
@@ -144,8 +149,9 @@ class Td3 {
   std::array<nn::Mlp<float>, 2> critics_, critic_targets_;
   nn::Adam<float> actor_optimizer_;
   std::array<nn::Adam<float>, 2> critic_optimizers_;
-  std::vector<std::unique_ptr<Worker>> workers_;
+  std::vector<std::unique_ptr<Share>> shares_;
   nn::WorkerTeam team_;
+  int share_count_;
   nn::MlpWorkspace<float> act_workspace_;
   // critic_step_by_critic's whole minibatch per critic: [critic observation; action] and targets
   // (critic 1 reads critic 0's unless td3.independent_minibatches), its passes and gradient.
