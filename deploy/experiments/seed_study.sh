@@ -24,7 +24,9 @@ usage: deploy/experiments/seed_study.sh [--config FILE] [--seeds N] [--steps N] 
   --config FILE    run config to train (default deploy/configs/paper.textproto)
   --seeds N        seeds 0 .. N-1 per worker count (default $seeds)
   --steps N        training steps per run (default: the config's total_steps, 1,000,000 if it has none)
-  --workers LIST   update-worker counts (l2f-train --workers), one study each (default "$workers")
+  --workers LIST   update-worker counts (l2f-train --workers), one study each (default "$workers";
+                   runs with 1 and 2 workers train the same policies since td3.update_shares, so the
+                   second count checks that, and costs as much as the first)
   --jobs N         trainings at a time (default $jobs: a run with W workers uses W cores, and timings
                    are only comparable one at a time)
   --episodes N     evaluation episodes per policy and airframe (default $episodes, FACTS section 9)
