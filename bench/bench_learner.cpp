@@ -15,7 +15,11 @@
 //  "kernel_peak_gflops_per_core": ..., "efficiency": update_gflops / the higher of the two peaks
 //  (median of the rounds' ratios), "efficiency_min": ..., "efficiency_max": ...,
 //  "efficiency_fresh_actor_batch": ..., "efficiency_eigen_peak": update_gflops / gemm_peak_gflops
-//  (the ratio the learner issue first measured), "checkpoint_state_s": ... (the learner
+//  (the ratio the learner issue first measured), "core_speed_ratio": ... (the slowest worker
+//  thread's own rate over the fastest's in the higher ceiling's run: below about 0.9 the cores
+//  run at unequal speeds, a shared host's doing, README performance), "efficiency_even_split":
+//  update_gflops / (workers x the slowest thread's rate: what equal shares can reach on those
+//  cores), "checkpoint_state_s": ... (the learner
 //  service's periodic checkpoint of the full buffer: what its service thread spends taking the
 //  state, median of the rounds), "checkpoint_write_s": ... (what its background writer spends
 //  serializing and writing it, without fsync), "checkpoint_mb": ... (the file's size)}.
@@ -85,7 +89,13 @@ void fill(l2f::learner::ReplayBuffer& replay, std::size_t steps, l2f::Rng& rng) 
 // the result has at least dense::kMinimumRows rows, the weight gradients with their second
 // operand read transposed in place as Mlp reads it; Eigen elsewhere); otherwise Eigen's GEMM
 // for all (the ceiling the learner issue was measured against).
-double gemm_peak_gflops(int threads, double seconds, bool kernel) {
+struct Ceiling {
+  double gflops = 0;          // summed over the threads
+  double slowest_gflops = 0;  // the slowest thread's own rate
+  double fastest_gflops = 0;
+};
+
+Ceiling gemm_peak_gflops(int threads, double seconds, bool kernel) {
   constexpr int b = 256;
   struct Shape {
     int m, k, n;
@@ -135,9 +145,11 @@ double gemm_peak_gflops(int threads, double seconds, bool kernel) {
   }
   go = true;
   for (auto& th : pool) th.join();
-  double sum = 0;
-  for (double r : rates) sum += r;
-  return sum;
+  Ceiling c;
+  for (double r : rates) c.gflops += r;
+  c.slowest_gflops = *std::min_element(rates.begin(), rates.end());
+  c.fastest_gflops = *std::max_element(rates.begin(), rates.end());
+  return c;
 }
 
 double median(std::vector<double> v) {
@@ -188,7 +200,7 @@ int main(int argc, char** argv) {
 
   std::vector<double> sample_us, critic_rate, actor_rate, critic_cpu_us, actor_cpu_us, cycle_rate, peak, peak_one,
       efficiency, efficiency_fresh, checkpoint_state_s, checkpoint_write_s, kernel_peak, kernel_peak_one,
-      efficiency_eigen;
+      efficiency_eigen, core_speed_ratio, efficiency_even_split;
   double checkpoint_mb = 0;
   l2f::learner::Batch batch;
   double checksum = 0;
@@ -217,10 +229,20 @@ int main(int argc, char** argv) {
     }
     cycle_rate.push_back(cycles / seconds_since(start));
     const auto ceiling = [&](int threads, bool kernel) {
-      return gemm_seconds > 0 ? gemm_peak_gflops(threads, gemm_seconds, kernel) : 0.0;
+      return gemm_seconds > 0 ? gemm_peak_gflops(threads, gemm_seconds, kernel) : Ceiling{};
     };
-    const double one = ceiling(1, false), all = workers == 1 ? one : ceiling(workers, false);
-    const double kernel_one = ceiling(1, true), kernel_all = workers == 1 ? kernel_one : ceiling(workers, true);
+    const Ceiling eigen_one = ceiling(1, false), eigen_all = workers == 1 ? eigen_one : ceiling(workers, false);
+    const double one = eigen_one.gflops, all = eigen_all.gflops;
+    const Ceiling kernel_ceiling = ceiling(workers, true);
+    const double kernel_one = workers == 1 ? kernel_ceiling.gflops : ceiling(1, true).gflops,
+                 kernel_all = kernel_ceiling.gflops;
+    // The team splits each phase into equal shares, so on cores of unequal speed it runs at the
+    // slowest one's pace: the ceiling such a split can reach is workers x the slowest thread.
+    const Ceiling& faster = all > kernel_all ? eigen_all : kernel_ceiling;
+    core_speed_ratio.push_back(faster.fastest_gflops > 0 ? faster.slowest_gflops / faster.fastest_gflops : 0.0);
+    efficiency_even_split.push_back(faster.slowest_gflops > 0
+                                        ? cycle_rate.back() * cycle_flop * 1e-9 / (workers * faster.slowest_gflops)
+                                        : 0.0);
     peak_one.push_back(one);
     peak.push_back(all);
     kernel_peak_one.push_back(kernel_one);
@@ -260,6 +282,7 @@ int main(int argc, char** argv) {
       "\"gemm_peak_gflops_per_core\": %.1f, \"kernel_peak_gflops\": %.1f, \"kernel_peak_gflops_per_core\": %.1f, "
       "\"efficiency\": %.3f, \"efficiency_min\": %.3f, "
       "\"efficiency_max\": %.3f, \"efficiency_fresh_actor_batch\": %.3f, \"efficiency_eigen_peak\": %.3f, "
+      "\"core_speed_ratio\": %.3f, \"efficiency_even_split\": %.3f, "
       "\"checkpoint_state_s\": %.3f, "
       "\"checkpoint_write_s\": %.3f, \"checkpoint_mb\": %.1f}\n",
       td3.batch_size(), workers, repeats, critic, actor, critic * critic_flop * 1e-9, actor * actor_flop * 1e-9,
@@ -267,6 +290,7 @@ int main(int argc, char** argv) {
       cycle_flop / (2 / critic + 1 / actor) * 1e-9, median(peak), median(peak_one), median(kernel_peak),
       median(kernel_peak_one), median(efficiency), *std::min_element(efficiency.begin(), efficiency.end()),
       *std::max_element(efficiency.begin(), efficiency.end()), median(efficiency_fresh), median(efficiency_eigen),
+      median(core_speed_ratio), median(efficiency_even_split),
       checkpoint_state_s.empty() ? 0.0 : median(checkpoint_state_s),
       checkpoint_write_s.empty() ? 0.0 : median(checkpoint_write_s), checkpoint_mb);
   if (checksum == 1234.5678) std::printf("%f\n", checksum);
