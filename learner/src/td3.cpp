@@ -128,21 +128,21 @@ void Td3::set_update_counts(std::uint64_t critic_updates, std::uint64_t actor_up
   actor_updates_ = actor_updates;
 }
 
-Eigen::Index Td3::share(int w) const {
+Eigen::Index Td3::share(int s) const {
   const Eigen::Index batch = config_.batch_size(), n = share_count_;
-  return batch / n + (w < batch % n ? 1 : 0);
+  return batch / n + (s < batch % n ? 1 : 0);
 }
 
-Eigen::Index Td3::share_offset(int w) const {
+Eigen::Index Td3::share_offset(int s) const {
   Eigen::Index offset = 0;
-  for (int v = 0; v < w; ++v) offset += share(v);
+  for (int v = 0; v < s; ++v) offset += share(v);
   return offset;
 }
 
-std::pair<Eigen::Index, Eigen::Index> Td3::parameter_range(Eigen::Index parameters, int w) const {
+std::pair<Eigen::Index, Eigen::Index> Td3::parameter_range(Eigen::Index parameters, int t) const {
   const Eigen::Index n = team_.size(), align = nn::Adam<float>::kRangeAlignment;
   const Eigen::Index chunk = ((parameters + n - 1) / n + align - 1) / align * align;
-  const Eigen::Index begin = std::min(parameters, chunk * w);
+  const Eigen::Index begin = std::min(parameters, chunk * t);
   return {begin, std::min(parameters, begin + chunk) - begin};
 }
 
@@ -214,9 +214,9 @@ void Td3::critic_step_by_critic(const ReplayBuffer& replay) {
     whole_targets_[m].resize(batch);
   }
   // The shares: minibatch, target-policy noise and targets y, into their columns of the whole.
-  team_.run([&](int w) {
-    Share& k = *shares_[static_cast<std::size_t>(w)];
-    const Eigen::Index b = share(w), first = share_offset(w);
+  team_.run([&](int s) {
+    Share& k = *shares_[static_cast<std::size_t>(s)];
+    const Eigen::Index b = share(s), first = share_offset(s);
     k.target_sum = 0;
     for (std::size_t m = 0; m < minibatches; ++m) {
       sample_with_targets(k, replay, b);
@@ -256,9 +256,9 @@ void Td3::critic_step_data_parallel(const ReplayBuffer& replay) {
   const float total = static_cast<float>(config_.batch_size());
   const int obs = critic_observation_size_;
   const bool minibatch_per_critic = config_.independent_minibatches();
-  team_.run([&](int w) {
-    Share& k = *shares_[static_cast<std::size_t>(w)];
-    const Eigen::Index b = share(w);
+  team_.run([&](int s) {
+    Share& k = *shares_[static_cast<std::size_t>(s)];
+    const Eigen::Index b = share(s);
     k.target_sum = 0;
     for (std::size_t i = 0; i < 2; ++i) {
       // Critic 0 samples the share, its target-policy noise and targets y; critic 1 trains on
@@ -302,9 +302,9 @@ ActorUpdateStats Td3::update_actor_on_critic_batch() {
 ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   const float total = static_cast<float>(config_.batch_size());
   const int obs = critic_observation_size_;
-  team_.run([&](int w) {
-    Share& k = *shares_[static_cast<std::size_t>(w)];
-    const Eigen::Index b = share(w);
+  team_.run([&](int s) {
+    Share& k = *shares_[static_cast<std::size_t>(s)];
+    const Eigen::Index b = share(s);
     if (replay != nullptr) replay->sample(static_cast<std::size_t>(b), k.rng, k.batch);
     const Matrix& action = actor_.forward(k.batch.actor_observation, k.actor_workspace);
     k.critic_input.resize(obs + layout::kActionSize, b);
@@ -338,8 +338,8 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
       scheduled_learning_rate(config_, schedule_.actor_update_step(actor_updates_)));
   const auto coefficients = actor_optimizer_.advance();
   const float polyak = static_cast<float>(config_.polyak());
-  team_.run([&](int w) {
-    const auto [begin, count] = parameter_range(actor_.parameter_count(), w);
+  team_.run([&](int t) {
+    const auto [begin, count] = parameter_range(actor_.parameter_count(), t);
     auto gradient = shares_[0]->actor_gradient.segment(begin, count);
     for (std::size_t v = 1; v < shares_.size(); ++v) gradient += shares_[v]->actor_gradient.segment(begin, count);
     actor_optimizer_.update(coefficients, actor_.parameters(), shares_[0]->actor_gradient, begin, count);
