@@ -16,8 +16,9 @@ int main(int argc, char** argv) {
   app.add_flag("--resume", o.resume, "continue from run-dir/checkpoint.pb (or its newest periodic checkpoint)");
   app.add_option("--steps", o.total_steps, "environment steps to ingest in total (default: the config's total_steps)");
   app.add_option("--seed", o.seed, "seed of the networks and minibatch sampling");
-  app.add_option("--workers", o.workers, "update threads (the result depends on td3.update_shares, not on these, "
-                                         "unless they are more)")->check(CLI::Range(1, 64));
+  app.add_option("--workers", o.workers, "update threads (default 2; with --resume the stored count). The result "
+                                         "depends on td3.update_shares, not on these, unless they are more")
+      ->check(CLI::Range(1, 64));
   app.add_option("--domain-id", domain_id, "DDS domain id (default: the config's service.domain_id)")
       ->check(CLI::Range(0, 232));
   app.add_option("--log-level", o.log_level, "trace, debug, info, warn, error");

@@ -27,9 +27,9 @@ int main(int argc, char** argv) {
                                      "default: the config's total_steps");
   app.add_option("--out", c.out_directory, "output directory")->required();
   app.add_option("--resume", c.resume_path, "continue from this checkpoint (its config, seed and workers)");
-  app.add_option("--workers", c.workers, "threads of each TD3 update; the result depends on td3.update_shares "
-                                         "(2), not on the threads, unless they are more than the shares (a resume "
-                                         "keeps the stored count)")->check(CLI::Range(1, 64));
+  app.add_option("--workers", c.workers, "threads of each TD3 update (default 2; with --resume the stored count); "
+                                         "the result depends on td3.update_shares (2), not on the threads, unless "
+                                         "they are more than the shares")->check(CLI::Range(1, 64));
   auto* interval_option = app.add_option("--checkpoint-interval", interval,
                                          "periodic checkpoints every N steps into DIR/checkpoints (0: none); "
                                          "default: the config's service.checkpoint_interval_steps");

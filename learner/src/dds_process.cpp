@@ -61,14 +61,14 @@ int run_learner_process(const LearnerProcessOptions& options) {
     std::unique_ptr<LearnerService> service;
     if (options.resume) {
       spdlog::info("resuming from {}", checkpoint);
-      service = LearnerService::resume(checkpoint, options.total_steps, source, publisher, reporter);
+      service = LearnerService::resume(checkpoint, options.total_steps, source, publisher, reporter, options.workers);
       service->set_run_directory(options.run_directory);
     } else {
       LearnerOptions learner;
       learner.config = config;
       learner.seed = options.seed;
       learner.total_steps = options.total_steps;
-      learner.workers = options.workers;
+      learner.workers = options.workers.value_or(2);
       learner.run_directory = options.run_directory;
       service = std::make_unique<LearnerService>(learner, source, publisher, reporter);
     }

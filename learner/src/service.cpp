@@ -224,13 +224,13 @@ LearnerService::LearnerService(const LearnerOptions& options, TransitionSource& 
 
 LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path,
                                std::uint64_t total_steps, TransitionSource& source, PolicyPublisher& publisher,
-                               LearnerReporter& reporter, Resumed)
+                               LearnerReporter& reporter, Resumed, std::optional<int> workers)
     : LearnerService(
           [&] {
             LearnerOptions o;
             o.config = header.config();
             o.seed = header.service().seed();
-            o.workers = static_cast<int>(header.service().workers());
+            o.workers = workers.value_or(static_cast<int>(std::max<std::uint32_t>(header.service().workers(), 1)));
             o.run_id = header.service().run_id();
             o.total_steps = total_steps ? total_steps : header.config().total_steps();
             o.run_directory = std::filesystem::path(path).parent_path().string();
@@ -274,7 +274,7 @@ void LearnerService::continue_above_reserved_versions() {
 
 std::unique_ptr<LearnerService> LearnerService::resume(const std::string& checkpoint_path, std::uint64_t total_steps,
                                                        TransitionSource& source, PolicyPublisher& publisher,
-                                                       LearnerReporter& reporter) {
+                                                       LearnerReporter& reporter, std::optional<int> workers) {
   std::unique_ptr<ReplayBuffer> replay;
   const auto header = read_checkpoint(checkpoint_path, [&](const checkpoint::CheckpointHeader& h) -> ReplayBuffer* {
     replay = std::make_unique<ReplayBuffer>(h.config().td3().replay_capacity(),
@@ -284,7 +284,7 @@ std::unique_ptr<LearnerService> LearnerService::resume(const std::string& checkp
   if (!header.has_service())
     throw CheckpointError(checkpoint_path + " is not a checkpoint of l2f-learner (no learner service state)");
   std::unique_ptr<LearnerService> service(
-      new LearnerService(header, checkpoint_path, total_steps, source, publisher, reporter, Resumed{}));
+      new LearnerService(header, checkpoint_path, total_steps, source, publisher, reporter, Resumed{}, workers));
   if (replay) service->replay_ = std::move(replay);
   spdlog::info("resumed run {} at {} steps, policy version {}, {} steps in the replay buffer", service->run_id_,
                service->inserted_, service->policy_version_, service->replay_->size());

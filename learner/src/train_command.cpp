@@ -26,12 +26,12 @@ std::unique_ptr<Trainer> make_trainer(const TrainCommand& c) {
     TrainerOptions options;
     options.config = config::load_file(c.config_path);
     options.seed = c.seed;
-    options.workers = c.workers;
+    options.workers = c.workers.value_or(2);
     options.reuse_critic_batch = c.reuse_critic_batch;
     options.deploy_actor_target = c.deploy_actor_target;
     return std::make_unique<Trainer>(options);
   }
-  auto trainer = Trainer::resume(c.resume_path);
+  auto trainer = Trainer::resume(c.resume_path, c.workers);
   if (!c.config_path.empty()) {
     const auto given = config::load_file(c.config_path);
     if (config::environment_hash(given.environment()) != config::environment_hash(trainer->config().environment()) ||

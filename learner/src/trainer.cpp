@@ -178,7 +178,7 @@ actor::QuadrotorActor::EnvironmentState restore_environment(const checkpoint::Ac
 
 }  // namespace
 
-Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& path)
+Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& path, std::optional<int> workers)
     : config_(header.config()),
       seed_(header.trainer().seed()),
       run_id_(header.trainer().run_id()),
@@ -193,7 +193,7 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
   const auto& t = header.trainer();
   reuse_critic_batch_ = t.reuse_critic_batch();
   deploy_actor_target_ = t.deploy_actor_target();
-  build(static_cast<int>(std::max<std::uint32_t>(t.workers(), 1)));
+  build(workers.value_or(static_cast<int>(std::max<std::uint32_t>(t.workers(), 1))));
   restore_td3(header.td3(), *td3_);
   if (t.environments_size() != actor_->environments())
     throw CheckpointError("checkpoint " + path + " holds " + std::to_string(t.environments_size()) +
@@ -214,10 +214,10 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
 
 Trainer::~Trainer() = default;
 
-std::unique_ptr<Trainer> Trainer::resume(const std::string& checkpoint_path) {
+std::unique_ptr<Trainer> Trainer::resume(const std::string& checkpoint_path, std::optional<int> workers) {
   std::unique_ptr<Trainer> trainer;
   read_checkpoint(checkpoint_path, [&](const checkpoint::CheckpointHeader& header) -> ReplayBuffer* {
-    trainer.reset(new Trainer(header, checkpoint_path));
+    trainer.reset(new Trainer(header, checkpoint_path, workers));
     return header.has_replay() ? trainer->replay_.get() : nullptr;
   });
   return trainer;

@@ -109,6 +109,32 @@ TEST_P(TrainerResume, NStepsThenResumeForMEqualsNPlusMStraight) {
 INSTANTIATE_TEST_SUITE_P(WorkersAndRandomization, TrainerResume,
                          ::testing::Combine(::testing::Values(1, 2), ::testing::Bool()));
 
+// The bits depend on the minibatch shares (td3.update_shares, 2), not on the threads: a 2-worker
+// checkpoint resumed with 1 worker ends where the 2-worker run straight through ends; 3 workers
+// would need 3 shares and are refused by name.
+TEST(Trainer, ResumeWithAnotherWorkerCountUpToTheSharesContinuesBitForBit) {
+  const std::uint64_t n = 1234, m = 1100;
+  Trainer straight(options(small_config(false), 2));
+  straight.run_until(n + m, 0, nullptr);
+  Trainer first(options(small_config(false), 2));
+  first.run_until(n, 0, nullptr);
+  const std::string path = temp_dir("resume_other_workers") + "/checkpoint.pb";
+  first.write_checkpoint(path, true);
+  const auto resumed = Trainer::resume(path, 1);
+  EXPECT_EQ(resumed->td3().workers(), 1);
+  resumed->run_until(n + m, 0, nullptr);
+  EXPECT_EQ(resumed->td3().actor().parameters(), straight.td3().actor().parameters())
+      << "actor after resuming a 2-worker run with 1 worker";
+  EXPECT_EQ(resumed->td3().critic_target(0).parameters(), straight.td3().critic_target(0).parameters());
+  EXPECT_EQ(resumed->td3().critic_optimizer(1).second_moment(), straight.td3().critic_optimizer(1).second_moment());
+  try {
+    Trainer::resume(path, 3);
+    ADD_FAILURE() << "a 2-share checkpoint was resumed with 3 workers";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("2 minibatch shares, this learner has 3"), std::string::npos) << e.what();
+  }
+}
+
 // td3.final_exploration_noise_fraction in l2f-train: with the noise decaying to 0 over the first
 // 100 steps (and no update yet, so one fixed actor), each of those 100 steps flew an action off
 // the actor's, and every later one the actor's own; the paper's constant std flies none.

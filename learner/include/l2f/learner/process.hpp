@@ -20,7 +20,9 @@ struct LearnerProcessOptions {
   std::uint64_t total_steps = 0;
   // Seed of the networks and minibatch sampling (a resume keeps the checkpoint's state).
   std::uint64_t seed = 0;
-  int workers = 2;
+  // Update threads; unset: 2, or with `resume` the stored count. A resume with another count up to
+  // the run's td3.update_shares continues bit for bit (the bits depend on the shares only).
+  std::optional<int> workers;
   // The DDS domain; unset: the config's service.domain_id (with `resume`, the stored config's).
   std::optional<std::uint32_t> domain_id;
   std::string log_level = "info";

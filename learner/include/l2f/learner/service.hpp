@@ -195,10 +195,11 @@ class LearnerService {
   LearnerService(const LearnerOptions& options, TransitionSource& source, PolicyPublisher& publisher,
                  LearnerReporter& reporter);
   // Continues from a checkpoint of this learner (run id, policy versions, replay, counters).
-  // `total_steps` 0 keeps the stored target. Throws CheckpointError.
+  // `total_steps` 0 keeps the stored target; `workers` unset keeps the stored thread count (any
+  // count up to the run's minibatch shares continues bit for bit). Throws CheckpointError.
   static std::unique_ptr<LearnerService> resume(const std::string& checkpoint_path, std::uint64_t total_steps,
                                                 TransitionSource& source, PolicyPublisher& publisher,
-                                                LearnerReporter& reporter);
+                                                LearnerReporter& reporter, std::optional<int> workers = std::nullopt);
   ~LearnerService();
 
   // Ingests and trains until the step target is reached and its updates are done, or `stop`.
@@ -260,7 +261,8 @@ class LearnerService {
  private:
   struct Resumed {};
   LearnerService(const checkpoint::CheckpointHeader& header, const std::string& path, std::uint64_t total_steps,
-                 TransitionSource& source, PolicyPublisher& publisher, LearnerReporter& reporter, Resumed);
+                 TransitionSource& source, PolicyPublisher& publisher, LearnerReporter& reporter, Resumed,
+                 std::optional<int> workers);
   void ingest(std::vector<IncomingBatch>& batches);
   void ingest(IncomingBatch& batch);
   // Batches of a second writer waiting for its claim on a stream to be decided (kHeld). A

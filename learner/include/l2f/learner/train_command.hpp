@@ -23,7 +23,8 @@ struct TrainCommand {
   // Periodic checkpoints every this many steps (unset: the config's
   // service.checkpoint_interval_steps; 0: none).
   std::optional<std::uint64_t> checkpoint_interval_steps;
-  int workers = 2;
+  // Update threads; unset: 2, or with resume_path the stored count.
+  std::optional<int> workers;
   bool checkpoint_replay = true;
   bool durable_checkpoints = true;
   bool evaluate = true;

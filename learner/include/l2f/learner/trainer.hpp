@@ -49,8 +49,11 @@ class Trainer {
   // A fresh run (networks from the seed, empty replay buffer, first episode started).
   explicit Trainer(const TrainerOptions& options);
   // Resumes from a checkpoint of this trainer (config, seed and workers from the file; the
-  // replay buffer is restored when the file has one). Throws CheckpointError.
-  static std::unique_ptr<Trainer> resume(const std::string& checkpoint_path);
+  // replay buffer is restored when the file has one). `workers` set: that many update threads
+  // instead of the stored count (any count up to the run's minibatch shares, td3.update_shares,
+  // continues bit for bit). Throws CheckpointError.
+  static std::unique_ptr<Trainer> resume(const std::string& checkpoint_path,
+                                         std::optional<int> workers = std::nullopt);
   ~Trainer();
 
   // One environment step of the actor and the updates owed after it.
@@ -94,7 +97,7 @@ class Trainer {
   const nn::Mlp<float>& other_actor() const;
 
  private:
-  Trainer(const checkpoint::CheckpointHeader& header, const std::string& path);
+  Trainer(const checkpoint::CheckpointHeader& header, const std::string& path, std::optional<int> workers);
   // The networks, buffer and actor of a run of `config_` and `seed_` (fresh ones).
   void build(int workers);
 
