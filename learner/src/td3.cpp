@@ -45,6 +45,17 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
   return layers;
 }
 
+// The thread count, checked before the team starts its threads: the shares it will run must fit
+// the minibatch.
+int checked_workers(const config::Td3Config& td3, int workers) {
+  if (workers < 1) throw std::invalid_argument("Td3: " + std::to_string(workers) + " workers, need at least 1");
+  const auto shares = std::max<std::uint64_t>(td3.update_shares(), static_cast<std::uint64_t>(workers));
+  if (td3.batch_size() < shares)
+    throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the share count " +
+                                std::to_string(shares) + " (td3.update_shares and the worker count)");
+  return workers;
+}
+
 }  // namespace
 
 double scheduled_learning_rate(const config::Td3Config& td3, std::uint64_t step) {
@@ -97,11 +108,8 @@ Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_ob
       critic_observation_size_(critic_observation_size),
       actor_(make_actor(td3, actor_observation_size)),
       critics_{make_critic(td3, critic_observation_size), make_critic(td3, critic_observation_size)},
-      team_(workers),
+      team_(checked_workers(td3, workers)),
       share_count_(std::max(static_cast<int>(td3.update_shares()), workers)) {
-  if (td3.batch_size() < static_cast<std::uint32_t>(share_count_))
-    throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the share count " +
-                                std::to_string(share_count_) + " (td3.update_shares and the worker count)");
   Rng init = Rng::derived(seed, 0);
   actor_.initialize(init);
   critics_[0].initialize(init);

@@ -744,6 +744,23 @@ TEST(LearnerService, CheckpointResumesCountersVersionsAndReplay) {
   for (int i = 0; i < resumed->td3().actor().layer_count(); ++i)
     EXPECT_TRUE(resumed->td3().actor().weights(i).isApprox(service.td3().actor().weights(i), 0))
         << "actor layer " << i << " after resume";
+  // The update threads: the stored count unless the resume names one.
+  EXPECT_EQ(resumed->td3().workers(), service.td3().workers());
+  FakeSource source3;
+  FakePublisher publisher3;
+  EXPECT_EQ(LearnerService::resume(path, 0, source3, publisher3, reporter, 1)->td3().workers(), 1);
+  // A forged thread count is refused before any thread starts.
+  auto header = learner::read_checkpoint(path, nullptr);
+  header.mutable_service()->set_workers(1'000'000);
+  learner::write_checkpoint(dir + "/forged.pb", header, nullptr);
+  FakeSource source4;
+  FakePublisher publisher4;
+  try {
+    LearnerService::resume(dir + "/forged.pb", 0, source4, publisher4, reporter);
+    ADD_FAILURE() << "a checkpoint asking for 1,000,000 update workers was resumed";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("1000000 update workers, more than 64"), std::string::npos) << e.what();
+  }
   std::filesystem::remove_all(dir);
 }
 

@@ -133,6 +133,17 @@ TEST(Trainer, ResumeWithAnotherWorkerCountUpToTheSharesContinuesBitForBit) {
   } catch (const CheckpointError& e) {
     EXPECT_NE(std::string(e.what()).find("2 minibatch shares, this learner has 3"), std::string::npos) << e.what();
   }
+  // A file that asks for more threads than any process may start is refused before any starts.
+  auto header = first.checkpoint_header();
+  header.mutable_trainer()->set_workers(1'000'000);
+  const std::string forged = temp_dir("resume_forged_workers") + "/checkpoint.pb";
+  learner::write_checkpoint(forged, header, nullptr);
+  try {
+    Trainer::resume(forged);
+    ADD_FAILURE() << "a checkpoint asking for 1,000,000 update workers was resumed";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("1000000 update workers, more than 64"), std::string::npos) << e.what();
+  }
 }
 
 // td3.final_exploration_noise_fraction in l2f-train: with the noise decaying to 0 over the first

@@ -29,6 +29,10 @@ class CheckpointError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The most update threads a stored run resumes with (the processes' --workers range): a file
+// that asks for more is refused before any thread starts. A stored 0 (a field left unset) is 1.
+inline constexpr std::uint32_t kMaxStoredWorkers = 64;
+
 // 3: the single-process trainer keeps its actor's environment state (format 2 kept the episode's
 // start and actions and replayed them on resume).
 inline constexpr std::uint32_t kCheckpointFormatVersion = 3;
