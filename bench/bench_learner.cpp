@@ -240,9 +240,8 @@ int main(int argc, char** argv) {
     // slowest one's pace: the ceiling such a split can reach is workers x the slowest thread.
     const Ceiling& faster = all > kernel_all ? eigen_all : kernel_ceiling;
     core_speed_ratio.push_back(faster.fastest_gflops > 0 ? faster.slowest_gflops / faster.fastest_gflops : 0.0);
-    efficiency_even_split.push_back(faster.slowest_gflops > 0
-                                        ? cycle_rate.back() * cycle_flop * 1e-9 / (workers * faster.slowest_gflops)
-                                        : 0.0);
+    const double achieved = cycle_rate.back() * cycle_flop * 1e-9;
+    efficiency_even_split.push_back(faster.slowest_gflops > 0 ? achieved / (workers * faster.slowest_gflops) : 0.0);
     peak_one.push_back(one);
     peak.push_back(all);
     kernel_peak_one.push_back(kernel_one);
@@ -252,7 +251,6 @@ int main(int argc, char** argv) {
     const double best = std::max(all, kernel_all);
     // Two critic updates per actor update (FACTS section 4: every 10 and every 20 steps).
     const double fresh = cycle_flop / (2 / critic_rate.back() + 1 / actor_rate.back()) * 1e-9;
-    const double achieved = cycle_rate.back() * cycle_flop * 1e-9;
     efficiency.push_back(best > 0 ? achieved / best : 0.0);
     efficiency_eigen.push_back(all > 0 ? achieved / all : 0.0);
     efficiency_fresh.push_back(best > 0 ? fresh / best : 0.0);

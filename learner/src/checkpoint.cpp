@@ -242,6 +242,14 @@ void save_td3(const Td3& td3, checkpoint::Td3State* out) {
   out->set_actor_updates(td3.actor_updates());
 }
 
+int resume_workers(std::optional<int> given, std::uint32_t stored, const std::string& path) {
+  if (given) return *given;
+  if (stored > kMaxStoredWorkers)
+    throw CheckpointError("checkpoint " + path + " holds " + std::to_string(stored) + " update workers, more than " +
+                          std::to_string(kMaxStoredWorkers));
+  return static_cast<int>(std::max<std::uint32_t>(stored, 1));
+}
+
 void restore_td3(const checkpoint::Td3State& stored, Td3& td3) {
   if (stored.critics_size() != 2 || stored.critic_targets_size() != 2 || stored.critic_optimizers_size() != 2)
     throw CheckpointError("checkpoint TD3 state does not hold two critics, targets and optimizers");

@@ -230,11 +230,7 @@ LearnerService::LearnerService(const checkpoint::CheckpointHeader& header, const
             LearnerOptions o;
             o.config = header.config();
             o.seed = header.service().seed();
-            const auto stored = header.service().workers();
-            if (!workers && stored > kMaxStoredWorkers)
-              throw CheckpointError("checkpoint " + path + " holds " + std::to_string(stored) +
-                                    " update workers, more than " + std::to_string(kMaxStoredWorkers));
-            o.workers = workers.value_or(static_cast<int>(std::max<std::uint32_t>(stored, 1)));
+            o.workers = resume_workers(workers, header.service().workers(), path);
             o.run_id = header.service().run_id();
             o.total_steps = total_steps ? total_steps : header.config().total_steps();
             o.run_directory = std::filesystem::path(path).parent_path().string();

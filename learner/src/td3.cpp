@@ -45,15 +45,14 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
   return layers;
 }
 
-// The thread count, checked before the team starts its threads: the shares it will run must fit
+// The shares `workers` threads run, checked before the team starts its threads: they must fit
 // the minibatch.
-int checked_workers(const config::Td3Config& td3, int workers) {
-  if (workers < 1) throw std::invalid_argument("Td3: " + std::to_string(workers) + " workers, need at least 1");
-  const auto shares = std::max<std::uint64_t>(td3.update_shares(), static_cast<std::uint64_t>(workers));
+int checked_share_count(const config::Td3Config& td3, int workers) {
+  const auto shares = std::max<std::uint64_t>(td3.update_shares(), static_cast<std::uint64_t>(std::max(workers, 1)));
   if (td3.batch_size() < shares)
     throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the share count " +
                                 std::to_string(shares) + " (td3.update_shares and the worker count)");
-  return workers;
+  return static_cast<int>(shares);
 }
 
 }  // namespace
@@ -108,8 +107,8 @@ Td3::Td3(const config::Td3Config& td3, int actor_observation_size, int critic_ob
       critic_observation_size_(critic_observation_size),
       actor_(make_actor(td3, actor_observation_size)),
       critics_{make_critic(td3, critic_observation_size), make_critic(td3, critic_observation_size)},
-      team_(checked_workers(td3, workers)),
-      share_count_(std::max(static_cast<int>(td3.update_shares()), workers)) {
+      share_count_(checked_share_count(td3, workers)),
+      team_(workers) {
   Rng init = Rng::derived(seed, 0);
   actor_.initialize(init);
   critics_[0].initialize(init);

@@ -193,10 +193,7 @@ Trainer::Trainer(const checkpoint::CheckpointHeader& header, const std::string& 
   const auto& t = header.trainer();
   reuse_critic_batch_ = t.reuse_critic_batch();
   deploy_actor_target_ = t.deploy_actor_target();
-  if (!workers && t.workers() > kMaxStoredWorkers)
-    throw CheckpointError("checkpoint " + path + " holds " + std::to_string(t.workers()) +
-                          " update workers, more than " + std::to_string(kMaxStoredWorkers));
-  build(workers.value_or(static_cast<int>(std::max<std::uint32_t>(t.workers(), 1))));
+  build(resume_workers(workers, t.workers(), path));
   restore_td3(header.td3(), *td3_);
   if (t.environments_size() != actor_->environments())
     throw CheckpointError("checkpoint " + path + " holds " + std::to_string(t.environments_size()) +

@@ -32,6 +32,9 @@ class CheckpointError : public std::runtime_error {
 // The most update threads a stored run resumes with (the processes' --workers range): a file
 // that asks for more is refused before any thread starts. A stored 0 (a field left unset) is 1.
 inline constexpr std::uint32_t kMaxStoredWorkers = 64;
+// The update threads of a resume: `given` (the process's --workers) when set, else `stored`, the
+// count in the checkpoint at `path`. Throws CheckpointError for a stored count above the limit.
+int resume_workers(std::optional<int> given, std::uint32_t stored, const std::string& path);
 
 // 3: the single-process trainer keeps its actor's environment state (format 2 kept the episode's
 // start and actions and replayed them on resume).

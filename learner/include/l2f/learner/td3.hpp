@@ -150,8 +150,9 @@ class Td3 {
   nn::Adam<float> actor_optimizer_;
   std::array<nn::Adam<float>, 2> critic_optimizers_;
   std::vector<std::unique_ptr<Share>> shares_;
-  nn::WorkerTeam team_;
+  // Before team_: checked before the team starts its threads.
   int share_count_;
+  nn::WorkerTeam team_;
   nn::MlpWorkspace<float> act_workspace_;
   // critic_step_by_critic's whole minibatch per critic: [critic observation; action] and targets
   // (critic 1 reads critic 0's unless td3.independent_minibatches), its passes and gradient.
