@@ -245,6 +245,11 @@ void validate(const RunConfig& config) {
   c.non_negative("exploration_noise_std", t.exploration_noise_std());
   if (t.replay_capacity() < t.batch_size())
     c.fail("replay_capacity", static_cast<double>(t.replay_capacity()), ">= td3.batch_size");
+  c.in_closed("recent_sample_fraction", t.recent_sample_fraction(), 0, 1, "in [0, 1]");
+  if (t.recent_sample_fraction() > 0 &&
+      (t.recent_sample_window_steps() < 1 || t.recent_sample_window_steps() > t.replay_capacity()))
+    c.fail("recent_sample_window_steps", static_cast<double>(t.recent_sample_window_steps()),
+           "in [1, td3.replay_capacity] when td3.recent_sample_fraction is above 0");
   const auto& s = config.service();
   Checker sc{"service"};
   if (s.domain_id() > 232) sc.fail("domain_id", s.domain_id(), "in [0, 232]");

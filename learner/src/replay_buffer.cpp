@@ -447,19 +447,38 @@ void ReplayBuffer::write_columns(const std::uint32_t* slots, std::size_t count, 
 }
 
 void ReplayBuffer::sample(std::size_t batch_size, Rng& rng, Batch& out) const {
+  sample(batch_size, RecentDraw{}, rng, out);
+}
+
+void ReplayBuffer::sample(std::size_t batch_size, const RecentDraw& recent, Rng& rng, Batch& out) const {
   if (sampleable_.empty())
     throw std::logic_error("replay buffer has no sampleable transition (" + std::to_string(size_) +
                            " steps stored)");
   resize_batch(batch_size, out);
   const std::uint64_t n = sampleable_.size();
+  const std::size_t recent_columns = recent.window_steps == 0 ? 0 : std::min(recent.columns, batch_size);
+  const std::uint64_t window = std::min<std::uint64_t>(recent.window_steps, size_);
+  // A sampleable slot among the newest `window` steps, or kNone after kRecentDrawAttempts misses.
+  auto draw_recent = [&]() -> std::uint32_t {
+    for (int attempt = 0; attempt < kRecentDrawAttempts; ++attempt) {
+      const std::size_t slot = slot_of(total_added_ - 1 - rng.uniform_index(window));
+      if (sampleable_position_[slot] != kNone) return static_cast<std::uint32_t>(slot);
+    }
+    return kNone;
+  };
   std::array<std::uint32_t, kSampleBlock> block;
+  std::array<bool, kSampleBlock> is_slot{};
   for (std::size_t first = 0; first < batch_size; first += kSampleBlock) {
     const std::size_t count = std::min(kSampleBlock, batch_size - first);
     for (std::size_t k = 0; k < count; ++k) {
-      block[k] = static_cast<std::uint32_t>(rng.uniform_index(n));
-      __builtin_prefetch(&sampleable_[block[k]]);
+      is_slot[k] = first + k < recent_columns && (block[k] = draw_recent()) != kNone;
+      if (!is_slot[k]) {
+        block[k] = static_cast<std::uint32_t>(rng.uniform_index(n));
+        __builtin_prefetch(&sampleable_[block[k]]);
+      }
     }
-    for (std::size_t k = 0; k < count; ++k) block[k] = sampleable_[block[k]];
+    for (std::size_t k = 0; k < count; ++k)
+      if (!is_slot[k]) block[k] = sampleable_[block[k]];
     write_columns(block.data(), count, first, out);
   }
 }

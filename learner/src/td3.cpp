@@ -2,6 +2,7 @@
 #include "l2f/learner/td3.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -200,8 +201,15 @@ CriticUpdateStats Td3::update_critic(const ReplayBuffer& replay) {
   return stats;
 }
 
+void Td3::sample_share(Share& k, const ReplayBuffer& replay, Eigen::Index share_columns) const {
+  const ReplayBuffer::RecentDraw recent{
+      static_cast<std::size_t>(std::lround(config_.recent_sample_fraction() * static_cast<double>(share_columns))),
+      config_.recent_sample_window_steps()};
+  replay.sample(static_cast<std::size_t>(share_columns), recent, k.rng, k.batch);
+}
+
 void Td3::sample_with_targets(Share& k, const ReplayBuffer& replay, Eigen::Index share_columns) {
-  replay.sample(static_cast<std::size_t>(share_columns), k.rng, k.batch);
+  sample_share(k, replay, share_columns);
   k.noise.resize(layout::kActionSize, share_columns);
   k.rng.fill_normal(k.noise.data(), static_cast<int>(k.noise.size()));
   k.noise *= static_cast<float>(
@@ -312,7 +320,7 @@ ActorUpdateStats Td3::actor_step(const ReplayBuffer* replay) {
   team_.run([&](int s) {
     Share& k = *shares_[static_cast<std::size_t>(s)];
     const Eigen::Index b = share(s);
-    if (replay != nullptr) replay->sample(static_cast<std::size_t>(b), k.rng, k.batch);
+    if (replay != nullptr) sample_share(k, *replay, b);
     const Matrix& action = actor_.forward(k.batch.actor_observation, k.actor_workspace);
     k.critic_input.resize(obs + layout::kActionSize, b);
     k.critic_input.topRows(obs) = k.batch.critic_observation;

@@ -79,6 +79,17 @@ TEST(Config, OutOfRangeValuesNameTheField) {
     const std::string e = error_of(std::string("td3 { ") + shares + " }");
     EXPECT_NE(e.find("td3.update_shares"), std::string::npos) << shares << ": " << e;
   }
+  for (const char* fraction : {"-0.1", "1.5", "nan"}) {
+    const std::string e = error_of(std::string("td3 { recent_sample_fraction: ") + fraction + " }");
+    EXPECT_NE(e.find("td3.recent_sample_fraction"), std::string::npos) << fraction << ": " << e;
+  }
+  for (const char* recent : {"recent_sample_fraction: 0.5 recent_sample_window_steps: 0",
+                             "recent_sample_fraction: 0.5 replay_capacity: 1000 recent_sample_window_steps: 1001"}) {
+    const std::string e = error_of(std::string("td3 { ") + recent + " }");
+    EXPECT_NE(e.find("td3.recent_sample_window_steps"), std::string::npos) << recent << ": " << e;
+  }
+  EXPECT_EQ(error_of("td3 { replay_capacity: 1000 }"), "")
+      << "the default window (150,000 steps) is not checked while recent_sample_fraction is 0";
   for (const char* window : {"0", "1048577"}) {
     const std::string e = error_of(std::string("service { transition_steps_in_flight: ") + window + " }");
     EXPECT_NE(e.find("service.transition_steps_in_flight"), std::string::npos) << "window " << window << ": " << e;

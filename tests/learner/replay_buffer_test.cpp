@@ -417,6 +417,103 @@ TEST(ReplayBuffer, SampleIsUniformOverSampleableTransitions) {
   for (const auto& [key, count] : counts) EXPECT_NEAR(count, mean, 5 * sd) << "count of one transition";
 }
 
+// td3.recent_sample_fraction: the first columns come from the newest window_steps stored steps,
+// uniform over the sampleable transitions there; the other columns stay uniform over all.
+TEST(ReplayBuffer, RecentColumnsAreUniformOverTheNewestStepsAndTheRestOverAll) {
+  StepSource::Options source;
+  source.actors = 3;
+  source.envs = 2;
+  const std::size_t capacity = 300;
+  const std::uint64_t accepted = 1000, window = 60;
+  ReplayBuffer buffer(capacity, 32);
+  NaiveReplay naive(capacity, 32);
+  StepSource steps(source, 7);
+  for (std::uint64_t i = 0; i < accepted; ++i) {
+    const StepRecord step = steps.next();
+    ASSERT_TRUE(buffer.add(step));
+    naive.accept(step);
+  }
+  const auto expected = naive.expected();
+  std::set<CriticKey> in_window;
+  for (const auto& [key, t] : expected)
+    if (t->sequence >= accepted - window) in_window.insert(key);
+  ASSERT_GT(in_window.size(), 20u);
+  ASSERT_LT(in_window.size(), expected.size() / 2);
+
+  // recent.columns 0 (or a window of 0) draws exactly what sample() draws.
+  Rng a(5), b(5), c(5);
+  Batch plain, none, no_window;
+  buffer.sample(256, a, plain);
+  buffer.sample(256, ReplayBuffer::RecentDraw{0, window}, b, none);
+  buffer.sample(256, ReplayBuffer::RecentDraw{100, 0}, c, no_window);
+  EXPECT_EQ(plain.critic_observation, none.critic_observation);
+  EXPECT_EQ(plain.critic_observation, no_window.critic_observation);
+
+  Rng rng(43);
+  Batch batch;
+  const int batches = 400, batch_size = 256, recent_columns = 100;
+  std::map<CriticKey, int> recent_counts;
+  std::uint64_t rest_in_window = 0, rest_draws = 0;
+  for (int k = 0; k < batches; ++k) {
+    buffer.sample(batch_size, ReplayBuffer::RecentDraw{recent_columns, window}, rng, batch);
+    for (Eigen::Index col = 0; col < batch_size; ++col) {
+      const CriticKey key = critic_key(batch, col);
+      auto it = expected.find(key);
+      ASSERT_NE(it, expected.end()) << "column " << col << " is not a transition the naive buffer offers";
+      ASSERT_TRUE(column_matches(batch, col, *it->second));
+      if (col < recent_columns) {
+        ASSERT_GE(it->second->sequence, accepted - window)
+            << "recent column " << col << ": step sequence " << it->second->sequence << ", window begins at "
+            << accepted - window;
+        ++recent_counts[key];
+      } else {
+        ++rest_draws;
+        rest_in_window += in_window.count(key);
+      }
+    }
+  }
+  // Recent columns: each window transition's count is binomial(N, 1/n).
+  const double n = static_cast<double>(in_window.size());
+  const double draws = static_cast<double>(batches) * recent_columns;
+  const double mean = draws / n, sd = std::sqrt(draws * (1 / n) * (1 - 1 / n));
+  EXPECT_EQ(recent_counts.size(), in_window.size()) << "window transitions never drawn by a recent column";
+  for (const auto& [key, count] : recent_counts) EXPECT_NEAR(count, mean, 5 * sd) << "recent count of one transition";
+  // The other columns: the window's share of them is its share of all sampleable transitions.
+  const double p = n / static_cast<double>(expected.size());
+  const double rest = static_cast<double>(rest_draws);
+  EXPECT_NEAR(static_cast<double>(rest_in_window), rest * p, 5 * std::sqrt(rest * p * (1 - p)))
+      << "uniform columns drawn from the window";
+}
+
+// A window without a sampleable transition (one stream's open episode: its last step has no next
+// observation yet) leaves the recent columns to the uniform draw, so a batch still comes out.
+TEST(ReplayBuffer, RecentColumnsFallBackToTheWholeBufferWhenTheWindowHasNothingSampleable) {
+  ReplayBuffer buffer(100, 4);
+  NaiveReplay naive(100, 4);
+  StepSource::Options source;
+  source.cut_short_probability = 0;
+  StepSource steps(source, 3);
+  StepRecord step;
+  for (int i = 0; i < 200 || step.terminated || step.truncated; ++i) {
+    step = steps.next();
+    ASSERT_TRUE(buffer.add(step));
+    naive.accept(step);
+  }
+  ASSERT_GT(buffer.sampleable(), 0u);
+  const auto expected = naive.expected();
+  Rng rng(9);
+  Batch batch;
+  buffer.sample(64, ReplayBuffer::RecentDraw{64, 1}, rng, batch);
+  std::set<CriticKey> distinct;
+  for (Eigen::Index col = 0; col < 64; ++col) {
+    auto it = expected.find(critic_key(batch, col));
+    ASSERT_NE(it, expected.end()) << "column " << col << " is not a transition the naive buffer offers";
+    distinct.insert(it->first);
+  }
+  // Drawn over the whole buffer (~100 sampleable transitions), not piled on one.
+  EXPECT_GE(distinct.size(), 20u) << "distinct transitions among 64 fallback columns";
+}
+
 TEST(ReplayBuffer, BatchIsSizedOnceAndSampleThrowsWhenEmpty) {
   ReplayBuffer buffer(100, 32);
   Rng rng(1);

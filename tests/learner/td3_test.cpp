@@ -356,13 +356,18 @@ TEST(Td3Update, SameSeedAndWorkersGiveTheSameNetworksBitForBit) {
 TEST(Td3Update, OneAndTwoWorkersTrainTheSameNetworksBitForBit) {
   Rng rng(17);
   const ReplayBuffer replay = synthetic_replay(2000, rng);
-  for (const bool independent : {false, true}) {
+  std::vector<std::vector<float>> actors;  // uniform and recent draws must train differently
+  for (const bool independent : {false, true})
+  for (const double recent_fraction : {0.0, 0.5}) {
     config::Td3Config td3;
     td3.set_independent_minibatches(independent);
+    td3.set_recent_sample_fraction(recent_fraction);
+    td3.set_recent_sample_window_steps(300);
     Td3 one(td3, kActorObs, kCriticObs, 9, 1), two(td3, kActorObs, kCriticObs, 9, 2);
     EXPECT_EQ(one.shares(), 2);
     EXPECT_EQ(two.shares(), 2);
-    const std::string run = std::string("independent minibatches ") + (independent ? "on" : "off");
+    const std::string run = std::string("independent minibatches ") + (independent ? "on" : "off") +
+                            ", recent_sample_fraction " + std::to_string(recent_fraction);
     for (int i = 0; i < 10; ++i) {
       const CriticUpdateStats a = one.update_critic(replay), b = two.update_critic(replay);
       EXPECT_EQ(a.loss[0], b.loss[0]) << run << ", update " << i << ": critic 0 loss";
@@ -380,7 +385,11 @@ TEST(Td3Update, OneAndTwoWorkersTrainTheSameNetworksBitForBit) {
     }
     EXPECT_EQ(one.actor().parameters(), two.actor().parameters()) << run << ": actor";
     EXPECT_EQ(one.actor_target().parameters(), two.actor_target().parameters()) << run << ": actor target";
+    const auto& p = one.actor().parameters();
+    actors.emplace_back(p.data(), p.data() + p.size());
   }
+  EXPECT_NE(actors[0], actors[1]) << "actor after uniform and after recent draws (shared minibatches)";
+  EXPECT_NE(actors[2], actors[3]) << "actor after uniform and after recent draws (independent minibatches)";
   config::Td3Config three_shares;
   three_shares.set_update_shares(3);
   Td3 three_on_one(three_shares, kActorObs, kCriticObs, 9, 1), three_on_three(three_shares, kActorObs, kCriticObs, 9, 3),

@@ -499,6 +499,18 @@ TEST(Configs, PaperReplay150kDiffersFromThePaperOnlyInTheReplayCapacity) {
   EXPECT_EQ(candidate.SerializeAsString(), paper.SerializeAsString()) << "paper-replay-150k differs elsewhere";
 }
 
+TEST(Configs, PaperRecentDiffersFromThePaperOnlyInItsRecentDraws) {
+  const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
+  auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-recent.textproto");
+  EXPECT_GT(candidate.td3().recent_sample_fraction(), 0) << "paper-recent's recent_sample_fraction";
+  EXPECT_LT(candidate.td3().recent_sample_window_steps(), candidate.td3().replay_capacity())
+      << "paper-recent's window must be a part of its buffer";
+  EXPECT_EQ(candidate.td3().replay_capacity(), paper.td3().replay_capacity()) << "paper-recent forgets nothing more";
+  candidate.mutable_td3()->clear_recent_sample_fraction();
+  candidate.mutable_td3()->clear_recent_sample_window_steps();
+  EXPECT_EQ(candidate.SerializeAsString(), paper.SerializeAsString()) << "paper-recent differs elsewhere";
+}
+
 TEST(Configs, PaperContinueDiffersFromThePaperOnlyInContinuingAfterAnErrorIntegral) {
   const auto paper = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper.textproto");
   auto candidate = config::load_file(std::string(L2F_SOURCE_DIR) + "/deploy/configs/paper-continue.textproto");

@@ -134,6 +134,19 @@ class ReplayBuffer {
   // Uniform over sampleable transitions, with replacement (one rng.uniform_index per sample);
   // throws std::logic_error if none. Resizes `out` only when its shape differs.
   void sample(std::size_t batch_size, Rng& rng, Batch& out) const;
+  // The first `recent.columns` columns drawn uniformly from the sampleable transitions among the
+  // newest min(recent.window_steps, size()) stored steps (in arrival order), the rest as
+  // sample() draws them (td3.recent_sample_fraction; README "Why seeds fail"). A recent column
+  // draws a step of the window until it finds a sampleable one (uniform over those, by
+  // rejection); after kRecentDrawAttempts misses in a row (a window of open episodes' last
+  // steps, say) it is drawn as the rest are. recent.columns above batch_size counts as
+  // batch_size. Deterministic for a given rng state.
+  struct RecentDraw {
+    std::size_t columns = 0;
+    std::uint64_t window_steps = 0;
+  };
+  static constexpr int kRecentDrawAttempts = 64;
+  void sample(std::size_t batch_size, const RecentDraw& recent, Rng& rng, Batch& out) const;
   // The transitions at these positions of the sampleable set, in [0, sampleable()) (its order is
   // internal; for exhaustive passes and tests); throws std::out_of_range otherwise.
   void gather(std::span<const std::size_t> sampleable_positions, Batch& out) const;

@@ -129,6 +129,9 @@ class Td3 {
   std::pair<Eigen::Index, Eigen::Index> parameter_range(Eigen::Index parameters, int t) const;
   // Share s: targets of its batch into share.targets (noise already in share.noise).
   void compute_targets(Share& share, const Batch& batch);
+  // A share's minibatch draw of `share_columns` columns from `replay`: its recent columns
+  // (td3.recent_sample_fraction of them, rounded) first, then the uniform ones.
+  void sample_share(Share& share, const ReplayBuffer& replay, Eigen::Index share_columns) const;
   // A share's part of a critic minibatch: sample, target-policy noise, targets y; adds their
   // sum to share.target_sum.
   void sample_with_targets(Share& share, const ReplayBuffer& replay, Eigen::Index share_columns);
