@@ -9,6 +9,10 @@
 # --same-selection: l2f-train also validates a version every 20,000 steps and keeps the best
 # (--keep-best-every 20000, the cadence of train.sh's live evaluator), so that both runs do the
 # same work and deliver the same way; without it l2f-train validates nothing.
+# Both sides' CPU seconds (user + system) come from the "resources:" line each process logs as it
+# stops: l2f-train's, and the service's per log file (learner, actor, evaluators, monitor) and
+# summed. On two cores a service whose processes together need more CPU than l2f-train cannot
+# match its wall time; the per-process figures say which one takes the rest.
 # Each run's checkpoints (about 1 GB per pair of 1M-step runs) are deleted once the pair's line
 # is printed; --keep-checkpoints keeps them. Logs, policies and evaluations stay in DIR.
 #   bench/service_bar.sh [--pairs P] [--actors A] [--envs N] [--steps S] [--config F] [--seed S]
@@ -50,9 +54,19 @@ for (( i = 0; i < pairs; ++i )); do
     --envs "$envs" --run-dir "$out/service-$i" > "$out/service-$i.log" 2>&1
   t2=$(now)
   python3 - "$t0" "$t1" "$t2" "$out/train-$i.json" "$out/service-$i/eval.json" "$actors" "$envs" \
-    "${#keep_best[@]}" <<'PY'
-import json, sys
+    "${#keep_best[@]}" "$out/train-$i.log" "$out/service-$i/logs" <<'PY'
+import glob, json, os, re, sys
 t0, t1, t2 = map(float, sys.argv[1:4])
+# Each process logs "resources: U s user CPU, S s system CPU, M MB max resident" as it stops
+# (common/include/l2f/log.hpp); CPU seconds are user + system, per log file.
+line = re.compile(r"resources: ([0-9.]+) s user CPU, ([0-9.]+) s system CPU, ([0-9.]+) MB max resident")
+def cpu_s(path):
+    found = [m for m in map(line.search, open(path, errors="replace")) if m]
+    return round(float(found[-1][1]) + float(found[-1][2]), 2) if found else None
+service_cpu = {os.path.basename(p)[:-4]: cpu_s(p) for p in sorted(glob.glob(os.path.join(sys.argv[10], "*.log")))}
+service_cpu = {k: v for k, v in service_cpu.items() if v is not None}
+updates = [m for m in map(re.compile(r"time: ([0-9.]+) s updates").search,
+                          open(os.path.join(sys.argv[10], "learner.log"), errors="replace")) if m]
 trainer = json.loads(open(sys.argv[4]).read().strip().splitlines()[-1])
 service = json.load(open(sys.argv[5]))
 last = service["selection"]["final_policy"]
@@ -66,6 +80,10 @@ print(json.dumps({
     "train_sh_delivered_survival_rate": service.get("survival_rate"),
     "train_sh_delivered_final_position_error_m": service.get("final_position_error_m"),
     "train_sh_delivered_policy_version": service["policy"]["policy_version"],
+    "l2f_train_cpu_s": cpu_s(sys.argv[9]),
+    "train_sh_cpu_s": round(sum(service_cpu.values()), 2),
+    "train_sh_cpu_s_by_log": service_cpu,
+    "train_sh_learner_updates_s": float(updates[-1][1]) if updates else None,
 }))
 PY
   if (( ! keep_checkpoints )); then

@@ -26,7 +26,9 @@ int main(int argc, char** argv) {
   shutdown.on_request([&stop] { stop = true; });
   try {
     l2f::setup_logging("actor", std::to_string(options.actor_id), log_level);
-    return l2f::actor::run_actor_process(options, stop);
+    const int status = l2f::actor::run_actor_process(options, stop);
+    l2f::log_process_resources();
+    return status;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

@@ -132,6 +132,7 @@ int run_finish_run(const FinishRunCommand& command) {
               << "delivered " << selection["policy_file"].get<std::string>() << " (version "
               << result["policy"]["policy_version"].dump() << " at step " << result["policy"]["training_step"].dump()
               << "): " << figures(result) << std::endl;
+    log_process_resources();
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return cli::kRuntimeFailure;

@@ -138,6 +138,7 @@ int run_follow(const FollowCommand& command) {
     const dds::Participant participant(command.domain_id);
     const auto done = follow(participant, options, stop);
     spdlog::info("stopped after {} evaluations", done);
+    log_process_resources();
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return cli::kRuntimeFailure;

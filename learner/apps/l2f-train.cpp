@@ -58,6 +58,7 @@ int main(int argc, char** argv) {
   try {
     l2f::setup_logging("train", "", log_level);
     const auto line = l2f::learner::run_train_command(c, [&shutdown] { return shutdown.requested(); });
+    l2f::log_process_resources();
     std::printf("%s\n", line.dump().c_str());
     return 0;
   } catch (const std::exception& e) {

@@ -83,6 +83,7 @@ int run_learner_process(const LearnerProcessOptions& options) {
     const auto& t = service->time_shares();
     spdlog::info("time: {:.1f} s updates, {:.1f} s ingest, {:.1f} s waiting for data, {:.1f} s checkpoints",
                  t.updates_s, t.ingest_s, t.waiting_s, t.checkpoints_s);
+    log_process_resources();
     reporter.process().heartbeat(finished ? "finished" : "stopped", service->policy_version(),
                                  service->inserted_steps(), true);
     // Actors stop on the "finished" heartbeat; once their writers are gone every DDS entity is

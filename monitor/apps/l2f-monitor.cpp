@@ -44,7 +44,9 @@ int main(int argc, char** argv) {
       stop = true;
       feed->interrupt();
     });
-    return l2f::monitor::run(o, *feed, stop, {std::cout, stdout, l2f::learner::is_terminal(stdout)});
+    const int status = l2f::monitor::run(o, *feed, stop, {std::cout, stdout, l2f::learner::is_terminal(stdout)});
+    l2f::log_process_resources();
+    return status;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

@@ -14,6 +14,20 @@ namespace l2f {
 // the process in every line so interleaved logs of several processes stay readable.
 void setup_logging(const std::string& role, const std::string& id = "", const std::string& level = "info");
 
+// What this process has used so far (getrusage(RUSAGE_SELF)): CPU seconds over all its threads
+// in user and in kernel mode, and its peak resident set.
+struct ProcessResources {
+  double user_cpu_s = 0;
+  double system_cpu_s = 0;
+  double max_resident_mb = 0;
+};
+ProcessResources process_resources();
+
+// Logs process_resources() as one info line, "resources: 21.4 s user CPU, 0.6 s system CPU,
+// 245.1 MB max resident". Every process of the service logs it as it stops, so that a run's logs
+// say which process took the machine's cores (bench/service_bar.sh adds them up per pair).
+void log_process_resources();
+
 // Warnings about what arrives from outside (rejected samples, conflicting streams) at a bounded
 // rate: per key (e.g. a rejection reason; keep the key set small) at most one line per
 // `period`, which also says how many were held back since the previous line. A flood of bad
