@@ -32,6 +32,24 @@ double burn_cpu(double seconds) {
   return sink;
 }
 
+// The default logger's lines, message only, while an instance lives.
+class CapturedLog {
+ public:
+  CapturedLog() : previous_(spdlog::default_logger()) {
+    auto logger = std::make_shared<spdlog::logger>("captured", std::make_shared<spdlog::sinks::ostream_sink_mt>(text_));
+    logger->set_pattern("%v");
+    spdlog::set_default_logger(logger);
+  }
+  ~CapturedLog() { spdlog::set_default_logger(previous_); }
+  CapturedLog(const CapturedLog&) = delete;
+  CapturedLog& operator=(const CapturedLog&) = delete;
+  std::string text() const { return text_.str(); }
+
+ private:
+  std::ostringstream text_;
+  std::shared_ptr<spdlog::logger> previous_;
+};
+
 TEST(ProcessResources, CountTheCpuTimeTheProcessClockCounts) {
   const auto before = l2f::process_resources();
   const double clock_before = process_cpu_clock_s();
@@ -57,28 +75,22 @@ TEST(ProcessResources, MaxResidentGrowsWithTouchedMemory) {
 }
 
 TEST(ProcessResources, LoggedAsOneLineWithItsUnits) {
-  std::ostringstream text;
-  auto logger = std::make_shared<spdlog::logger>("resources-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(text));
-  logger->set_pattern("%v");
-  const auto previous = spdlog::default_logger();
-  spdlog::set_default_logger(logger);
-  burn_cpu(0.05);
-  l2f::log_process_resources();
-  spdlog::set_default_logger(previous);
+  std::string logged;
+  {
+    const CapturedLog log;
+    burn_cpu(0.05);
+    l2f::log_process_resources();
+    logged = log.text();
+  }
   const std::regex line(R"(resources: (\d+\.\d\d) s user CPU, (\d+\.\d\d) s system CPU, (\d+\.\d) MB max resident\n)");
   std::smatch match;
-  const std::string logged = text.str();
   ASSERT_TRUE(std::regex_match(logged, match, line)) << "logged '" << logged << "'";
   EXPECT_GE(std::stod(match[1].str()), 0.05) << "user CPU s in the line " << match[1].str();
   EXPECT_GT(std::stod(match[3].str()), 0.0) << "max resident MB in the line " << match[3].str();
 }
 
 TEST(RateLimitedLog, HoldsBackRepeatsOfAKeyWithinThePeriodAndSaysHowMany) {
-  std::ostringstream text;
-  auto logger = std::make_shared<spdlog::logger>("rate-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(text));
-  logger->set_pattern("%v");
-  const auto previous = spdlog::default_logger();
-  spdlog::set_default_logger(logger);
+  const CapturedLog log;
   l2f::RateLimitedLog hourly(std::chrono::hours(1));
   EXPECT_TRUE(hourly.warn("nan", "first nan"));
   EXPECT_FALSE(hourly.warn("nan", "second nan"));
@@ -94,8 +106,7 @@ TEST(RateLimitedLog, HoldsBackRepeatsOfAKeyWithinThePeriodAndSaysHowMany) {
   const bool y_logged = brief.warn("nan", "y");
   std::this_thread::sleep_for(std::chrono::milliseconds(60));
   EXPECT_TRUE(brief.warn("nan", "z")) << "60 ms after the last line, past the 30 ms period";
-  spdlog::set_default_logger(previous);
-  EXPECT_EQ(text.str(), std::string("first nan\nfirst size\na\nb\nx\n") +
+  EXPECT_EQ(log.text(), std::string("first nan\nfirst size\na\nb\nx\n") +
                             (y_logged ? "y\nz\n" : "z (1 more of 'nan' since the previous line)\n"));
 }
 
