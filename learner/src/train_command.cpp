@@ -14,6 +14,7 @@
 #include "l2f/file_io.hpp"
 #include "l2f/learner/progress.hpp"
 #include "l2f/learner/trainer.hpp"
+#include "l2f/log.hpp"
 
 namespace l2f::learner {
 namespace {
@@ -111,6 +112,12 @@ nlohmann::json run_train_command(const TrainCommand& c, const std::function<bool
   }
   line["critic_updates"] = trainer->td3().critic_updates();
   line["actor_updates"] = trainer->td3().actor_updates();
+  // The whole process's use, training and evaluation included: the peak resident set is what the
+  // README's performance figures quote, and the CPU seconds are about workers x wall_s (the
+  // update threads spin while they wait for each other).
+  const ProcessResources used = process_resources();
+  line["cpu_s"] = std::round((used.user_cpu_s + used.system_cpu_s) * 100) / 100;
+  line["max_resident_mb"] = std::round(used.max_resident_mb * 10) / 10;
   return line;
 }
 

@@ -153,6 +153,10 @@ TEST_F(Apps, TrainerKeepsTheBestValidatedPolicyAndDeliversIt) {
   EXPECT_GE(best["policy_version"].get<int>(), 1);
   EXPECT_LE(best["policy_version"].get<int>(), 3);
   EXPECT_TRUE(fs::exists(out / "eval-final-policy.json"));
+  // The process's own use: a run that trained and evaluated took CPU and holds its replay buffer.
+  EXPECT_GT(line.value("cpu_s", 0.0), 0.0) << text;
+  EXPECT_GT(line.value("max_resident_mb", 0.0), 5.0) << text;
+  EXPECT_LT(line.value("max_resident_mb", 0.0), 2000.0) << "a 5,000-step buffer and 16-wide networks: " << text;
 }
 
 TEST_F(Apps, BadInputEndsWithAClearError) {

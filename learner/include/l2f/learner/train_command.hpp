@@ -36,8 +36,9 @@ struct TrainCommand {
 
 // Trains, writes DIR/policy.pb, DIR/checkpoint.pb, DIR/curve.{jsonl,csv} (and with keeping
 // DIR/best_policy.pb, DIR/eval.json), and returns the final line: steps, wall_s, the final
-// evaluation (FACTS section 9) of the deployed and of the other actor, the delivered policy, and
-// the update counts. `stop_requested` is polled between steps (null: never). Throws on bad
+// evaluation (FACTS section 9) of the deployed and of the other actor, the delivered policy, the
+// update counts, and the process's CPU seconds and peak resident set (cpu_s, max_resident_mb).
+// `stop_requested` is polled between steps (null: never). Throws on bad
 // input (a config that differs from the resumed one, a broken checkpoint) and I/O failure.
 nlohmann::json run_train_command(const TrainCommand& command, const std::function<bool()>& stop_requested);
 
