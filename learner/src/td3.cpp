@@ -49,7 +49,8 @@ std::vector<nn::LayerSpec> hidden_layers(const config::NetworkConfig& net) {
 // The shares `workers` threads run, checked before the team starts its threads: they must fit
 // the minibatch.
 int checked_share_count(const config::Td3Config& td3, int workers) {
-  const auto shares = std::max<std::uint64_t>(td3.update_shares(), static_cast<std::uint64_t>(std::max(workers, 1)));
+  if (workers < 1) throw std::invalid_argument("Td3: " + std::to_string(workers) + " workers, need at least 1");
+  const auto shares = std::max<std::uint64_t>(td3.update_shares(), static_cast<std::uint64_t>(workers));
   if (td3.batch_size() < shares)
     throw std::invalid_argument("Td3: batch_size " + std::to_string(td3.batch_size()) + " below the share count " +
                                 std::to_string(shares) + " (td3.update_shares and the worker count)");

@@ -412,6 +412,12 @@ TEST(Td3Update, OneAndTwoWorkersTrainTheSameNetworksBitForBit) {
   too_many.set_update_shares(4);
   EXPECT_THROW(Td3(too_many, kActorObs, kCriticObs, 9, 5), std::invalid_argument)
       << "5 workers raise 4 shares above a minibatch of 4";
+  try {
+    Td3(config::Td3Config{}, kActorObs, kCriticObs, 9, 0);
+    ADD_FAILURE() << "0 workers accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("0 workers, need at least 1"), std::string::npos) << e.what();
+  }
 }
 
 // One or two workers split the critic update by critic (each trains one critic on the whole
